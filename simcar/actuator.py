@@ -1,0 +1,156 @@
+"""The delayed steering actuator: steering-wheel angle command in, angle out.
+
+Pure Python/NumPy, no PyBullet. Per control period T the command is held and
+the actuator is integrated in `substeps` steps of dt = T / substeps:
+
+dead time (FIFO at dt resolution) -> rate limit -> first-order lag (exact,
+exp(-dt/tau)) -> backlash (dead band) -> angle limit, then plus a coloured
+Ornstein-Uhlenbeck disturbance (exact, per period) = true angle (clipped to the
+limit again); measured angle = true angle + white noise (not clipped: a sensor
+does not know the end stop).
+
+Timing: the dynamics over a substep [t_j, t_j + dt) are driven by the command
+sampled at the substep's end, u(t_j + dt - dead_time), with u the command held
+over each period (for a dead time of zero, the command of this period). With no
+lag and no rate limit the angle returned for time (k+1)T is therefore exactly
+u((k+1)T - dead_time): a step commanded at tick k is returned by the call at
+tick k + n - 1 and read by the sensors at tick k + n, n = dead_time / T. With a
+lag the response starts rising up to one substep before t + dead_time.
+
+Commands beyond the angle limit are saturated on entry (the actuator's own
+target limit, which also keeps the state finite for any finite command); a
+NaN or inf command holds the previous command and is counted.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from simcar.config import ActuatorParams
+
+
+class SteeringActuator:
+    """Delayed, rate-limited, lagged steering at the steering wheel (rad).
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        Dead time, lag, limits, backlash, disturbance and noise.
+    control_period_s : float
+        Period T between calls of `step` (s).
+    rng : numpy.random.Generator
+        The only source of randomness (disturbance and measurement noise).
+    """
+
+    def __init__(self, params: ActuatorParams, control_period_s: float, rng: np.random.Generator):
+        if not control_period_s > 0 or not math.isfinite(control_period_s):
+            raise ValueError(f"control_period_s must be finite and > 0, got {control_period_s!r}")
+        self.params = params
+        self._rng = rng
+        self._ideal = bool(params.ideal)
+        self._max_rad = float(params.max_swa_rad)
+        self._substeps = int(params.substeps)
+        dt_s = control_period_s / self._substeps
+        self._dead_substeps = int(round(params.dead_time_s / dt_s))
+        self._dead_time_s = self._dead_substeps * dt_s
+        # end-of-substep sampling: a dead time of D substeps reads the command pushed D - 1 substeps ago
+        self._fifo_len = max(self._dead_substeps - 1, 0)
+        self._fifo = [0.0] * self._fifo_len
+        self._max_step_rad = float(params.rate_limit_rad_s) * dt_s
+        self._lag_keep = math.exp(-dt_s / params.lag_tau_s) if params.lag_tau_s > 0 else 0.0
+        self._half_backlash_rad = 0.5 * float(params.backlash_rad)
+        std = float(params.disturbance_std_rad)
+        self._dist_keep = math.exp(-control_period_s / params.disturbance_corr_time_s)
+        self._dist_kick_rad = std * math.sqrt(1.0 - self._dist_keep ** 2)
+        self._noise_std_rad = float(params.measurement_noise_std_rad)
+        self.rejected_commands = 0
+        self.reset(0.0)
+
+    def reset(self, swa_rad: float = 0.0) -> None:
+        """Rest at `swa_rad` (clipped to the limit), as if it had been commanded forever.
+
+        The disturbance restarts at zero and `rejected_commands` at 0; the
+        generator is not reseeded.
+        """
+        swa_rad = float(swa_rad)
+        if not math.isfinite(swa_rad):
+            raise ValueError(f"reset angle must be finite, got {swa_rad!r}")
+        swa_rad = min(max(swa_rad, -self._max_rad), self._max_rad)
+        for i in range(self._fifo_len):
+            self._fifo[i] = swa_rad
+        self._head = 0
+        self._last_cmd_rad = swa_rad
+        self._rate_out_rad = swa_rad
+        self._lag_out_rad = swa_rad
+        self._backlash_out_rad = swa_rad
+        self._dist_rad = 0.0
+        self.rejected_commands = 0
+
+    def step(self, cmd_swa_rad: float) -> tuple[float, float]:
+        """Advance one control period with the command of tick k held.
+
+        Parameters
+        ----------
+        cmd_swa_rad : float
+            Steering-wheel angle command computed at tick k (rad).
+
+        Returns
+        -------
+        (true_swa_rad, measured_swa_rad) : tuple of float
+            The angle at time (k+1)T, applied to the steering joints, and what
+            the sensors read at tick k+1.
+        """
+        cmd = float(cmd_swa_rad)
+        if math.isfinite(cmd):
+            lim = self._max_rad
+            cmd = lim if cmd > lim else (-lim if cmd < -lim else cmd)
+            self._last_cmd_rad = cmd
+        else:
+            self.rejected_commands += 1
+            cmd = self._last_cmd_rad
+        if self._ideal:
+            return cmd, cmd
+
+        fifo, n_fifo, head = self._fifo, self._fifo_len, self._head
+        max_step, keep, half_bl = self._max_step_rad, self._lag_keep, self._half_backlash_rad
+        rate_out, lag_out, bl_out = self._rate_out_rad, self._lag_out_rad, self._backlash_out_rad
+        for _ in range(self._substeps):
+            if n_fifo:
+                delayed = fifo[head]
+                fifo[head] = cmd
+                head += 1
+                if head == n_fifo:
+                    head = 0
+            else:
+                delayed = cmd
+            diff = delayed - rate_out
+            rate_out += max_step if diff > max_step else (-max_step if diff < -max_step else diff)
+            lag_out = rate_out + keep * (lag_out - rate_out)
+            if lag_out - bl_out > half_bl:
+                bl_out = lag_out - half_bl
+            elif bl_out - lag_out > half_bl:
+                bl_out = lag_out + half_bl
+        self._head = head
+        self._rate_out_rad, self._lag_out_rad, self._backlash_out_rad = rate_out, lag_out, bl_out
+
+        lim = self._max_rad
+        angle = lim if bl_out > lim else (-lim if bl_out < -lim else bl_out)
+        if self._dist_kick_rad > 0.0:
+            self._dist_rad = self._dist_keep * self._dist_rad + self._dist_kick_rad * self._rng.standard_normal()
+            angle += self._dist_rad
+            angle = lim if angle > lim else (-lim if angle < -lim else angle)
+        measured = angle
+        if self._noise_std_rad > 0.0:
+            measured += self._noise_std_rad * self._rng.standard_normal()
+        return angle, measured
+
+    @property
+    def dead_time_s(self) -> float:
+        """Dead time as simulated, rounded to the substep resolution (s); 0 when ideal."""
+        return 0.0 if self._ideal else self._dead_time_s
+
+    @property
+    def effective_delay_s(self) -> float:
+        """Low-frequency delay: dead time plus lag time constant (s); 0 when ideal."""
+        return 0.0 if self._ideal else self._dead_time_s + float(self.params.lag_tau_s)

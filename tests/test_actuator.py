@@ -1,0 +1,172 @@
+"""SteeringActuator: dead time, lag, rate and angle limits, backlash, noise, determinism, guards."""
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from simcar.actuator import SteeringActuator
+from simcar.config import ActuatorParams
+
+T = 0.05
+CLEAN = dict(lag_tau_s=0.0, rate_limit_rad_s=1e6, backlash_rad=0.0, disturbance_std_rad=0.0,
+             measurement_noise_std_rad=0.0)
+
+
+def make(seed=0, **kw):
+    params = ActuatorParams(**{**CLEAN, **kw})
+    return SteeringActuator(params, T, np.random.default_rng(seed))
+
+
+def run(act, cmds):
+    return [act.step(c) for c in cmds]
+
+
+@pytest.mark.parametrize("dead_time_s, n", [(0.1, 2), (0.2, 4), (0.3, 6)])
+def test_dead_time_is_exact_on_a_step(dead_time_s, n):
+    act = make(dead_time_s=dead_time_s)
+    k0 = 3
+    cmds = [0.0] * k0 + [1.0] * (n + 3)
+    true = [t for t, _ in run(act, cmds)]
+    first = true.index(1.0)
+    assert first == k0 + n - 1
+    assert all(v == 0.0 for v in true[:first])
+    # sensors read the value returned by the previous call: exactly n ticks after the command
+    sensed = [0.0] + true
+    assert sensed.index(1.0) - k0 == n
+    assert act.dead_time_s == pytest.approx(dead_time_s)
+
+
+def test_zero_dead_time_shows_the_step_at_once():
+    act = make(dead_time_s=0.0)
+    assert act.step(1.0) == (1.0, 1.0)
+
+
+def test_dead_time_rounds_to_the_substep():
+    act = make(dead_time_s=0.21, lag_tau_s=0.03, substeps=4)
+    assert act.dead_time_s == pytest.approx(17 * T / 4)
+    assert act.effective_delay_s == pytest.approx(17 * T / 4 + 0.03)
+
+
+def test_first_order_lag_reaches_63_percent_after_tau():
+    tau = 0.2
+    act = make(dead_time_s=0.0, lag_tau_s=tau)
+    true = [t for t, _ in run(act, [1.0] * 8)]
+    assert true[3] == pytest.approx(1.0 - math.exp(-1.0), abs=1e-12)  # t = 4 T = tau
+    assert true[7] == pytest.approx(1.0 - math.exp(-2.0), abs=1e-12)
+    assert all(b > a for a, b in zip(true, true[1:]))
+
+
+def test_rate_limit_caps_the_slope():
+    rate = 2.0
+    act = make(dead_time_s=0.0, rate_limit_rad_s=rate)
+    true = [t for t, _ in run(act, [1.0] * 15)]
+    expected = [min(rate * T * (k + 1), 1.0) for k in range(15)]
+    assert true == pytest.approx(expected, abs=1e-12)
+
+
+def test_rate_limit_also_bounds_the_lagged_output():
+    act = make(dead_time_s=0.1, lag_tau_s=0.05, rate_limit_rad_s=3.0)
+    true = [0.0] + [t for t, _ in run(act, [5.0] * 20 + [-5.0] * 40)]
+    assert max(abs(b - a) for a, b in zip(true, true[1:])) <= 3.0 * T + 1e-12
+
+
+def test_angle_limit_saturates_command_and_output():
+    act = make(dead_time_s=0.0, max_swa_rad=8.2, disturbance_std_rad=0.5)
+    for cmd in (100.0, -1e300):
+        true = [t for t, _ in run(act, [cmd] * 40)]
+        assert max(abs(v) for v in true) <= 8.2
+        assert abs(true[-1]) > 6.0
+    assert act.step(-1e300)[0] >= -8.2
+
+
+def test_backlash_dead_band():
+    act = make(dead_time_s=0.0, backlash_rad=0.2)
+    out = [t for t, _ in run(act, [0.05, 0.3, 0.2, 0.05, -0.5, -0.35])]
+    assert out == pytest.approx([0.0, 0.2, 0.2, 0.15, -0.4, -0.4], abs=1e-12)
+
+
+def test_noise_off_is_identical_across_seeds():
+    cmds = list(np.sin(np.arange(60) * 0.2) * 3.0)
+    a = run(make(seed=1, dead_time_s=0.2, lag_tau_s=0.03, rate_limit_rad_s=7.0), cmds)
+    b = run(make(seed=2, dead_time_s=0.2, lag_tau_s=0.03, rate_limit_rad_s=7.0), cmds)
+    assert a == b
+    assert all(t == m for t, m in a)
+
+
+def test_fixed_seed_is_identical_and_different_seed_differs():
+    cmds = list(np.sin(np.arange(60) * 0.2) * 3.0)
+
+    def noisy(seed):
+        return run(SteeringActuator(ActuatorParams(), T, np.random.default_rng(seed)), cmds)
+
+    assert noisy(7) == noisy(7)
+    assert noisy(7) != noisy(8)
+
+
+def test_disturbance_and_noise_statistics():
+    sigma, corr_s, noise = 0.02, 0.5, 0.004
+    act = make(dead_time_s=0.0, disturbance_std_rad=sigma, disturbance_corr_time_s=corr_s,
+               measurement_noise_std_rad=noise)
+    out = np.array(run(act, [0.0] * 20000))
+    dist, meas_err = out[:, 0], out[:, 1] - out[:, 0]
+    assert dist.std() == pytest.approx(sigma, rel=0.15)
+    assert np.corrcoef(dist[:-1], dist[1:])[0, 1] == pytest.approx(math.exp(-T / corr_s), abs=0.02)
+    assert meas_err.std() == pytest.approx(noise, rel=0.05)
+    assert abs(np.corrcoef(meas_err[:-1], meas_err[1:])[0, 1]) < 0.05
+
+
+def test_ideal_is_pass_through_and_draws_nothing():
+    rng = np.random.default_rng(3)
+    state = rng.bit_generator.state
+    act = SteeringActuator(ActuatorParams(ideal=True), T, rng)
+    cmds = [0.3, -2.0, 9.0, -50.0, 1e-3]
+    assert run(act, cmds) == [(c, c) for c in np.clip(cmds, -8.2, 8.2)]
+    assert rng.bit_generator.state == state
+    assert act.effective_delay_s == 0.0 and act.dead_time_s == 0.0
+
+
+@pytest.mark.parametrize("ideal", [False, True])
+def test_nan_and_inf_commands_hold_the_previous_one_and_are_counted(ideal):
+    kw = dict(dead_time_s=0.1, lag_tau_s=0.03, rate_limit_rad_s=7.0, ideal=ideal)
+    bad = [0.5, 1.0, math.nan, math.inf, 2.0, -math.inf, math.nan]
+    held = [0.5, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0]
+    act = make(**kw)
+    out = run(act, bad)
+    assert out == run(make(**kw), held)
+    assert all(math.isfinite(v) for pair in out for v in pair)
+    assert act.rejected_commands == 4
+
+
+def test_nan_before_any_command_holds_the_reset_angle():
+    act = make(dead_time_s=0.0)
+    act.reset(0.7)
+    assert act.step(math.nan) == (0.7, 0.7)
+    assert act.rejected_commands == 1
+
+
+def test_reset_rests_at_the_given_angle():
+    act = make(dead_time_s=0.2, lag_tau_s=0.1, rate_limit_rad_s=7.0)
+    run(act, [3.0] * 10 + [math.nan])
+    act.reset(0.5)
+    assert act.rejected_commands == 0
+    assert [t for t, _ in run(act, [0.5] * 10)] == pytest.approx([0.5] * 10, abs=1e-12)
+    with pytest.raises(ValueError):
+        act.reset(math.nan)
+
+
+def test_effective_delay_is_dead_time_plus_lag():
+    act = SteeringActuator(ActuatorParams(dead_time_s=0.2, lag_tau_s=0.03), T, np.random.default_rng(0))
+    assert act.effective_delay_s == pytest.approx(0.23)
+
+
+def test_step_returns_python_floats():
+    act = SteeringActuator(ActuatorParams(), T, np.random.default_rng(0))
+    t, m = act.step(np.float64(0.4))
+    assert type(t) is float and type(m) is float
+
+
+def test_imports_neither_pybullet_nor_torch():
+    code = "import sys, simcar.actuator; sys.exit(bool({'pybullet', 'torch'} & set(sys.modules)))"
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0

@@ -1,0 +1,105 @@
+"""Property-based checks (hypothesis): the actuator and the compensator stay finite and within limits."""
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from simcar.actuator import SteeringActuator
+from simcar.compensator import FeedforwardCompensator
+from simcar.config import ActuatorParams, CompensatorParams
+
+T = 0.05
+FAST = settings(max_examples=60, deadline=None)
+
+finite = st.floats(allow_nan=False, allow_infinity=False)
+bad = st.sampled_from([math.nan, math.inf, -math.inf])
+
+
+@st.composite
+def actuator_params(draw, disturbed):
+    return ActuatorParams(
+        dead_time_s=draw(st.floats(0.0, 0.35)),
+        lag_tau_s=draw(st.floats(0.0, 0.5)),
+        rate_limit_rad_s=draw(st.floats(0.1, 50.0)),
+        max_swa_rad=draw(st.floats(0.5, 10.0)),
+        backlash_rad=draw(st.floats(0.0, 0.5)),
+        disturbance_std_rad=draw(st.floats(0.0, 1.0)) if disturbed else 0.0,
+        disturbance_corr_time_s=draw(st.floats(0.01, 5.0)),
+        measurement_noise_std_rad=draw(st.floats(0.0, 0.05)),
+        substeps=draw(st.integers(1, 8)),
+        ideal=draw(st.booleans()) if disturbed else False,
+    )
+
+
+@FAST
+@given(actuator_params(disturbed=False), st.lists(finite | bad, min_size=1, max_size=60), st.floats(-20.0, 20.0))
+def test_actuator_without_disturbance_respects_angle_and_rate_limits(params, cmds, start):
+    act = SteeringActuator(params, T, np.random.default_rng(0))
+    act.reset(start)
+    prev = min(max(start, -params.max_swa_rad), params.max_swa_rad)
+    for cmd in cmds:
+        true, measured = act.step(cmd)
+        assert math.isfinite(true) and math.isfinite(measured)
+        assert abs(true) <= params.max_swa_rad
+        assert abs(true - prev) <= params.rate_limit_rad_s * T * (1 + 1e-9) + 1e-12
+        prev = true
+    assert act.rejected_commands == sum(not math.isfinite(c) for c in cmds)
+
+
+@FAST
+@given(actuator_params(disturbed=True), st.lists(finite | bad, min_size=1, max_size=60), st.integers(0, 2**32))
+def test_actuator_outputs_stay_finite_and_within_the_angle_limit(params, cmds, seed):
+    act = SteeringActuator(params, T, np.random.default_rng(seed))
+    for cmd in cmds:
+        true, measured = act.step(cmd)
+        assert math.isfinite(true) and math.isfinite(measured)
+        assert abs(true) <= params.max_swa_rad
+        assert abs(measured - true) <= 8 * params.measurement_noise_std_rad
+
+
+@st.composite
+def compensator_params(draw):
+    return CompensatorParams(
+        kp=draw(st.floats(-5.0, 5.0)),
+        ki=draw(st.floats(-5.0, 5.0)),
+        kd=draw(st.floats(-1.0, 1.0)),
+        yaw_rate_threshold_rad_s=draw(st.floats(0.0, 0.2)),
+        max_compensation_rad=draw(st.floats(0.01, 5.0)),
+        max_compensation_rate_rad_s=draw(st.floats(0.01, 100.0)),
+        max_abs_prediction_rad=draw(st.floats(0.01, 10.0)),
+        transfer_time_constant_s=draw(st.floats(0.0, 2.0)),
+    )
+
+
+@FAST
+@given(compensator_params(), st.lists(st.tuples(finite | bad, finite | bad), min_size=1, max_size=80))
+def test_compensator_stays_within_authority_and_counts_every_rejected_tick(params, ticks):
+    comp = FeedforwardCompensator(params, T)
+    prev, faults = 0.0, 0
+    for e, yaw_rate in ticks:
+        u = comp.step(e, yaw_rate)
+        assert math.isfinite(u) and abs(u) <= params.max_compensation_rad
+        rejected = not (math.isfinite(e) and abs(e) <= params.max_abs_prediction_rad and math.isfinite(yaw_rate))
+        if rejected:
+            faults += 1
+            assert u == 0.0 and comp.mode == "fault"
+        else:
+            assert abs(u - prev) <= params.max_compensation_rate_rad_s * T * (1 + 1e-9) + 1e-12
+            assert comp.mode in ("pi", "pd")
+        prev = u
+    assert comp.faults == faults
+
+
+@FAST
+@given(compensator_params(), st.lists(st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)), max_size=30),
+       bad | st.floats(1.0001, 1e300), st.booleans())
+def test_any_nan_inf_or_huge_prediction_gives_zero_and_is_counted(params, history, bad_e, negative):
+    comp = FeedforwardCompensator(params, T)
+    scale = params.max_abs_prediction_rad
+    for e, yaw_rate in history:
+        comp.step(e * scale, yaw_rate)
+    faults = comp.faults
+    huge = (-1.0 if negative else 1.0) * (bad_e * scale if math.isfinite(bad_e) else bad_e)
+    assert comp.step(huge, 0.0) == 0.0
+    assert comp.faults == faults + 1 and comp.mode == "fault"
