@@ -1,0 +1,3 @@
+from simcar.cli import main
+
+raise SystemExit(main())

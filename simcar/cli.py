@@ -1,0 +1,173 @@
+"""The `simcar` command: one sub-command per pipeline stage, nothing else.
+
+Each sub-command's work lives in its own module; this file only declares the
+arguments, imports the module lazily (so `simcar --help` is instant) and turns
+a SimcarError into one line on stderr with exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from simcar import __version__
+from simcar.errors import SimcarError
+
+EPILOG = "Paper: Wang, Shi, Zou, Xin, Chan, 'A Data Driven Method of Feedforward Compensator Optimization " \
+         "for Autonomous Vehicle Control'. Each sub-command has its own --help."
+
+
+def _common_run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="FILE.toml", help="TOML file overriding default parameters "
+                   "(tables [vehicle] [actuator] [control] [compensator] [run])")
+    p.add_argument("--seed", type=int, default=0, help="seed of every random stream (default 0)")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="simcar", epilog=EPILOG,
+        description="Delayed steering, path tracking and a learned feedforward compensator on a simulated "
+                    "Lincoln MKZ (PyBullet).")
+    parser.add_argument("--version", action="version", version=f"simcar {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("collect", help="drive the RFS tracks and log every signal the paper used",
+                       description="Drive the Richmond Field Station tracks at varied speeds and noise seeds with "
+                                   "the delayed actuator; write one Parquet log per run and manifest.json.")
+    p.add_argument("--tracks", nargs="+", metavar="TRACK",
+                   help="track names or files (default: rfs_straight rfs_uturn rfs_slope)")
+    p.add_argument("--runs", type=int, default=None, metavar="N",
+                   help="runs per track, each at another speed and seed (default 4)")
+    p.add_argument("--out", default="data/collect", metavar="DIR", help="output folder (default data/collect)")
+    p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes (default 1)")
+    p.add_argument("--no-delay", action="store_true", help="collect with the ideal actuator")
+    p.add_argument("--resume", action="store_true", help="keep complete runs already in DIR and do the rest")
+    p.add_argument("--force", action="store_true", help="replace a DIR that already holds a collection")
+    _common_run_args(p)
+
+    p = sub.add_parser("drive", help="one run on one track; prints tracking metrics",
+                       description="Drive one track once and print max/RMS lateral error, steering oscillation, "
+                                   "duration and status. --compensate puts the learned feedforward compensator "
+                                   "in the loop; with --no-delay as well it measures what the compensator does "
+                                   "to an ideal actuator.")
+    p.add_argument("--track", required=True, help="built-in name (dlc, rfs_straight, rfs_uturn, rfs_slope) "
+                   "or a .toml / .csv file")
+    p.add_argument("--no-delay", action="store_true", help="ideal actuator: no dead time, lag or noise")
+    p.add_argument("--speed", type=float, metavar="KMH", help="constant target speed instead of the track's")
+    p.add_argument("--compensate", action="store_true", help="learned feedforward compensator in the loop")
+    p.add_argument("--model", metavar="DIR", help="model directory for --compensate (default: the committed one)")
+    p.add_argument("--paper", action="store_true",
+                   help="paper-faithful compensator: the paper's features (swa, torque, vx) and model")
+    p.add_argument("--out", metavar="FILE.parquet", help="write the run's log here")
+    p.add_argument("--force", action="store_true", help="overwrite --out / --video if they exist")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--video", metavar="FILE.mp4", help="render the run to an MP4 after driving")
+    _common_run_args(p)
+
+    p = sub.add_parser("analyze", help="the paper's Table I (PCA), Fig 6 (RMSE) and Fig 7 (delay)",
+                       description="PCA of the logged features, straight/curve steering RMSE and the delay "
+                                   "sweep; writes PNG figures, summary.md and analysis.json.")
+    p.add_argument("logs", nargs="+", metavar="LOGS", help="log files or folders of them")
+    p.add_argument("--out", default="runs/analyze", metavar="DIR", help="output folder (default runs/analyze)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+    p = sub.add_parser("train", help="train a TDNN (or BP, NARX, LSTM) ensemble to predict e(t+tau)",
+                       description="Train an ensemble that predicts the future steering error "
+                                   "e(t+tau) = swa_cmd_nominal - swa from tapped delay lines of features.")
+    p.add_argument("logs", nargs="+", metavar="LOGS", help="log files or folders of them")
+    p.add_argument("--arch", default="tdnn", help="tdnn | bp | narx | lstm (default tdnn)")
+    p.add_argument("--ensemble", type=int, default=10, metavar="N", help="members, averaged (default 10)")
+    p.add_argument("--horizon", type=float, default=None, metavar="SECONDS",
+                   help="prediction horizon tau, a whole number of ticks (default: the delay analyze finds)")
+    p.add_argument("--taps", type=int, default=None, metavar="M", help="tapped delay length in ticks")
+    p.add_argument("--features", nargs="+", metavar="F",
+                   help="feature columns or a preset name ('paper', 'default')")
+    p.add_argument("--out", default=None, metavar="DIR", help="model directory (default models/<arch>)")
+    p.add_argument("--epochs", type=int, default=None, help="maximum epochs")
+    p.add_argument("--force", action="store_true", help="overwrite an existing model directory")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first member (default 0)")
+
+    p = sub.add_parser("evaluate", help="score a model (CC, CE, RMSE, fit) or rebuild Table II",
+                       description="Score a model on held-out test blocks (or whole unseen logs), or with "
+                                   "--table2 rebuild the paper's Table II and Figs 8-9.")
+    p.add_argument("items", nargs="+", metavar="MODEL_AND_LOGS", help="MODEL LOGS..., or LOGS... with --table2")
+    p.add_argument("--table2", action="store_true", help="rebuild Table II from LOGS")
+    p.add_argument("--out", default="runs/evaluate", metavar="DIR", help="output folder for tables and figures")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--ensemble", type=int, default=10, metavar="N", help="members for --table2 (default 10)")
+
+    p = sub.add_parser("compare", help="no-delay vs delayed vs learned vs known-delay compensator",
+                       description="The same scenario and noise seed four ways; writes the four logs, "
+                                   "compare.md, compare.json and the paper's Figs 11-12.")
+    p.add_argument("--track", default="dlc", help="track (default dlc)")
+    p.add_argument("--speed", type=float, metavar="KMH", help="constant target speed instead of the track's")
+    p.add_argument("--model", metavar="DIR", help="model directory (default: the committed one)")
+    p.add_argument("--out", default="runs/compare", metavar="DIR", help="output folder (default runs/compare)")
+    p.add_argument("--video", metavar="FILE.mp4", help="render baseline vs learned side by side")
+    p.add_argument("--force", action="store_true", help="overwrite --video if it exists")
+    p.add_argument("--json", action="store_true", help="print compare.json to stdout")
+    _common_run_args(p)
+
+    p = sub.add_parser("sweep", help="compare over dead time x speed x seed x track, retraining per dead time",
+                       description="For each dead time: collect, train, then compare on dlc and rfs_uturn over "
+                                   "speeds and seeds. Writes sweep.json, sweep.md and a heat map.")
+    p.add_argument("--workers", type=int, default=2, metavar="K", help="parallel processes (default 2)")
+    p.add_argument("--out", default="runs/sweep", metavar="DIR", help="output folder (default runs/sweep)")
+    p.add_argument("--dead-times", nargs="+", type=float, metavar="S",
+                   default=[0.10, 0.15, 0.20, 0.25, 0.30], help="dead times in seconds")
+    p.add_argument("--speeds", nargs="+", type=float, metavar="KMH", default=[20.0, 30.0, 40.0])
+    p.add_argument("--seeds", type=int, default=3, metavar="N", help="noise seeds per cell (default 3)")
+    p.add_argument("--tracks", nargs="+", default=["dlc", "rfs_uturn"], metavar="TRACK")
+    p.add_argument("--config", metavar="FILE.toml", help="TOML overrides")
+
+    p = sub.add_parser("render", help="render logs to a browser-playable MP4 (headless EGL)",
+                       description="Rebuild the scene from each log's metadata and replay the logged poses; "
+                                   "H.264 MP4 through imageio-ffmpeg.")
+    p.add_argument("logs", nargs="+", metavar="LOG")
+    p.add_argument("-o", "--output", required=True, metavar="FILE.mp4")
+    p.add_argument("--layout", default="side-by-side", help="side-by-side | overlay")
+    p.add_argument("--camera", default="chase", help="chase | top | orbit")
+    p.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT of each panel, even numbers")
+    p.add_argument("--fps", type=int, default=20)
+    p.add_argument("--labels", help="comma-separated labels, one per log")
+    p.add_argument("--force", action="store_true", help="overwrite the output if it exists")
+
+    p = sub.add_parser("demo", help="the whole paper end to end: collect, analyze, train, compare, render, report",
+                       description="Run every stage on built-in defaults into runs/demo/ and write report.md "
+                                   "and report.html.")
+    p.add_argument("--fast", action="store_true", help="a reduced version in under a minute")
+    p.add_argument("--out", default="runs/demo", metavar="DIR")
+    p.add_argument("--no-video", action="store_true", help="skip rendering")
+    return parser
+
+
+# sub-command -> (module, function); each function takes the parsed args and returns an exit status
+HANDLERS = {
+    "collect": ("simcar.collect", "main"),
+    "drive": ("simcar.drive", "main"),
+    "analyze": ("simcar.analysis", "main"),
+    "train": ("simcar.nn.train", "main"),
+    "evaluate": ("simcar.nn.evaluate", "main"),
+    "compare": ("simcar.compare", "main_compare"),
+    "sweep": ("simcar.sweep", "main"),
+    "render": ("simcar.render", "main"),
+    "demo": ("simcar.demo", "main"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _build_parser().parse_args(argv)
+    module_name, func_name = HANDLERS[args.command]
+    try:
+        handler = getattr(importlib.import_module(module_name), func_name)
+        return int(handler(args) or 0)
+    except SimcarError as exc:
+        print(f"simcar {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"simcar {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

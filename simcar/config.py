@@ -1,0 +1,245 @@
+"""Every tunable number of a run, as frozen dataclasses, loaded from TOML.
+
+A config file has one table per dataclass (`[vehicle]`, `[actuator]`,
+`[control]`, `[compensator]`, `[run]`); any key left out keeps its default.
+Units are SI and radians; names carry the unit. `swa` is the steering-wheel
+angle, `delta` the road-wheel angle, `swa = steering_ratio * delta`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from simcar.errors import SimcarError
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """The MKZ-like car (Dataspeed dbw_mkz constants)."""
+
+    wheelbase_m: float = 2.85
+    track_m: float = 1.58
+    wheel_radius_m: float = 0.33
+    mass_kg: float = 1736.0
+    steering_ratio: float = 14.8
+    max_swa_rad: float = 8.2
+    max_drive_torque_nm: float = 1800.0
+    """Total front-axle drive torque at full throttle (~3 m/s^2 on the flat)."""
+    max_brake_torque_nm: float = 6000.0
+    """Total brake torque over the four wheels at full brake (~1 g)."""
+    tyre_friction: float = 1.0
+    """Coulomb friction coefficient, tyre on road (dry asphalt ~1.0)."""
+    steer_joint_force_nm: float = 4000.0
+    """Torque the steering joints' position motors may use to follow the actuator."""
+    # aligning-torque model for the steering-wheel torque signal
+    cornering_stiffness_front_n_rad: float = 1.2e5
+    """Front axle cornering stiffness (both tyres)."""
+    trail_m: float = 0.045
+    """Pneumatic plus mechanical trail: aligning moment arm."""
+    power_assist_ratio: float = 0.8
+    """Share of the aligning torque the electric power steering carries."""
+    column_damping_nms_rad: float = 0.35
+    """Viscous damping of the steering column, at the steering wheel."""
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    """The delayed steering actuator: steering-wheel angle command in, angle out.
+
+    Dead time, then a rate limit, a first-order lag, backlash, an angle limit;
+    a coloured (Ornstein-Uhlenbeck) disturbance on the output and white noise
+    on the measurement. `ideal = true` (`--no-delay`) removes all of it.
+    """
+
+    dead_time_s: float = 0.2
+    lag_tau_s: float = 0.03
+    rate_limit_rad_s: float = 7.0
+    max_swa_rad: float = 8.2
+    backlash_rad: float = 0.0
+    disturbance_std_rad: float = 0.015
+    disturbance_corr_time_s: float = 0.5
+    measurement_noise_std_rad: float = 0.004
+    substeps: int = 4
+    """Integration steps of the lag and rate limit per control period."""
+    ideal: bool = False
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Planning layer (preview path tracker) and drive-by-wire layer at 20 Hz."""
+
+    control_period_s: float = 0.05
+    physics_hz: float = 240.0
+    lookahead_min_m: float = 3.0
+    lookahead_time_s: float = 0.6
+    """Pure-pursuit preview distance = max(lookahead_min_m, lookahead_time_s * v); both chosen
+    by tools/tune_baseline.py on the ideal actuator, then frozen."""
+    yaw_rate_feedback_gain: float = 0.0
+    """Dataspeed YawControl's optional feedback on measured yaw rate (rad of swa per rad/s)."""
+    speed_kp: float = 0.35
+    """Throttle (or brake) fraction per m/s of speed error."""
+    speed_ki: float = 0.08
+    """Throttle fraction per m of integrated speed error."""
+    speed_preview_s: float = 1.0
+    """The speed target is read this far ahead along the path."""
+    min_speed_for_yaw_m_s: float = 0.5
+
+
+@dataclass(frozen=True)
+class CompensatorParams:
+    """Eq. (5) of the paper: PI on straight road, PD in curves, on the predicted error."""
+
+    kp: float = 0.5
+    ki: float = 0.5
+    kd: float = 0.02
+    yaw_rate_threshold_rad_s: float = math.radians(2.0)
+    max_compensation_rad: float = 1.5
+    """Authority: |compensation| at the steering wheel never exceeds this."""
+    max_compensation_rate_rad_s: float = 10.0
+    """Authority: the compensation changes by at most this per second."""
+    max_abs_prediction_rad: float = 3.0
+    """Predictions beyond this (or NaN/inf) are rejected and count as faults."""
+    transfer_time_constant_s: float = 0.25
+    """Bumpless PI/PD switch: the output difference at a switch decays with this time constant."""
+
+
+@dataclass(frozen=True)
+class RunParams:
+    """Run-level settings: start, limits that end a run early, seed."""
+
+    seed: int = 0
+    initial_speed_m_s: float = -1.0
+    """Speed at the start; negative means the track's speed at s = 0."""
+    max_lateral_error_m: float = 3.0
+    """A run whose |lateral error| exceeds this has left the road and stops."""
+    max_roll_pitch_rad: float = 0.8
+    """A run whose roll or pitch exceeds this has rolled over and stops."""
+    max_duration_s: float = 300.0
+    stall_time_s: float = 10.0
+    """A run that stays below 0.3 m/s this long (after the start) has stalled."""
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything a run depends on, besides the track."""
+
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    actuator: ActuatorParams = field(default_factory=ActuatorParams)
+    control: ControlParams = field(default_factory=ControlParams)
+    compensator: CompensatorParams = field(default_factory=CompensatorParams)
+    run: RunParams = field(default_factory=RunParams)
+
+    @property
+    def physics_steps_per_tick(self) -> int:
+        return physics_steps_per_tick(self.control.control_period_s, self.control.physics_hz)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return dataclasses.asdict(self)
+
+    def replace(self, section: str, **values: Any) -> "SimConfig":
+        """A copy with some keys of one section changed (validated)."""
+        new = dataclasses.replace(self, **{section: dataclasses.replace(getattr(self, section), **values)})
+        validate(new)
+        return new
+
+
+def physics_steps_per_tick(control_period_s: float, physics_hz: float) -> int:
+    """Physics steps per control period; the period must be a whole number of steps."""
+    n = control_period_s * physics_hz
+    if control_period_s <= 0 or physics_hz <= 0 or abs(n - round(n)) > 1e-6 or round(n) < 1:
+        raise SimcarError(
+            f"control period {control_period_s} s is not a whole number of physics steps at "
+            f"{physics_hz} Hz; choose control.physics_hz so that period * hz is an integer (e.g. 240)")
+    return int(round(n))
+
+
+_SECTIONS = {f.name: f.type for f in dataclasses.fields(SimConfig)}
+_CLASSES = {"vehicle": VehicleParams, "actuator": ActuatorParams, "control": ControlParams,
+            "compensator": CompensatorParams, "run": RunParams}
+
+
+def _coerce(section: str, key: str, value: Any, default: Any) -> Any:
+    where = f"[{section}] {key}"
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise SimcarError(f"config {where} must be true or false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SimcarError(f"config {where} must be an integer, got {value!r}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SimcarError(f"config {where} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise SimcarError(f"config {where} must be finite, got {value!r}")
+        return float(value)
+    return value
+
+
+def from_dict(data: dict[str, Any], base: SimConfig | None = None) -> SimConfig:
+    """A config from nested tables; unknown sections or keys are errors."""
+    cfg = base or SimConfig()
+    for section, values in data.items():
+        if section not in _CLASSES:
+            raise SimcarError(f"config has unknown table [{section}]; known tables: {', '.join(_CLASSES)}")
+        if not isinstance(values, dict):
+            raise SimcarError(f"config [{section}] must be a table of key = value lines")
+        current = getattr(cfg, section)
+        known = {f.name for f in dataclasses.fields(current)}
+        changes = {}
+        for key, value in values.items():
+            if key not in known:
+                raise SimcarError(f"config [{section}] has unknown key {key!r}; known keys: {', '.join(sorted(known))}")
+            changes[key] = _coerce(section, key, value, getattr(current, key))
+        cfg = dataclasses.replace(cfg, **{section: dataclasses.replace(current, **changes)})
+    validate(cfg)
+    return cfg
+
+
+def load_config(path: str | Path | None) -> SimConfig:
+    """The defaults, overridden by the TOML file at `path` (if given)."""
+    if path is None:
+        return SimConfig()
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SimcarError(f"config file {path} does not exist; pass an existing .toml file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SimcarError(f"config file {path} is not valid TOML ({exc}); fix the syntax") from None
+    except IsADirectoryError:
+        raise SimcarError(f"config path {path} is a directory; pass a .toml file") from None
+    return from_dict(data)
+
+
+def validate(cfg: SimConfig) -> None:
+    """Raise SimcarError for impossible parameter values."""
+    def positive(section: str, key: str, allow_zero: bool = False) -> None:
+        value = getattr(getattr(cfg, section), key)
+        if value < 0 or (value == 0 and not allow_zero):
+            rel = ">= 0" if allow_zero else "> 0"
+            raise SimcarError(f"config [{section}] {key} = {value} is impossible; it must be {rel}")
+
+    for key in ("wheelbase_m", "track_m", "wheel_radius_m", "mass_kg", "steering_ratio", "max_swa_rad",
+                "max_drive_torque_nm", "max_brake_torque_nm", "tyre_friction", "steer_joint_force_nm"):
+        positive("vehicle", key)
+    for key in ("dead_time_s", "lag_tau_s", "backlash_rad", "disturbance_std_rad", "measurement_noise_std_rad"):
+        positive("actuator", key, allow_zero=True)
+    for key in ("rate_limit_rad_s", "max_swa_rad", "disturbance_corr_time_s"):
+        positive("actuator", key)
+    if cfg.actuator.substeps < 1:
+        raise SimcarError(f"config [actuator] substeps = {cfg.actuator.substeps} must be >= 1")
+    for key in ("control_period_s", "physics_hz", "lookahead_min_m"):
+        positive("control", key)
+    positive("control", "lookahead_time_s", allow_zero=True)
+    physics_steps_per_tick(cfg.control.control_period_s, cfg.control.physics_hz)
+    for key in ("max_compensation_rad", "max_compensation_rate_rad_s", "max_abs_prediction_rad"):
+        positive("compensator", key)
+    positive("compensator", "transfer_time_constant_s", allow_zero=True)
+    for key in ("max_lateral_error_m", "max_roll_pitch_rad", "max_duration_s", "stall_time_s"):
+        positive("run", key)

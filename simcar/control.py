@@ -1,0 +1,98 @@
+"""The control stack at 20 Hz, pure NumPy/Python.
+
+- Planning layer: a pure-pursuit preview tracker turns the reference path into
+  commanded speed and yaw rate (v_d, w_d), as the paper's upper layer does.
+- Drive-by-wire layer (Dataspeed YawControl): nominal steering-wheel angle
+  `swa = ratio * atan(L * w_d / v)`, `v` the measured speed, or the commanded
+  one while the measured is below 0.5 m/s; optional yaw-rate feedback; clamp.
+- A speed PI giving throttle and brake.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from simcar.config import ControlParams, VehicleParams
+from simcar.tracks import Track
+
+
+@dataclass(frozen=True)
+class PlanCommand:
+    """The planning layer's output for one tick."""
+
+    v_des_m_s: float
+    yaw_rate_des_rad_s: float
+    curvature_1_m: float
+
+
+class PurePursuitPlanner:
+    """Preview tracker: aim the rear axle at the path point one lookahead ahead."""
+
+    def __init__(self, track: Track, params: ControlParams, speed_override_m_s: float | None = None,
+                 speed_scale: float = 1.0) -> None:
+        self.track = track
+        self.params = params
+        self.speed_override_m_s = speed_override_m_s
+        self.speed_scale = speed_scale
+
+    def lookahead_m(self, speed_m_s: float) -> float:
+        return max(self.params.lookahead_min_m, self.params.lookahead_time_s * speed_m_s)
+
+    def target_speed_m_s(self, s_m: float, speed_m_s: float) -> float:
+        if self.speed_override_m_s is not None:
+            return self.speed_override_m_s
+        return self.speed_scale * self.track.speed_at(s_m + self.params.speed_preview_s * max(speed_m_s, 1.0))
+
+    def plan(self, x_m: float, y_m: float, yaw_rad: float, s_m: float, speed_m_s: float) -> PlanCommand:
+        """Commanded (v_d, w_d) for a rear axle at (x, y, yaw), projected at arc length s."""
+        v_des = self.target_speed_m_s(s_m, speed_m_s)
+        ld = self.lookahead_m(speed_m_s)
+        tx, ty, _ = self.track.point_at(s_m + ld)
+        if s_m + ld > self.track.length_m:   # extend the path straight beyond its end
+            h = self.track.heading_rad[-1]
+            extra = s_m + ld - self.track.length_m
+            tx, ty = tx + extra * math.cos(h), ty + extra * math.sin(h)
+        dx, dy = tx - x_m, ty - y_m
+        alpha = math.atan2(dy, dx) - yaw_rad
+        dist = math.hypot(dx, dy)
+        curvature = 2.0 * math.sin(alpha) / max(dist, 1e-3)
+        return PlanCommand(v_des, v_des * curvature, curvature)
+
+
+class DbwSteering:
+    """Dataspeed-style yaw control: nominal steering-wheel angle from the commanded yaw rate."""
+
+    def __init__(self, vehicle: VehicleParams, control: ControlParams) -> None:
+        self.vehicle = vehicle
+        self.control = control
+
+    def nominal_swa_rad(self, yaw_rate_des_rad_s: float, v_des_m_s: float, speed_m_s: float,
+                        yaw_rate_rad_s: float) -> float:
+        v = speed_m_s if speed_m_s >= self.control.min_speed_for_yaw_m_s else v_des_m_s
+        v = max(v, 0.1)
+        swa = self.vehicle.steering_ratio * math.atan(self.vehicle.wheelbase_m * yaw_rate_des_rad_s / v)
+        swa += self.control.yaw_rate_feedback_gain * (yaw_rate_des_rad_s - yaw_rate_rad_s)
+        return clamp(swa, self.vehicle.max_swa_rad)
+
+
+class SpeedController:
+    """PI on speed error, anti-windup by clamping; positive output is throttle, negative brake."""
+
+    def __init__(self, params: ControlParams) -> None:
+        self.params = params
+        self.integral_m = 0.0
+
+    def reset(self) -> None:
+        self.integral_m = 0.0
+
+    def step(self, v_des_m_s: float, speed_m_s: float, period_s: float) -> tuple[float, float]:
+        err = v_des_m_s - speed_m_s
+        self.integral_m = clamp(self.integral_m + err * period_s, 0.6 / max(self.params.speed_ki, 1e-9))
+        u = self.params.speed_kp * err + self.params.speed_ki * self.integral_m
+        if u >= 0.0:
+            return min(u, 1.0), 0.0
+        return 0.0, min(-u, 1.0)
+
+
+def clamp(value: float, limit: float) -> float:
+    return max(-limit, min(limit, value))

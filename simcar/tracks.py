@@ -1,0 +1,375 @@
+"""Test tracks: centreline, arc length, heading, curvature, speed profile.
+
+A track is a TOML file (the built-ins live in ``tracks/``) or a plain CSV of
+centreline waypoints with the header ``x,y,z,speed`` (metres, m/s; ``z``
+optional). TOML tracks are built from segments:
+
+```toml
+[track]
+name = "rfs_uturn"
+road_width_m = 7.4        # paved width, centred on the path
+speed_kmh = 30.0          # default target speed of every segment
+start_heading_deg = 0.0
+max_lateral_accel_m_s2 = 2.5   # the speed profile slows for curvature
+
+[[segment]]
+kind = "straight"          # straight: length_m, optional grade (rise/run), speed_kmh
+length_m = 120.0
+[[segment]]
+kind = "arc"               # arc: radius_m, angle_deg (+ turns left), optional speed_kmh
+radius_m = 12.0
+angle_deg = 180.0
+[[segment]]
+kind = "dlc"               # the double lane change of Falcone et al. (2007), x from 0 to length_m
+length_m = 200.0
+[[cones]]                   # optional rows of cones, offset to the left of the path
+from_s_m = 0.0
+to_s_m = 100.0
+every_m = 5.0
+offsets_m = [-1.6, 1.6]
+```
+
+Everything is resampled to an even spacing of ``SPACING_M`` along the path.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from simcar.errors import SimcarError
+
+SPACING_M = 0.25
+BUILTIN_DIR = Path(__file__).resolve().parent.parent / "tracks"
+_PACKAGED_DIR = Path(__file__).resolve().parent / "data" / "tracks"
+
+
+def dlc_lateral_m(x_m: np.ndarray | float) -> np.ndarray:
+    """The double-lane-change reference y(x) of Falcone et al. 2007 (DESIGN.md)."""
+    x = np.asarray(x_m, dtype=float)
+    z1 = 2.4 / 25.0 * (x - 27.19) - 1.2
+    z2 = 2.4 / 21.95 * (x - 56.46) - 1.2
+    return 4.05 / 2.0 * (1 + np.tanh(z1)) - 5.7 / 2.0 * (1 + np.tanh(z2))
+
+
+@dataclass(frozen=True)
+class Track:
+    """A centreline sampled every SPACING_M metres, with its speed profile."""
+
+    name: str
+    xyz: np.ndarray            # (N, 3) m
+    speed_m_s: np.ndarray      # (N,) target speed
+    road_width_m: float = 7.4
+    cones_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    source: str = ""
+    fingerprint: str = ""
+
+    def __post_init__(self) -> None:
+        d = np.diff(self.xyz[:, :2], axis=0)
+        seg = np.hypot(d[:, 0], d[:, 1])
+        object.__setattr__(self, "s_m", np.concatenate([[0.0], np.cumsum(seg)]))
+        heading = np.arctan2(d[:, 1], d[:, 0])
+        heading = np.concatenate([heading, heading[-1:]])
+        object.__setattr__(self, "heading_rad", np.unwrap(heading))
+        dh = np.gradient(self.heading_rad, self.s_m)
+        object.__setattr__(self, "curvature_1_m", dh)
+        grade = np.gradient(self.xyz[:, 2], self.s_m)
+        object.__setattr__(self, "grade", grade)
+
+    s_m: np.ndarray = field(init=False, repr=False)
+    heading_rad: np.ndarray = field(init=False, repr=False)
+    curvature_1_m: np.ndarray = field(init=False, repr=False)
+    grade: np.ndarray = field(init=False, repr=False)
+
+    @property
+    def length_m(self) -> float:
+        return float(self.s_m[-1])
+
+    def index_at(self, s_m: float) -> int:
+        return int(np.clip(np.searchsorted(self.s_m, s_m), 0, len(self.s_m) - 1))
+
+    def point_at(self, s_m: float) -> np.ndarray:
+        """The centreline point (x, y, z) at arc length s (clamped to the track)."""
+        s = float(np.clip(s_m, 0.0, self.length_m))
+        return np.array([np.interp(s, self.s_m, self.xyz[:, k]) for k in range(3)])
+
+    def speed_at(self, s_m: float) -> float:
+        return float(np.interp(s_m, self.s_m, self.speed_m_s))
+
+    def heading_at(self, s_m: float) -> float:
+        return float(np.interp(s_m, self.s_m, self.heading_rad))
+
+    def project(self, x_m: float, y_m: float, s_hint_m: float | None = None,
+                window_m: float = 30.0) -> tuple[float, float, float]:
+        """Nearest point on the path: (s, signed lateral error, path heading).
+
+        The lateral error is positive when (x, y) lies left of the path. With
+        `s_hint_m` only a window around it is searched (fast, and never jumps to
+        another leg of a U-turn).
+        """
+        if s_hint_m is None:
+            lo, hi = 0, len(self.s_m)
+        else:
+            lo = max(0, self.index_at(s_hint_m - window_m))
+            hi = min(len(self.s_m), self.index_at(s_hint_m + window_m) + 1)
+        xs, ys = self.xyz[lo:hi, 0], self.xyz[lo:hi, 1]
+        i = lo + int(np.argmin((xs - x_m) ** 2 + (ys - y_m) ** 2))
+        # refine on the segment before or after the nearest sample
+        best = None
+        for a in (i - 1, i):
+            if a < 0 or a + 1 >= len(self.s_m):
+                continue
+            p0, p1 = self.xyz[a, :2], self.xyz[a + 1, :2]
+            d = p1 - p0
+            seg2 = float(d @ d)
+            u = float(np.clip(((x_m - p0[0]) * d[0] + (y_m - p0[1]) * d[1]) / seg2, 0.0, 1.0))
+            q = p0 + u * d
+            dist2 = (x_m - q[0]) ** 2 + (y_m - q[1]) ** 2
+            if best is None or dist2 < best[0]:
+                cross = d[0] * (y_m - p0[1]) - d[1] * (x_m - p0[0])
+                best = (dist2, self.s_m[a] + u * math.sqrt(seg2), math.copysign(math.sqrt(dist2), cross),
+                        math.atan2(d[1], d[0]))
+        assert best is not None
+        return best[1], best[2], best[3]
+
+
+def _fingerprint(xyz: np.ndarray, speed: np.ndarray, width: float) -> str:
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(np.round(xyz, 6)).tobytes())
+    h.update(np.ascontiguousarray(np.round(speed, 6)).tobytes())
+    h.update(repr(round(width, 6)).encode())
+    return h.hexdigest()[:16]
+
+
+def _resample(points: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    d = np.diff(points[:, :2], axis=0)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
+    n = max(2, int(round(s[-1] / SPACING_M)) + 1)
+    s_new = np.linspace(0.0, s[-1], n)
+    xyz = np.column_stack([np.interp(s_new, s, points[:, k]) for k in range(3)])
+    return xyz, np.interp(s_new, s, speed)
+
+
+def _limit_speed_for_curvature(track_xyz: np.ndarray, speed: np.ndarray, max_lat_accel: float) -> np.ndarray:
+    tmp = Track("tmp", track_xyz, speed)
+    kappa = np.abs(tmp.curvature_1_m)
+    # smooth curvature over ~5 m so the limit is not spiky at segment joints
+    k = max(1, int(5.0 / SPACING_M))
+    kappa = np.convolve(kappa, np.ones(k) / k, mode="same")
+    v_max = np.sqrt(max_lat_accel / np.maximum(kappa, 1e-6))
+    v = np.minimum(speed, v_max)
+    # braking / acceleration limits of ~1.5 m/s^2 along the path (forward and backward passes)
+    a = 1.5
+    for i in range(1, len(v)):
+        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2 * a * SPACING_M))
+    for i in range(len(v) - 2, -1, -1):
+        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2 * a * SPACING_M))
+    return v
+
+
+def _segments_to_points(segments: list[dict], start_heading: float, default_speed: float,
+                        where: str) -> tuple[np.ndarray, np.ndarray]:
+    x, y, z, h = 0.0, 0.0, 0.0, start_heading
+    pts = [(x, y, z)]
+    speeds = [default_speed]
+    for i, seg in enumerate(segments):
+        kind = seg.get("kind")
+        v = float(seg.get("speed_kmh", default_speed * 3.6)) / 3.6
+        grade = float(seg.get("grade", 0.0))
+        if kind == "straight":
+            length = _positive(seg, "length_m", where, i)
+            n = max(1, int(math.ceil(length / SPACING_M)))
+            for k in range(1, n + 1):
+                u = length * k / n
+                pts.append((x + u * math.cos(h), y + u * math.sin(h), z + grade * u))
+                speeds.append(v)
+            x, y, z = pts[-1]
+        elif kind == "arc":
+            radius = _positive(seg, "radius_m", where, i)
+            angle = math.radians(float(seg.get("angle_deg", 0.0)))
+            if angle == 0:
+                raise SimcarError(f"{where}: segment {i + 1} (arc) needs a non-zero angle_deg")
+            length = radius * abs(angle)
+            n = max(2, int(math.ceil(length / SPACING_M)))
+            sign = math.copysign(1.0, angle)
+            cx, cy = x - sign * radius * math.sin(h), y + sign * radius * math.cos(h)
+            for k in range(1, n + 1):
+                hk = h + angle * k / n
+                pts.append((cx + sign * radius * math.sin(hk), cy - sign * radius * math.cos(hk),
+                            z + grade * length * k / n))
+                speeds.append(v)
+            x, y, z = pts[-1]
+            h += angle
+        elif kind == "dlc":
+            length = _positive(seg, "length_m", where, i)
+            # the formula's own offset at x = 0 (1.6 mm) is kept, so the path is y(x) exactly
+            xs = np.arange(SPACING_M, length + 1e-9, SPACING_M)
+            ys = dlc_lateral_m(xs)
+            c, s_ = math.cos(h), math.sin(h)
+            y0 = float(dlc_lateral_m(0.0))
+            pts[-1] = (x - s_ * y0, y + c * y0, z)
+            for xi, yi in zip(xs, ys):
+                pts.append((x + c * xi - s_ * yi, y + s_ * xi + c * yi, z))
+                speeds.append(v)
+            x, y, z = pts[-1]
+            end = np.array(pts[-1]) - np.array(pts[-2])
+            h = math.atan2(end[1], end[0])
+        else:
+            raise SimcarError(f"{where}: segment {i + 1} has unknown kind {kind!r}; use straight, arc or dlc")
+    pts_arr = np.array(pts, dtype=float)
+    # smooth the height profile over ~12 m so grade changes are vertical curves, not kinks
+    if np.ptp(pts_arr[:, 2]) > 0:
+        k = int(12.0 / SPACING_M)
+        zpad = np.concatenate([np.full(k, pts_arr[0, 2]), pts_arr[:, 2], np.full(k, pts_arr[-1, 2])])
+        pts_arr[:, 2] = np.convolve(zpad, np.ones(k) / k, mode="same")[k:-k]
+    return pts_arr, np.array(speeds)
+
+
+def _positive(seg: dict, key: str, where: str, i: int) -> float:
+    value = seg.get(key)
+    if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise SimcarError(f"{where}: segment {i + 1} needs a positive number {key}, got {value!r}")
+    return float(value)
+
+
+def _check_points(points: np.ndarray, speed: np.ndarray, where: str) -> None:
+    if len(points) < 3:
+        raise SimcarError(f"{where}: a track needs at least 3 centreline points, got {len(points)}")
+    if not np.all(np.isfinite(points)) or not np.all(np.isfinite(speed)):
+        raise SimcarError(f"{where}: centreline or speed holds NaN/inf; every value must be a finite number")
+    step = np.hypot(*np.diff(points[:, :2], axis=0).T)
+    if np.any(step < 1e-6):
+        k = int(np.argmax(step < 1e-6)) + 1
+        raise SimcarError(f"{where}: points {k} and {k + 1} are the same; remove duplicate waypoints")
+    if np.any(speed < 0) or np.max(speed) <= 0:
+        raise SimcarError(f"{where}: the speed profile must be positive (m/s); a zero profile never moves the car")
+    if _self_crossing(points[:, :2]):
+        raise SimcarError(f"{where}: the centreline crosses itself; a track must be a simple path")
+
+
+def _self_crossing(xy: np.ndarray) -> bool:
+    """True when two non-adjacent segments of the polyline intersect."""
+    a, b = xy[:-1], xy[1:]
+    n = len(a)
+    if n < 3:
+        return False
+    # coarse grid cells keep this near-linear for long tracks
+    lo = np.minimum(a, b)
+    hi = np.maximum(a, b)
+    order = np.argsort(lo[:, 0])
+    for idx in range(n):
+        i = order[idx]
+        for jdx in range(idx + 1, n):
+            j = order[jdx]
+            if lo[j, 0] > hi[i, 0]:
+                break
+            if abs(int(i) - int(j)) <= 1 or lo[j, 1] > hi[i, 1] or hi[j, 1] < lo[i, 1]:
+                continue
+            if _segments_intersect(a[i], b[i], a[j], b[j]):
+                return True
+    return False
+
+
+def _segments_intersect(p1, p2, p3, p4) -> bool:
+    def orient(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    d1, d2 = orient(p3, p4, p1), orient(p3, p4, p2)
+    d3, d4 = orient(p1, p2, p3), orient(p1, p2, p4)
+    return (d1 * d2 < 0) and (d3 * d4 < 0)
+
+
+def _cones(rows: list[dict], track: Track, where: str) -> np.ndarray:
+    cones = []
+    for row in rows:
+        s0 = float(row.get("from_s_m", 0.0))
+        s1 = float(row.get("to_s_m", track.length_m))
+        every = float(row.get("every_m", 5.0))
+        if every <= 0:
+            raise SimcarError(f"{where}: cones every_m must be > 0")
+        for s in np.arange(s0, min(s1, track.length_m) + 1e-9, every):
+            p = track.point_at(s)
+            h = track.heading_at(s)
+            for off in row.get("offsets_m", [-1.6, 1.6]):
+                cones.append((p[0] - math.sin(h) * off, p[1] + math.cos(h) * off))
+    return np.array(cones, dtype=float).reshape(-1, 2)
+
+
+def _load_toml(path: Path) -> Track:
+    where = f"track file {path}"
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SimcarError(f"{where} is not valid TOML ({exc}); fix the syntax") from None
+    meta = data.get("track", {})
+    segments = data.get("segment", [])
+    if not segments:
+        raise SimcarError(f"{where} has no [[segment]] tables; add at least one")
+    speed_kmh = meta.get("speed_kmh", 30.0)
+    if not isinstance(speed_kmh, (int, float)) or speed_kmh <= 0:
+        raise SimcarError(f"{where}: [track] speed_kmh must be a positive number, got {speed_kmh!r}")
+    pts, speed = _segments_to_points(segments, math.radians(float(meta.get("start_heading_deg", 0.0))),
+                                     float(speed_kmh) / 3.6, where)
+    _check_points(pts, speed, where)
+    xyz, v = _resample(pts, speed)
+    v = _limit_speed_for_curvature(xyz, v, float(meta.get("max_lateral_accel_m_s2", 2.5)))
+    width = float(meta.get("road_width_m", 7.4))
+    if width <= 2.0:
+        raise SimcarError(f"{where}: road_width_m must be more than 2 m, got {width}")
+    track = Track(str(meta.get("name", path.stem)), xyz, v, width, source=str(path),
+                  fingerprint=_fingerprint(xyz, v, width))
+    cones = _cones(data.get("cones", []), track, where)
+    object.__setattr__(track, "cones_xy", cones)
+    return track
+
+
+def _load_csv(path: Path) -> Track:
+    where = f"track file {path}"
+    try:
+        with path.open(newline="") as fh:
+            reader = csv.DictReader(fh)
+            header = [h.strip() for h in (reader.fieldnames or [])]
+            if not {"x", "y", "speed"} <= set(header):
+                raise SimcarError(f"{where} needs a header x,y,z,speed (z optional), got {','.join(header) or 'none'}")
+            rows = [{k.strip(): v for k, v in r.items() if k} for r in reader]
+    except UnicodeDecodeError:
+        raise SimcarError(f"{where} is not a text CSV file") from None
+    try:
+        pts = np.array([[float(r["x"]), float(r["y"]), float(r.get("z") or 0.0)] for r in rows], dtype=float)
+        speed = np.array([float(r["speed"]) for r in rows], dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise SimcarError(f"{where} has a value that is not a number ({exc}); every cell must be numeric") from None
+    pts = pts.reshape(-1, 3)
+    _check_points(pts, speed, where)
+    xyz, v = _resample(pts, speed)
+    return Track(path.stem, xyz, v, 7.4, source=str(path), fingerprint=_fingerprint(xyz, v, 7.4))
+
+
+def builtin_names() -> list[str]:
+    folder = BUILTIN_DIR if BUILTIN_DIR.is_dir() else _PACKAGED_DIR
+    return sorted(p.stem for p in folder.glob("*.toml"))
+
+
+def load_track(name_or_path: str | Path) -> Track:
+    """A built-in track by name (`dlc`, `rfs_uturn`, ...) or a .toml/.csv file."""
+    text = str(name_or_path)
+    path = Path(text)
+    if not path.suffix:
+        for folder in (BUILTIN_DIR, _PACKAGED_DIR):
+            candidate = folder / f"{text}.toml"
+            if candidate.is_file():
+                return _load_toml(candidate)
+        raise SimcarError(f"unknown track {text!r}; built-in tracks: {', '.join(builtin_names())}, "
+                          "or pass a .toml or .csv file")
+    if not path.is_file():
+        raise SimcarError(f"track file {path} does not exist; pass a built-in name ({', '.join(builtin_names())}) "
+                          "or an existing file")
+    if path.suffix.lower() == ".csv":
+        return _load_csv(path)
+    if path.suffix.lower() == ".toml":
+        return _load_toml(path)
+    raise SimcarError(f"track file {path} must end in .toml or .csv")
