@@ -1,7 +1,8 @@
 """The control stack at 20 Hz, pure NumPy/Python.
 
-- Planning layer: a pure-pursuit preview tracker turns the reference path into
-  commanded speed and yaw rate (v_d, w_d), as the paper's upper layer does.
+- Planning layer: a preview tracker (path curvature feedforward plus pure
+  pursuit's feedback on lateral and heading error) turns the reference path
+  into commanded speed and yaw rate (v_d, w_d), as the paper's upper layer does.
 - Drive-by-wire layer (Dataspeed YawControl): nominal steering-wheel angle
   `swa = ratio * atan(L * w_d / v)`, `v` the measured speed, or the commanded
   one while the measured is below 0.5 m/s; optional yaw-rate feedback; clamp.
@@ -25,8 +26,15 @@ class PlanCommand:
     curvature_1_m: float
 
 
-class PurePursuitPlanner:
-    """Preview tracker: aim the rear axle at the path point one lookahead ahead."""
+class PreviewTracker:
+    """Planning layer: curvature feedforward from the path plus feedback on the errors.
+
+    `kappa = kappa_path(s + v * curvature_preview_s) - 2 e_y / Ld^2 - 2 e_psi / Ld`, with
+    `Ld = max(lookahead_min_m, lookahead_time_s * v)`. The feedback is pure pursuit's
+    linearisation (damping 0.71 on a kinematic car); the feedforward removes pure
+    pursuit's corner cutting, so on an ideal actuator the car follows curves without
+    a standing error. w_d = v_d * kappa.
+    """
 
     def __init__(self, track: Track, params: ControlParams, speed_override_m_s: float | None = None,
                  speed_scale: float = 1.0) -> None:
@@ -43,19 +51,13 @@ class PurePursuitPlanner:
             return self.speed_override_m_s
         return self.speed_scale * self.track.speed_at(s_m + self.params.speed_preview_s * max(speed_m_s, 1.0))
 
-    def plan(self, x_m: float, y_m: float, yaw_rad: float, s_m: float, speed_m_s: float) -> PlanCommand:
-        """Commanded (v_d, w_d) for a rear axle at (x, y, yaw), projected at arc length s."""
+    def plan(self, s_m: float, lateral_error_m: float, heading_error_rad: float, speed_m_s: float) -> PlanCommand:
+        """Commanded (v_d, w_d) for the rear axle at arc length s with the given path errors."""
         v_des = self.target_speed_m_s(s_m, speed_m_s)
         ld = self.lookahead_m(speed_m_s)
-        tx, ty, _ = self.track.point_at(s_m + ld)
-        if s_m + ld > self.track.length_m:   # extend the path straight beyond its end
-            h = self.track.heading_rad[-1]
-            extra = s_m + ld - self.track.length_m
-            tx, ty = tx + extra * math.cos(h), ty + extra * math.sin(h)
-        dx, dy = tx - x_m, ty - y_m
-        alpha = math.atan2(dy, dx) - yaw_rad
-        dist = math.hypot(dx, dy)
-        curvature = 2.0 * math.sin(alpha) / max(dist, 1e-3)
+        s_ff = s_m + self.params.curvature_preview_s * max(speed_m_s, 0.0)
+        kappa_path = float(self.track.curvature_1_m[self.track.index_at(s_ff)]) if s_ff < self.track.length_m else 0.0
+        curvature = kappa_path - 2.0 * lateral_error_m / (ld * ld) - 2.0 * math.sin(heading_error_rad) / ld
         return PlanCommand(v_des, v_des * curvature, curvature)
 
 

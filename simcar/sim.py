@@ -18,7 +18,7 @@ import pybullet as p
 from simcar import __version__
 from simcar.actuator import SteeringActuator
 from simcar.config import SimConfig
-from simcar.control import DbwSteering, PurePursuitPlanner, SpeedController, clamp
+from simcar.control import DbwSteering, PreviewTracker, SpeedController, clamp
 from simcar.logs import EXTRA_COLUMNS, REQUIRED_COLUMNS
 from simcar.metrics import tracking_metrics
 from simcar.tracks import Track
@@ -79,7 +79,7 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
         car = Vehicle(client, cfg.vehicle, track.xyz[0], float(track.heading_rad[0]), start_pitch, v0)
         actuator = SteeringActuator(cfg.actuator, period, rng)
         actuator.reset(0.0)
-        planner = PurePursuitPlanner(track, cfg.control, speed_override_m_s, speed_scale)
+        planner = PreviewTracker(track, cfg.control, speed_override_m_s, speed_scale)
         dbw = DbwSteering(cfg.vehicle, cfg.control)
         speed_pi = SpeedController(cfg.control)
         if compensator is not None:
@@ -130,7 +130,7 @@ def _loop(track, cfg, car, actuator, planner, dbw, speed_pi, compensator, client
         s_hint = s
         heading_err = (state.yaw_rad - path_heading + math.pi) % (2 * math.pi) - math.pi
         speed = math.hypot(vx, vy)
-        plan = planner.plan(x, y, state.yaw_rad, s, vx)
+        plan = planner.plan(s, lat_err, heading_err, vx)
         nominal = dbw.nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s, vx, wz)
         delta_meas = swa_meas / cfg.vehicle.steering_ratio
         torque = steering_wheel_torque_nm(cfg.vehicle, delta_meas, vx, vy, wz,

@@ -16,7 +16,8 @@ max_lateral_accel_m_s2 = 2.5   # the speed profile slows for curvature
 kind = "straight"          # straight: length_m, optional grade (rise/run), speed_kmh
 length_m = 120.0
 [[segment]]
-kind = "arc"               # arc: radius_m, angle_deg (+ turns left), optional speed_kmh
+kind = "arc"               # arc: radius_m, angle_deg (+ turns left), optional speed_kmh, grade,
+                           # transition_m (length of the clothoid easing in and out at each end)
 radius_m = 12.0
 angle_deg = 180.0
 [[segment]]
@@ -194,17 +195,25 @@ def _segments_to_points(segments: list[dict], start_heading: float, default_spee
             angle = math.radians(float(seg.get("angle_deg", 0.0)))
             if angle == 0:
                 raise SimcarError(f"{where}: segment {i + 1} (arc) needs a non-zero angle_deg")
-            length = radius * abs(angle)
+            transition = float(seg.get("transition_m", 0.0))
+            kappa_max = math.copysign(1.0 / radius, angle)
+            constant = abs(angle) * radius - transition
+            if transition < 0 or constant < 0:
+                raise SimcarError(f"{where}: segment {i + 1} (arc) transition_m must be between 0 and "
+                                  f"{abs(angle) * radius:.1f} m (the arc's length)")
+            # curvature ramps linearly over a clothoid of transition_m at each end, constant in
+            # between; the ramps add transition_m to the length and keep the turn angle
+            length = constant + 2 * transition
             n = max(2, int(math.ceil(length / SPACING_M)))
-            sign = math.copysign(1.0, angle)
-            cx, cy = x - sign * radius * math.sin(h), y + sign * radius * math.cos(h)
+            ds = length / n
             for k in range(1, n + 1):
-                hk = h + angle * k / n
-                pts.append((cx + sign * radius * math.sin(hk), cy - sign * radius * math.cos(hk),
-                            z + grade * length * k / n))
+                u = (k - 0.5) * ds
+                ramp = min(1.0, u / transition, (length - u) / transition) if transition > 0 else 1.0
+                h += kappa_max * ramp * ds
+                x, y = x + ds * math.cos(h), y + ds * math.sin(h)
+                z += grade * ds
+                pts.append((x, y, z))
                 speeds.append(v)
-            x, y, z = pts[-1]
-            h += angle
         elif kind == "dlc":
             length = _positive(seg, "length_m", where, i)
             # the formula's own offset at x = 0 (1.6 mm) is kept, so the path is y(x) exactly
