@@ -1,0 +1,199 @@
+"""Tapped-delay datasets for predicting the future steering error.
+
+The error is `e = steering_wheel_angle_cmd_nominal - steering_wheel_angle`
+(rad at the steering wheel). A sample at row k of a log holds the feature rows
+k-m+1 .. k (m taps, oldest first), for NARX the errors at rows k-q+1 .. k, and
+the target e[k+h] (h = horizon in ticks). Everything at rows <= k is known
+online at tick k.
+
+Each log is cut by time into contiguous train / validation / test blocks
+(70 / 15 / 15 %); a sample belongs to a block only when every row it touches
+(k-m+1 .. k+h) lies inside it, so no row is shared between blocks.
+Standardisation is fitted on the training block alone.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from simcar.errors import SimcarError
+from simcar.logs import EXTRA_COLUMNS, REQUIRED_COLUMNS, Log
+
+NOMINAL = "steering_wheel_angle_cmd_nominal"
+MEASURED = "steering_wheel_angle"
+ERROR_COLUMNS: tuple[str, ...] = (NOMINAL, MEASURED)
+"""The columns the error e is formed from."""
+
+FEATURE_PRESETS: dict[str, tuple[str, ...]] = {
+    "paper": ("steering_wheel_angle", "steering_wheel_torque", "vx"),
+    "default": ("steering_wheel_angle_cmd_nominal", "vx", "yaw_rate_des"),
+}
+"""`paper`: the PCA selection of section II.A. `default`: the nominal command's history,
+which the compensation does not feed back into (DESIGN.md, closed-loop pitfall)."""
+
+FEATURE_COLUMNS: tuple[str, ...] = tuple(c for c in REQUIRED_COLUMNS + EXTRA_COLUMNS if c != "t")
+"""Every log column that may be a feature."""
+
+SPLIT_FRACTIONS: tuple[float, float, float] = (0.70, 0.15, 0.15)
+BLOCKS: tuple[str, ...] = ("train", "val", "test")
+
+CURVE_THRESHOLD_RAD = 0.2
+"""|steering-wheel angle| above this is a curve (paper, Fig 6)."""
+
+
+def resolve_features(names: list[str] | tuple[str, ...] | None) -> tuple[str, ...]:
+    """Feature columns from names and/or preset names; `None` gives the `default` preset."""
+    if not names:
+        return FEATURE_PRESETS["default"]
+    out: list[str] = []
+    for name in names:
+        if name in FEATURE_PRESETS:
+            out.extend(FEATURE_PRESETS[name])
+        elif name in FEATURE_COLUMNS:
+            out.append(name)
+        else:
+            raise SimcarError(f"unknown feature {name!r}; use log columns such as vx or "
+                              f"steering_wheel_torque, or a preset ({', '.join(FEATURE_PRESETS)})")
+    return tuple(dict.fromkeys(out))
+
+
+def steering_error(log: Log) -> np.ndarray:
+    """e = nominal command - measured steering-wheel angle, per row (rad)."""
+    return log.columns[NOMINAL] - log.columns[MEASURED]
+
+
+def horizon_ticks(horizon_s: float, period_s: float) -> int:
+    """The horizon as a whole, positive number of ticks; anything else is an error."""
+    ticks = horizon_s / period_s
+    if not np.isfinite(ticks) or abs(ticks - round(ticks)) > 1e-6 or round(ticks) < 1:
+        raise SimcarError(f"--horizon {horizon_s} s is not a whole positive number of {period_s} s ticks; "
+                          f"use a multiple such as {4 * period_s:g}")
+    return int(round(ticks))
+
+
+def block_bounds(n_rows: int) -> dict[str, tuple[int, int]]:
+    """Row ranges [start, stop) of the train, validation and test blocks of a run."""
+    a = int(round(SPLIT_FRACTIONS[0] * n_rows))
+    b = int(round((SPLIT_FRACTIONS[0] + SPLIT_FRACTIONS[1]) * n_rows))
+    return {"train": (0, a), "val": (a, b), "test": (b, n_rows)}
+
+
+def sample_rows(start: int, stop: int, span: int, horizon: int) -> np.ndarray:
+    """Current rows k of the samples that fit inside [start, stop) with `span` past rows and the target."""
+    first, last = start + span - 1, stop - 1 - horizon
+    return np.arange(first, last + 1) if last >= first else np.zeros(0, dtype=np.int64)
+
+
+def min_rows(taps: int, horizon: int) -> int:
+    """Shortest log that leaves at least 2 samples in every block."""
+    return int(np.ceil((taps + horizon + 1) / SPLIT_FRACTIONS[2]))
+
+
+@dataclass
+class Windows:
+    """Samples of one block: raw feature windows, past errors, targets and where they came from."""
+
+    x: np.ndarray          # (S, taps, F) features, rows k-taps+1 .. k
+    e_past: np.ndarray     # (S, error_taps) errors, rows k-q+1 .. k (width 0 unless NARX)
+    y: np.ndarray          # (S,) target e[k + horizon], rad
+    curve: np.ndarray      # (S,) bool, |nominal command| at the target row > CURVE_THRESHOLD_RAD
+    log_index: np.ndarray  # (S,) which log
+    row: np.ndarray        # (S,) current row k
+
+    def __len__(self) -> int:
+        return len(self.y)
+
+    def subset(self, index: np.ndarray) -> "Windows":
+        return Windows(self.x[index], self.e_past[index], self.y[index], self.curve[index],
+                       self.log_index[index], self.row[index])
+
+    @staticmethod
+    def concat(parts: list["Windows"]) -> "Windows":
+        return Windows(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                         ("x", "e_past", "y", "curve", "log_index", "row")))
+
+
+def log_windows(log: Log, features: tuple[str, ...], taps: int, error_taps: int, horizon: int,
+                start: int, stop: int, log_index: int = 0) -> Windows:
+    """All samples of `log` whose rows lie in [start, stop)."""
+    span = max(taps, error_taps, 1)
+    rows = sample_rows(start, stop, span, horizon)
+    data = np.stack([log.columns[f] for f in features], axis=1)
+    err = steering_error(log)
+    x = np.stack([data[rows - taps + 1 + j] for j in range(taps)], axis=1) if len(rows) else \
+        np.zeros((0, taps, len(features)))
+    e_past = np.stack([err[rows - error_taps + 1 + j] for j in range(error_taps)], axis=1) \
+        if error_taps and len(rows) else np.zeros((len(rows), error_taps))
+    curve = np.abs(log.columns[NOMINAL][rows + horizon]) > CURVE_THRESHOLD_RAD
+    return Windows(x, e_past, err[rows + horizon], curve, np.full(len(rows), log_index), rows)
+
+
+def split_windows(logs: list[Log], features: tuple[str, ...], taps: int, error_taps: int,
+                  horizon: int) -> dict[str, Windows]:
+    """Train / val / test samples over all logs, each log split into contiguous blocks."""
+    need = min_rows(max(taps, error_taps), horizon)
+    parts: dict[str, list[Windows]] = {b: [] for b in BLOCKS}
+    for i, log in enumerate(logs):
+        if len(log) < need:
+            raise SimcarError(f"log {log.path} has {len(log)} rows; taps + horizon need at least {need} "
+                              "to fill train/val/test blocks; use longer runs or fewer --taps")
+        for block, (start, stop) in block_bounds(len(log)).items():
+            parts[block].append(log_windows(log, features, taps, error_taps, horizon, start, stop, i))
+    return {b: Windows.concat(p) for b, p in parts.items()}
+
+
+def whole_windows(logs: list[Log], features: tuple[str, ...], taps: int, error_taps: int,
+                  horizon: int) -> Windows:
+    """Every sample of every log (for logs a model never saw)."""
+    return Windows.concat([log_windows(log, features, taps, error_taps, horizon, 0, len(log), i)
+                           for i, log in enumerate(logs)])
+
+
+def prefix_per_log(windows: Windows, n_samples: int) -> Windows:
+    """About `n_samples` samples: a contiguous prefix of each log's samples, sized by its share."""
+    if n_samples >= len(windows):
+        return windows
+    keep = np.zeros(len(windows), dtype=bool)
+    logs, counts = np.unique(windows.log_index, return_counts=True)
+    quotas = np.floor(counts * n_samples / len(windows)).astype(int)
+    quotas[np.argsort(-(counts * n_samples / len(windows) - quotas))[: n_samples - quotas.sum()]] += 1
+    for log, quota in zip(logs, quotas):
+        keep[np.flatnonzero(windows.log_index == log)[:quota]] = True
+    return windows.subset(np.flatnonzero(keep))
+
+
+@dataclass(frozen=True)
+class Normalisation:
+    """Per-feature and target mean/std, fitted on training samples only."""
+
+    feature_mean: np.ndarray
+    feature_std: np.ndarray
+    target_mean: float
+    target_std: float
+
+    @staticmethod
+    def fit(train: Windows) -> "Normalisation":
+        if len(train) < 2:
+            raise SimcarError(f"only {len(train)} training sample(s); use longer logs or fewer --taps")
+        current = train.x[:, -1, :]
+        std = current.std(axis=0)
+        t_std = float(train.y.std())
+        return Normalisation(current.mean(axis=0), np.where(std > 1e-12, std, 1.0),
+                             float(train.y.mean()), t_std if t_std > 1e-12 else 1.0)
+
+    def inputs(self, w: Windows) -> tuple[np.ndarray, np.ndarray]:
+        """Standardised (x (S, taps, F), e_past (S, q)); past errors use the target's scale."""
+        return (w.x - self.feature_mean) / self.feature_std, (w.e_past - self.target_mean) / self.target_std
+
+    def target(self, y: np.ndarray) -> np.ndarray:
+        return (y - self.target_mean) / self.target_std
+
+    def to_dict(self) -> dict:
+        return {"feature_mean": self.feature_mean.tolist(), "feature_std": self.feature_std.tolist(),
+                "target_mean": self.target_mean, "target_std": self.target_std}
+
+    @staticmethod
+    def from_dict(d: dict) -> "Normalisation":
+        return Normalisation(np.asarray(d["feature_mean"], float), np.asarray(d["feature_std"], float),
+                             float(d["target_mean"]), float(d["target_std"]))

@@ -1,0 +1,230 @@
+"""`simcar evaluate`: score a model on logs, or rebuild the paper's Table II and Figs 8-9.
+
+`simcar evaluate MODEL LOGS...` scores one-step predictions (and NARX free run)
+with CC, CE, RMSE and fit %: a log the model was trained on is scored on its
+held-out test block only, a log it never saw is scored whole.
+
+`simcar evaluate --table2 LOGS...` trains TDNN, NARX, BP and LSTM ensembles on
+the paper's features for the straight and curve cases with 5989 and 425
+training samples (capped by what the logs hold; the count used is reported)
+and scores each on its case's test blocks, with the paper's values beside ours.
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from simcar.errors import SimcarError
+from simcar.logs import Log, atomic_write_text
+from simcar.logset import common_period_s, load_logs, log_fingerprint
+from simcar.nn.artifact import ModelArtifact, check_compatible, load_artifact
+from simcar.nn.data import ERROR_COLUMNS, FEATURE_PRESETS, Windows, log_windows
+from simcar.nn.scoring import free_run_scores, strip_arrays, test_spans, window_scores
+
+TABLE2_CASES: tuple[str, ...] = ("straight", "curve")
+TABLE2_SIZES: tuple[int, ...] = (5989, 425)
+TABLE2_ARCHS: tuple[str, ...] = ("tdnn", "narx", "bp", "lstm")
+TABLE2_EPOCHS: dict[str, int] = {"tdnn": 100, "narx": 100, "bp": 100, "lstm": 6}
+"""Table II trains 16 ensembles; the LSTM gets few epochs to keep the whole table to minutes."""
+PAPER_TABLE2: dict[tuple[str, int, str], tuple[float, float]] = {
+    ("straight", 5989, "tdnn"): (0.895, 0.874), ("straight", 5989, "narx"): (0.924, 0.901),
+    ("straight", 425, "tdnn"): (0.791, 0.836), ("straight", 425, "narx"): (0.889, 0.921),
+    ("curve", 5989, "tdnn"): (0.981, 0.961), ("curve", 5989, "narx"): (0.921, 0.912),
+    ("curve", 425, "tdnn"): (0.872, 0.851), ("curve", 425, "narx"): (0.893, 0.901),
+}
+"""(case, samples, network) -> (CC, CE), paper Table II."""
+
+
+# ------------------------------------------------------------ one model
+def seen_in_training(art: ModelArtifact, logs: list[Log]) -> list[bool]:
+    """Which logs the model was trained on (same data fingerprint)."""
+    cols = art.training.get("fingerprint_columns") or list(("t",) + art.features + ERROR_COLUMNS)
+    known = {entry.get("fingerprint") for entry in art.training.get("logs", [])}
+    return [log_fingerprint(lg, cols) in known for lg in logs]
+
+
+def evaluate_model(art: ModelArtifact, logs: list[Log]) -> dict[str, Any]:
+    """Scores of `art` on `logs`: test blocks of logs it saw, whole logs it did not."""
+    check_compatible(art, common_period_s(logs), set.intersection(*(set(lg.columns) for lg in logs)))
+    seen = seen_in_training(art, logs)
+    spans = test_spans(logs, seen)
+    windows = Windows.concat([log_windows(lg, art.features, art.spec.taps, art.spec.error_taps,
+                                          art.horizon_ticks, a, b, i) for i, (lg, (a, b)) in enumerate(zip(logs, spans))])
+    if len(windows) < 2:
+        raise SimcarError("the logs leave fewer than 2 samples to score; pass longer logs")
+    result = {"one_step": window_scores(art, windows)}
+    if art.spec.arch == "narx":
+        result["free_run"] = free_run_scores(art, logs, spans)
+    result["logs"] = [{"name": lg.path.name if lg.path else "", "seen_in_training": s, "scored_rows": [a, b]}
+                      for lg, s, (a, b) in zip(logs, seen, spans)]
+    return result
+
+
+def model_json(art: ModelArtifact, result: dict[str, Any]) -> dict[str, Any]:
+    """The one JSON object of `simcar evaluate MODEL LOGS --json`."""
+    one = strip_arrays(result["one_step"])
+    out = {**{k: one["all"][k] for k in ("cc", "ce", "rmse", "fit", "n")},
+           "arch": art.spec.arch, "features": list(art.features), "horizon_ticks": art.horizon_ticks,
+           "cases": one, "logs": result["logs"]}
+    if "free_run" in result:
+        out["free_run"] = strip_arrays(result["free_run"])
+    return out
+
+
+def _plot_predictions(panels: list[tuple[str, np.ndarray, np.ndarray]], path: Path, title: str) -> None:
+    """Fig 8: measured and predicted e(t + tau) over the scored samples, one panel per network."""
+    from simcar.plotting import new_figure, save_figure
+    fig = new_figure(10, 2.2 * len(panels) + 0.6)
+    axes = fig.subplots(len(panels), 1, squeeze=False)[:, 0]
+    for ax, (label, y, y_hat) in zip(axes, panels):
+        ax.plot(y, lw=1.0, label="measured")
+        ax.plot(y_hat, lw=1.0, label="predicted")
+        ax.set(ylabel="e(t+tau) (rad)", title=label)
+        ax.legend(loc="upper right", fontsize="small")
+    axes[-1].set_xlabel("test sample (time order)")
+    fig.suptitle(title)
+    save_figure(fig, path)
+
+
+def _plot_scatter(panels: list[tuple[str, np.ndarray, np.ndarray]], path: Path, title: str) -> None:
+    """Fig 9: predicted against measured, one panel per network."""
+    from simcar.plotting import new_figure, save_figure
+    fig = new_figure(3.2 * len(panels), 3.6)
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    for ax, (label, y, y_hat) in zip(axes, panels):
+        lim = float(np.max(np.abs(np.concatenate([y, y_hat])))) if len(y) else 1.0
+        ax.scatter(y, y_hat, s=4, alpha=0.5)
+        ax.plot([-lim, lim], [-lim, lim], color="grey", lw=0.8)
+        ax.set(xlabel="measured (rad)", ylabel="predicted (rad)", title=label, aspect="equal")
+    fig.suptitle(title)
+    save_figure(fig, path)
+
+
+# ------------------------------------------------------------ Table II
+def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | None = None,
+           features: tuple[str, ...] = FEATURE_PRESETS["paper"], out_dir: str | Path | None = None,
+           progress: bool = False) -> dict[str, Any]:
+    """Train and score every Table II cell; with `out_dir`, write table2.md/json and Figs 8-9."""
+    from simcar.analysis import default_horizon_ticks
+    from simcar.nn.train import train_model
+    horizon = default_horizon_ticks(logs)
+    rows, figure = [], {}
+    t_start = time.perf_counter()
+    for case in TABLE2_CASES:
+        for size in TABLE2_SIZES:
+            for arch in TABLE2_ARCHS:
+                t0 = time.perf_counter()
+                art = train_model(logs, arch, features, None, horizon, ensemble, seed,
+                                  epochs or TABLE2_EPOCHS[arch], case=case, max_train_samples=size,
+                                  progress=progress)
+                test = art.metrics["test"][case]
+                paper = PAPER_TABLE2.get((case, size, arch))
+                row = {"case": case, "samples": size, "n_train": art.training["n_train"],
+                       "n_test": test["n"], "network": arch, "cc": test["cc"], "ce": test["ce"],
+                       "rmse": test["rmse"], "fit": test["fit"], "epochs_run": art.training["epochs_run"],
+                       "paper_cc": paper[0] if paper else None, "paper_ce": paper[1] if paper else None,
+                       "seconds": round(time.perf_counter() - t0, 2)}
+                if arch == "narx":
+                    free = art.metrics["test_free_run"][case]
+                    row.update(free_run_cc=free["cc"], free_run_ce=free["ce"])
+                rows.append(row)
+                if case == "curve" and size == TABLE2_SIZES[0]:
+                    figure[arch] = _case_predictions(art, logs, case)
+    result = {"horizon_ticks": horizon, "features": list(features), "ensemble": ensemble, "seed": seed,
+              "rows": rows, "seconds": round(time.perf_counter() - t_start, 1)}
+    if out_dir is not None:
+        out = Path(out_dir)
+        panels = [(f"{a.upper()}  CC {_f(r['cc'])}  CE {_f(r['ce'])}", *figure[a])
+                  for a in TABLE2_ARCHS for r in rows
+                  if r["network"] == a and r["case"] == "curve" and r["samples"] == TABLE2_SIZES[0]]
+        title = f"curve case, {TABLE2_SIZES[0]}-sample setting, test blocks, {ensemble}-member ensembles"
+        _plot_predictions(panels, out / "fig8_predictions.png", "Fig 8: " + title)
+        _plot_scatter(panels, out / "fig9_scatter.png", "Fig 9: " + title)
+        atomic_write_text(out / "table2.md", table2_markdown(result))
+        atomic_write_text(out / "table2.json", json.dumps(result, indent=1))
+    return result
+
+
+def _case_predictions(art: ModelArtifact, logs: list[Log], case: str) -> tuple[np.ndarray, np.ndarray]:
+    from simcar.nn.data import split_windows
+    from simcar.nn.train import select_case
+    test = select_case(split_windows(logs, art.features, art.spec.taps, art.spec.error_taps,
+                                     art.horizon_ticks)["test"], case)
+    scored = window_scores(art, test)
+    return scored["y"], scored["y_hat"]
+
+
+def _f(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
+def table2_markdown(result: dict[str, Any]) -> str:
+    lines = ["# Table II: predicting e(t + tau) on the straight and curve cases", "",
+             f"Features {', '.join(result['features'])} (the paper's); horizon {result['horizon_ticks']} ticks; "
+             f"{result['ensemble']}-member ensembles averaged; contiguous 70/15/15 blocks per run, scored on the "
+             f"test blocks of each case. `samples` is the paper's training-set size, `n_train` what the logs "
+             f"held for it. Total {result['seconds']} s.", "",
+             "| case | samples | n_train | n_test | network | CC | CE | RMSE (rad) | paper CC | paper CE |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in result["rows"]:
+        lines.append(f"| {r['case']} | {r['samples']} | {r['n_train']} | {r['n_test']} | {r['network'].upper()} | "
+                     f"{_f(r['cc'])} | {_f(r['ce'])} | {_f(r['rmse'])} | {_f(r['paper_cc'])} | {_f(r['paper_ce'])} |")
+    free = [r for r in result["rows"] if "free_run_cc" in r]
+    if free:
+        lines += ["", "NARX in free run (its own predictions fed back instead of measured errors):", "",
+                  "| case | samples | CC | CE |", "|---|---|---|---|"]
+        lines += [f"| {r['case']} | {r['samples']} | {_f(r['free_run_cc'])} | {_f(r['free_run_ce'])} |" for r in free]
+    lines += ["", "Figures: fig8_predictions.png (time), fig9_scatter.png (scatter), curve case.", ""]
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------ command line
+def main(args) -> int:
+    if args.ensemble < 1:
+        raise SimcarError(f"--ensemble {args.ensemble} must be at least 1")
+    if args.epochs is not None and args.epochs < 1:
+        raise SimcarError(f"--epochs {args.epochs} must be at least 1")
+    if args.table2:
+        feats = FEATURE_PRESETS["paper"]
+        logs = load_logs(args.items, feats + ERROR_COLUMNS + ("steering_wheel_angle_cmd",))
+        result = table2(logs, args.ensemble, args.seed, args.epochs, feats, args.out, progress=not args.json)
+        if args.json:
+            print(json.dumps(result))
+        else:
+            print(table2_markdown(result))
+            print(f"wrote {Path(args.out) / 'table2.md'}, table2.json, fig8_predictions.png, fig9_scatter.png")
+        return 0
+    if len(args.items) < 2:
+        raise SimcarError("give a model directory and at least one log: simcar evaluate MODEL LOGS...")
+    art = load_artifact(args.items[0])
+    logs = load_logs(args.items[1:], ("t",) + art.features + ERROR_COLUMNS)
+    result = evaluate_model(art, logs)
+    summary = model_json(art, result)
+    out = Path(args.out)
+    one = result["one_step"]
+    panels = [("one step", one["y"], one["y_hat"])]
+    if "free_run" in result:
+        panels.append(("free run", result["free_run"]["y"], result["free_run"]["y_hat"]))
+    title = f"{art.spec.arch.upper()} x{art.ensemble_size}, {args.items[0]}"
+    _plot_predictions(panels, out / "predictions.png", title)
+    _plot_scatter(panels, out / "scatter.png", title)
+    atomic_write_text(out / "evaluate.json", json.dumps(summary, indent=1))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        seen = sum(entry["seen_in_training"] for entry in result["logs"])
+        print(f"{art.spec.arch} x{art.ensemble_size} on {len(logs)} logs ({seen} seen in training: test blocks only)")
+        for name, block in [("one step", summary["cases"])] + ([("free run", summary["free_run"])]
+                                                              if "free_run" in summary else []):
+            for case in ("all", "straight", "curve"):
+                s = block[case]
+                if s["cc"] is not None:
+                    print(f"{name:8s} {case:8s} n={s['n']:5d}  CC {s['cc']:.3f}  CE {s['ce']:.3f}  "
+                          f"RMSE {s['rmse']:.4f} rad  fit {s['fit']:.1f} %")
+        print(f"wrote {out / 'evaluate.json'}, predictions.png, scatter.png")
+    return 0
+

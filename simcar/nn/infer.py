@@ -1,0 +1,208 @@
+"""NumPy inference: batched ensemble forward passes, NARX free run, and the
+`OnlinePredictor` the compensator calls once per control tick. No torch.
+
+`OnlinePredictor` keeps its own ring buffer of raw feature rows (and, for NARX,
+of measured errors), folds the standardisation into the first layer, stacks the
+members' weights (the hidden layers become block-diagonal matrices) and
+preallocates every buffer, so a tick costs a handful of small matmuls.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from simcar.logs import Log
+from simcar.nn.artifact import ModelArtifact, load_artifact
+from simcar.nn.data import MEASURED, NOMINAL, Windows, steering_error
+from simcar.nn.spec import LSTM_HIDDEN
+
+
+def _sigmoid(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Logistic function via tanh (no overflow)."""
+    out = np.multiply(x, 0.5, out=out)
+    np.tanh(out, out=out)
+    out += 1.0
+    out *= 0.5
+    return out
+
+
+def forward_standardised(art: ModelArtifact, x_norm: np.ndarray, e_norm: np.ndarray) -> np.ndarray:
+    """Per-member standardised predictions (E, S) for standardised windows (S, taps, F) and errors (S, q)."""
+    p = art.params
+    if art.spec.arch == "lstm":
+        n_members, batch, taps = p["w_ih"].shape[0], x_norm.shape[0], x_norm.shape[1]
+        x_proj = np.matmul(x_norm.reshape(batch * taps, -1), p["w_ih"]).reshape(n_members, batch, taps, -1)
+        x_proj += p["b"][:, None, None, :]
+        h = np.zeros((n_members, batch, LSTM_HIDDEN))
+        c = np.zeros_like(h)
+        for j in range(taps):
+            gates = x_proj[:, :, j] + np.matmul(h, p["w_hh"])
+            i, f, g, o = np.split(gates, 4, axis=-1)
+            c = _sigmoid(f) * c + _sigmoid(i) * np.tanh(g)
+            h = _sigmoid(o) * np.tanh(c)
+        return (np.matmul(h, p["w_out"]) + p["b_out"][:, None, :])[..., 0]
+    inp = x_norm.reshape(len(x_norm), -1)
+    if e_norm.shape[1]:
+        inp = np.concatenate([inp, e_norm], axis=1)
+    h = np.tanh(np.matmul(inp, p["w1"]) + p["b1"][:, None, :])
+    h = np.tanh(np.matmul(h, p["w2"]) + p["b2"][:, None, :])
+    return (np.matmul(h, p["w3"]) + p["b3"][:, None, :])[..., 0]
+
+
+def predict_members(art: ModelArtifact, windows: Windows) -> np.ndarray:
+    """Each member's prediction of e(t + horizon) in rad, (E, S)."""
+    x_norm, e_norm = art.normalisation.inputs(windows)
+    n = art.normalisation
+    return forward_standardised(art, x_norm, e_norm) * n.target_std + n.target_mean
+
+
+def predict_windows(art: ModelArtifact, windows: Windows) -> np.ndarray:
+    """Ensemble-mean prediction of e(t + horizon) in rad for each sample, (S,) (NARX: one step ahead)."""
+    return predict_members(art, windows).mean(axis=0)
+
+
+def narx_free_run(art: ModelArtifact, log: Log, start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+    """NARX in closed loop over rows [start, stop): past errors are the model's own predictions.
+
+    Each member feeds back its own predictions; errors at rows with no prediction yet (the first
+    span + horizon rows) are the measured ones. Returns (current rows k, ensemble mean of e(k + h)).
+    """
+    spec, h, norm, p = art.spec, art.horizon_ticks, art.normalisation, art.params
+    rows = np.arange(start + spec.span - 1, stop - h)
+    if len(rows) == 0:
+        return rows, np.zeros(0)
+    data = (np.stack([log.columns[f] for f in art.features], axis=1) - norm.feature_mean) / norm.feature_std
+    x_flat = np.stack([data[rows - spec.taps + 1 + j] for j in range(spec.taps)], axis=1).reshape(len(rows), -1)
+    n_x, q = x_flat.shape[1], spec.error_taps
+    x_part = np.matmul(x_flat, p["w1"][:, :n_x]) + p["b1"][:, None, :]      # (E, S, h1)
+    w1e = p["w1"][:, n_x:]
+    fed = np.tile((steering_error(log) - norm.target_mean) / norm.target_std, (art.ensemble_size, 1))
+    out = np.empty(len(rows))
+    for n, k in enumerate(rows):
+        hid = np.tanh(x_part[:, n] + np.einsum("eq,eqh->eh", fed[:, k - q + 1:k + 1], w1e))
+        hid = np.tanh(np.einsum("eh,ehg->eg", hid, p["w2"]) + p["b2"])
+        members = np.einsum("eg,eg->e", hid, p["w3"][:, :, 0]) + p["b3"][:, 0]
+        fed[:, k + h] = members
+        out[n] = members.mean() * norm.target_std + norm.target_mean
+    return rows, out
+
+
+class OnlinePredictor:
+    """Per-tick ensemble-mean prediction of e(t + horizon) (rad) from log-style rows."""
+
+    def __init__(self, art: ModelArtifact) -> None:
+        self.artifact = art
+        self.features: tuple[str, ...] = tuple(art.features)
+        self.horizon_ticks: int = int(art.horizon_ticks)
+        self.sample_period_s: float = float(art.sample_period_s)
+        spec, norm, p = art.spec, art.normalisation, art.params
+        self._arch, self._taps, self._q = spec.arch, spec.taps, spec.error_taps
+        self._span = spec.span
+        n_members, n_feat = art.ensemble_size, spec.n_features
+        self._scale = 1.0 / norm.feature_std
+        self._offset = norm.feature_mean / norm.feature_std
+        self._t_std, self._t_mean = norm.target_std, norm.target_mean
+        # ring buffers written twice, so the last `taps` rows are always one contiguous slice
+        self._xbuf = np.zeros((2 * self._taps, n_feat))
+        self._xwin = [self._xbuf[i + 1:i + 1 + self._taps] for i in range(self._taps)]
+        self._ebuf = np.zeros(2 * max(self._q, 1))
+        self._ewin = [self._ebuf[i + 1:i + 1 + self._q] for i in range(max(self._q, 1))]
+        if self._arch == "lstm":
+            self._w_ih = np.ascontiguousarray(np.moveaxis(p["w_ih"], 0, 1).reshape(n_feat, -1))
+            self._b = p["b"].reshape(-1)
+            self._w_hh, self._w_out = p["w_hh"], p["w_out"][:, :, 0] * (self._t_std / n_members)
+            self._b_out = float(p["b_out"].mean() * self._t_std + self._t_mean)
+            self._xnorm = np.zeros((self._taps, n_feat))
+            self._xproj = np.zeros((self._taps, n_members * 4 * LSTM_HIDDEN))
+            self._h = np.zeros((n_members, 1, LSTM_HIDDEN))
+            self._c = np.zeros((n_members, LSTM_HIDDEN))
+            self._gates = np.zeros((n_members, 1, 4 * LSTM_HIDDEN))
+            self._sig = np.zeros((n_members, 4 * LSTM_HIDDEN))
+        else:
+            h1, h2 = p["w1"].shape[2], p["w2"].shape[2]
+            w1 = np.moveaxis(p["w1"], 0, 1).reshape(p["w1"].shape[1], n_members * h1)   # (D, E*h1)
+            n_x = self._taps * n_feat
+            x_scale = np.tile(self._scale, self._taps)
+            x_offset = np.tile(self._offset, self._taps)
+            self._w1x = np.ascontiguousarray(w1[:n_x] * x_scale[:, None])
+            b1 = p["b1"].reshape(-1) - x_offset @ w1[:n_x]
+            self._w1e = np.ascontiguousarray(w1[n_x:] / self._t_std)
+            b1 = b1 - (self._t_mean / self._t_std) * w1[n_x:].sum(axis=0)
+            self._b1 = b1
+            self._w2 = np.zeros((n_members * h1, n_members * h2))
+            for m in range(n_members):
+                self._w2[m * h1:(m + 1) * h1, m * h2:(m + 1) * h2] = p["w2"][m]
+            self._b2 = p["b2"].reshape(-1).copy()
+            self._w3 = p["w3"].reshape(-1) * (self._t_std / n_members)
+            self._b3 = float(p["b3"].mean() * self._t_std + self._t_mean)
+            self._h1 = np.zeros(n_members * h1)
+            self._h1e = np.zeros(n_members * h1)
+            self._h2 = np.zeros(n_members * h2)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the history: the next `span - 1` steps return NaN."""
+        self._xbuf.fill(0.0)
+        self._ebuf.fill(0.0)
+        self._pos = self._taps - 1
+        self._epos = max(self._q, 1) - 1
+        self._count = 0
+
+    def step(self, row: Mapping[str, float]) -> float:
+        """Push this tick's row; return the predicted e(t + horizon) in rad, NaN until the taps are full."""
+        pos = self._pos + 1
+        if pos == self._taps:
+            pos = 0
+        self._pos = pos
+        values = [row[f] for f in self.features]
+        self._xbuf[pos] = values
+        self._xbuf[pos + self._taps] = values
+        if self._q:
+            epos = self._epos + 1
+            if epos == self._q:
+                epos = 0
+            self._epos = epos
+            err = row[NOMINAL] - row[MEASURED]
+            self._ebuf[epos] = err
+            self._ebuf[epos + self._q] = err
+        self._count += 1
+        if self._count < self._span:
+            return math.nan
+        if self._arch == "lstm":
+            return self._step_lstm(self._xwin[pos])
+        h1 = np.dot(self._xwin[pos].reshape(-1), self._w1x, out=self._h1)
+        if self._q:
+            h1 += np.dot(self._ewin[self._epos], self._w1e, out=self._h1e)
+        h1 += self._b1
+        np.tanh(h1, out=h1)
+        h2 = np.dot(h1, self._w2, out=self._h2)
+        h2 += self._b2
+        np.tanh(h2, out=h2)
+        return float(np.dot(h2, self._w3)) + self._b3
+
+    def _step_lstm(self, window: np.ndarray) -> float:
+        xn = np.multiply(window, self._scale, out=self._xnorm)
+        xn -= self._offset
+        xp = np.dot(xn, self._w_ih, out=self._xproj)
+        xp += self._b
+        n_members = self._h.shape[0]
+        self._h.fill(0.0)
+        self._c.fill(0.0)
+        hid = LSTM_HIDDEN
+        for j in range(self._taps):
+            gates = np.matmul(self._h, self._w_hh, out=self._gates)[:, 0]
+            gates += xp[j].reshape(n_members, 4 * hid)
+            s = _sigmoid(gates, out=self._sig)
+            g = np.tanh(gates[:, 2 * hid:3 * hid])
+            self._c *= s[:, hid:2 * hid]
+            self._c += s[:, :hid] * g
+            self._h[:, 0] = s[:, 3 * hid:] * np.tanh(self._c)
+        return float(np.sum(self._h[:, 0] * self._w_out)) + self._b_out
+
+
+def load_predictor(path: str | Path) -> OnlinePredictor:
+    """Load and validate a model directory as an OnlinePredictor (SimcarError on any problem)."""
+    return OnlinePredictor(load_artifact(path))

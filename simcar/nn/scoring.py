@@ -1,0 +1,62 @@
+"""How well a model predicts e(t + tau): CC, CE, RMSE and fit % on a block of
+samples, overall and split into straight and curve targets; NARX also in free
+run (its past errors replaced by its own predictions). NumPy only."""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from simcar.logs import Log, finite_or_none
+from simcar.metrics import prediction_scores
+from simcar.nn.artifact import ModelArtifact
+from simcar.nn.data import CURVE_THRESHOLD_RAD, NOMINAL, Windows, block_bounds, steering_error
+from simcar.nn.infer import narx_free_run, predict_windows
+
+CASES: tuple[str, ...] = ("all", "straight", "curve")
+
+
+def case_mask(curve: np.ndarray, case: str) -> np.ndarray:
+    """Samples of a case: `curve` targets have |nominal command| > 0.2 rad, `straight` the rest."""
+    return np.ones(len(curve), bool) if case == "all" else (curve if case == "curve" else ~curve)
+
+
+def scores(y: np.ndarray, y_hat: np.ndarray) -> dict[str, Any]:
+    """CC, CE, RMSE (rad), fit % and the sample count; None where undefined."""
+    if len(y) < 2:
+        return {"n": int(len(y)), "cc": None, "ce": None, "rmse": None, "fit": None}
+    return {"n": int(len(y)), **{k: finite_or_none(v) for k, v in prediction_scores(y, y_hat).items()}}
+
+
+def window_scores(art: ModelArtifact, windows: Windows) -> dict[str, Any]:
+    """One-step scores per case, plus the predictions (for figures)."""
+    y_hat = predict_windows(art, windows)
+    out: dict[str, Any] = {c: scores(windows.y[m], y_hat[m]) for c in CASES
+                           for m in [case_mask(windows.curve, c)]}
+    out["y"], out["y_hat"] = windows.y, y_hat
+    return out
+
+
+def free_run_scores(art: ModelArtifact, logs: list[Log], spans: list[tuple[int, int]]) -> dict[str, Any]:
+    """NARX free-run scores per case over row ranges [start, stop), one per log."""
+    ys, preds, curves = [], [], []
+    for log, (start, stop) in zip(logs, spans):
+        rows, y_hat = narx_free_run(art, log, start, stop)
+        target_rows = rows + art.horizon_ticks
+        ys.append(steering_error(log)[target_rows])
+        preds.append(y_hat)
+        curves.append(np.abs(log.columns[NOMINAL][target_rows]) > CURVE_THRESHOLD_RAD)
+    y, y_hat, curve = np.concatenate(ys), np.concatenate(preds), np.concatenate(curves)
+    out: dict[str, Any] = {c: scores(y[m], y_hat[m]) for c in CASES for m in [case_mask(curve, c)]}
+    out["y"], out["y_hat"] = y, y_hat
+    return out
+
+
+def test_spans(logs: list[Log], seen: list[bool]) -> list[tuple[int, int]]:
+    """Rows scored per log: the test block of a log seen in training, the whole of an unseen one."""
+    return [block_bounds(len(lg))["test"] if s else (0, len(lg)) for lg, s in zip(logs, seen)]
+
+
+def strip_arrays(result: dict[str, Any]) -> dict[str, Any]:
+    """The scores without the prediction arrays (for JSON)."""
+    return {k: v for k, v in result.items() if k not in ("y", "y_hat")}

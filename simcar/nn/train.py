@@ -1,0 +1,204 @@
+"""`simcar train`: an ensemble that predicts e(t + tau), trained as one vectorised model.
+
+All N members live in the same tensors (a leading member axis) and train in the
+same batched matmuls; the loss is the sum of the members' losses, so each
+member's gradient, Adam state and early stopping are its own. Member i starts
+from seed `seed + i` (initial weights and batch order), so training N members
+together gives the same weights as training them one by one. Adam (lr 0.001,
+paper), loss 1/2 mean squared error (eq. 4), early stopping on the validation
+block: each member keeps its best-validation weights.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from simcar.errors import SimcarError
+from simcar.logs import Log
+from simcar.logset import common_period_s, load_logs, log_fingerprint, logs_fingerprint
+from simcar.nn.artifact import ModelArtifact, save_artifact
+from simcar.nn.data import (ERROR_COLUMNS, SPLIT_FRACTIONS, Normalisation, Windows, horizon_ticks,
+                            prefix_per_log, resolve_features, split_windows)
+from simcar.nn.scoring import case_mask, free_run_scores, strip_arrays, test_spans, window_scores
+from simcar.nn.spec import NetSpec
+
+LEARNING_RATE = 0.001
+BATCH_SIZE = 64
+MIN_BATCHES_PER_EPOCH = 50
+"""Smaller training sets get smaller batches (down to 8) so that an epoch still takes ~50 Adam steps."""
+MAX_EPOCHS: dict[str, int] = {"tdnn": 120, "bp": 120, "narx": 120, "lstm": 20}
+PATIENCE: dict[str, int] = {"tdnn": 15, "bp": 15, "narx": 15, "lstm": 4}
+TORCH_THREADS = 1
+"""Threads `fit_ensemble` sets for torch: the networks are tiny, so more threads only add overhead."""
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """Optimiser settings of one training run."""
+
+    max_epochs: int
+    patience: int | None   # None: no early stopping (fixed epochs, for benchmarks)
+    batch_size: int | None = None   # None: BATCH_SIZE, smaller for small training sets
+    lr: float = LEARNING_RATE
+
+    def batch_for(self, n_train: int) -> int:
+        if self.batch_size is not None:
+            return self.batch_size
+        return int(np.clip(n_train // MIN_BATCHES_PER_EPOCH, 8, BATCH_SIZE))
+
+
+def _tensors(norm: Normalisation, w: Windows, dtype: Any) -> tuple[Any, Any, Any]:
+    import torch
+    x, e = norm.inputs(w)
+    return (torch.as_tensor(x, dtype=dtype), torch.as_tensor(e, dtype=dtype),
+            torch.as_tensor(norm.target(w.y), dtype=dtype))
+
+
+def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Windows, seeds: list[int],
+                 settings: FitSettings, progress: bool = False) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Train len(seeds) members at once; returns their best-validation weights (E, ...) and a history."""
+    import torch
+    from tqdm import tqdm
+    from simcar.nn.nets import DTYPES, forward, init_ensemble
+    torch.use_deterministic_algorithms(True)
+    torch.set_num_threads(TORCH_THREADS)
+    generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
+    params = {k: v.requires_grad_(True) for k, v in init_ensemble(spec, generators).items()}
+    opt = torch.optim.Adam(list(params.values()), lr=settings.lr, foreach=True)
+    xt, et, yt = _tensors(norm, train, DTYPES[spec.arch])
+    xv, ev, yv = _tensors(norm, val, DTYPES[spec.arch])
+    n, n_members = len(yt), len(seeds)
+    batch = settings.batch_for(n)
+    best = {k: v.detach().clone() for k, v in params.items()}
+    best_loss = torch.full((n_members,), float("inf"), dtype=yt.dtype)
+    best_epoch = torch.zeros(n_members, dtype=torch.long)
+    with torch.no_grad():
+        initial_val_loss = 0.5 * ((forward(spec, params, xv, ev) - yv) ** 2).mean(dim=1)
+    bar = tqdm(range(settings.max_epochs), desc=f"train {spec.arch} x{n_members}", unit="epoch",
+               disable=not progress, file=sys.stderr, mininterval=1.0)
+    epochs_run = 0
+    for epoch in bar:
+        perms = torch.stack([torch.randperm(n, generator=g) for g in generators])
+        for start in range(0, n, batch):
+            idx = perms[:, start:start + batch]
+            pred = forward(spec, params, xt[idx], et[idx])
+            loss = 0.5 * ((pred - yt[idx]) ** 2).mean(dim=1).sum()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+        epochs_run = epoch + 1
+        with torch.no_grad():
+            val_loss = 0.5 * ((forward(spec, params, xv, ev) - yv) ** 2).mean(dim=1)
+            improved = val_loss < best_loss
+            best_loss = torch.where(improved, val_loss, best_loss)
+            best_epoch = torch.where(improved, torch.full_like(best_epoch, epoch), best_epoch)
+            for k, v in params.items():
+                best[k][improved] = v.detach()[improved]
+        val_rmse = float(torch.sqrt(2 * best_loss).mean()) * norm.target_std
+        bar.set_postfix(val_rmse_rad=f"{val_rmse:.4f}")
+        if settings.patience is not None and bool(torch.all(epoch - best_epoch >= settings.patience)):
+            break
+    bar.close()
+    history = {"batch_size": batch, "epochs_run": epochs_run, "best_epoch": (best_epoch + 1).tolist(),
+               "initial_val_loss": initial_val_loss.tolist(), "best_val_loss": best_loss.tolist()}
+    return {k: v.numpy().astype(np.float64) for k, v in best.items()}, history
+
+
+def fit_members_one_by_one(spec: NetSpec, norm: Normalisation, train: Windows, val: Windows, seeds: list[int],
+                           settings: FitSettings) -> dict[str, np.ndarray]:
+    """The same ensemble trained as a Python loop over members (the reference and the benchmark's baseline)."""
+    members = [fit_ensemble(spec, norm, train, val, [s], settings)[0] for s in seeds]
+    return {k: np.concatenate([m[k] for m in members]) for k in members[0]}
+
+
+def select_case(windows: Windows, case: str) -> Windows:
+    """Samples of one case (`all`, `straight`, `curve`)."""
+    return windows.subset(np.flatnonzero(case_mask(windows.curve, case)))
+
+
+def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple[str, ...] | None = None,
+                taps: int | None = None, horizon: int | None = None, ensemble: int = 10, seed: int = 0,
+                max_epochs: int | None = None, patience: int | None = -1, case: str = "all",
+                max_train_samples: int | None = None, progress: bool = False) -> ModelArtifact:
+    """Train an ensemble on `logs` and score it on their test blocks; `horizon` in ticks (None: analyze's delay).
+
+    `case` keeps only straight or curve targets; `max_train_samples` keeps a contiguous prefix of each
+    log's training block (Table II). `patience=-1` uses the architecture's default.
+    """
+    if ensemble < 1:
+        raise SimcarError(f"--ensemble {ensemble} must be at least 1")
+    feats = resolve_features(features)
+    spec = NetSpec.make(arch, len(feats), taps)
+    if horizon is None:
+        from simcar.analysis import default_horizon_ticks
+        horizon = default_horizon_ticks(logs)
+    period = common_period_s(logs)
+    settings = FitSettings(max_epochs or MAX_EPOCHS[arch], PATIENCE[arch] if patience == -1 else patience)
+    blocks = {b: select_case(w, case) for b, w in split_windows(logs, feats, spec.taps, spec.error_taps,
+                                                                  horizon).items()}
+    if max_train_samples is not None:
+        blocks["train"] = prefix_per_log(blocks["train"], max_train_samples)
+    for name, w in blocks.items():
+        if len(w) < 2:
+            raise SimcarError(f"only {len(w)} {case} sample(s) in the {name} block; use more or longer logs")
+    norm = Normalisation.fit(blocks["train"])
+    seeds = [seed + i for i in range(ensemble)]
+    t0 = time.perf_counter()
+    params, history = fit_ensemble(spec, norm, blocks["train"], blocks["val"], seeds, settings, progress)
+    seconds = time.perf_counter() - t0
+    used = tuple(dict.fromkeys(("t",) + feats + ERROR_COLUMNS))
+    prints = [log_fingerprint(lg, used) for lg in logs]
+    training = {"logs": [{"name": lg.path.name if lg.path else "", "rows": len(lg), "fingerprint": fp}
+                         for lg, fp in zip(logs, prints)],
+                "fingerprint": logs_fingerprint(prints), "fingerprint_columns": list(used),
+                "case": case, "split": list(SPLIT_FRACTIONS),
+                "n_train": len(blocks["train"]), "n_val": len(blocks["val"]), "n_test": len(blocks["test"]),
+                "optimizer": "adam", "lr": settings.lr,
+                "max_epochs": settings.max_epochs, "patience": settings.patience, **history,
+                "train_seconds": round(seconds, 3)}
+    art = ModelArtifact(spec, feats, int(horizon), period, norm, params, seeds, training, {})
+    art.metrics = {"val": strip_arrays(window_scores(art, blocks["val"])),
+                   "test": strip_arrays(window_scores(art, blocks["test"]))}
+    if spec.arch == "narx":
+        art.metrics["test_free_run"] = strip_arrays(free_run_scores(art, logs, test_spans(logs, [True] * len(logs))))
+    return art
+
+
+def default_out_dir(arch: str) -> Path:
+    return Path("models") / arch
+
+
+def main(args) -> int:
+    feats = resolve_features(args.features)
+    spec = NetSpec.make(args.arch, len(feats), args.taps)
+    if args.ensemble < 1:
+        raise SimcarError(f"--ensemble {args.ensemble} must be at least 1")
+    out = Path(args.out) if args.out else default_out_dir(args.arch)
+    if out.exists() and not args.force:
+        raise SimcarError(f"{out} already exists; pass --force to replace it or choose another --out")
+    if args.epochs is not None and args.epochs < 1:
+        raise SimcarError(f"--epochs {args.epochs} must be at least 1")
+    needed = feats + ERROR_COLUMNS + (("steering_wheel_angle_cmd",) if args.horizon is None else ())
+    logs = load_logs(args.logs, needed)
+    period = common_period_s(logs)
+    horizon = None if args.horizon is None else horizon_ticks(args.horizon, period)
+    art = train_model(logs, args.arch, feats, spec.taps, horizon, args.ensemble, args.seed, args.epochs,
+                      progress=True)
+    save_artifact(art, out, force=args.force)
+    t, m = art.training, art.metrics["test"]
+    print(f"{args.arch} x{args.ensemble}: features {', '.join(feats)}; taps {spec.taps}; horizon "
+          f"{art.horizon_ticks} ticks ({art.horizon_ticks * period:g} s)")
+    print(f"samples train/val/test {t['n_train']}/{t['n_val']}/{t['n_test']}; {t['epochs_run']} epochs in "
+          f"{t['train_seconds']:.1f} s")
+    for case in ("all", "straight", "curve"):
+        s = m[case]
+        if s["cc"] is not None:
+            print(f"test {case:8s} n={s['n']:5d}  CC {s['cc']:.3f}  CE {s['ce']:.3f}  RMSE {s['rmse']:.4f} rad  "
+                  f"fit {s['fit']:.1f} %")
+    print(f"wrote {out}")
+    return 0

@@ -1,0 +1,63 @@
+"""NumPy inference: equals the torch networks, the online predictor equals batch prediction,
+it runs without torch, and a 10-member TDNN step is fast."""
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from simcar.nn.artifact import save_artifact
+from simcar.nn.data import whole_windows
+from simcar.nn.infer import OnlinePredictor, forward_standardised, load_predictor, predict_windows
+from simcar.nn.synthetic import synth_columns, synth_logs
+from simcar.nn.train import train_model
+
+LOGS = synth_logs(n_logs=2, n_rows=400)
+
+
+@pytest.fixture(scope="module", params=["tdnn", "bp", "narx", "lstm"])
+def art(request):
+    return train_model(LOGS, request.param, ensemble=3, max_epochs=1, horizon=4)
+
+
+def test_numpy_forward_equals_torch(art):
+    import torch
+    from simcar.nn.nets import forward
+    w = whole_windows(LOGS, art.features, art.spec.taps, art.spec.error_taps, 4)
+    x, e = art.normalisation.inputs(w)
+    with torch.no_grad():
+        ref = forward(art.spec, {k: torch.as_tensor(v) for k, v in art.params.items()},
+                      torch.as_tensor(x), torch.as_tensor(e)).numpy()
+    np.testing.assert_allclose(forward_standardised(art, x, e), ref, atol=1e-9, rtol=0)
+
+
+def test_online_predictor_equals_batch_prediction(art, tmp_path):
+    pred = load_predictor(save_artifact(art, tmp_path / "m"))
+    assert pred.features == art.features and pred.horizon_ticks == 4 and pred.sample_period_s == 0.05
+    log = LOGS[1]
+    w = whole_windows([log], art.features, art.spec.taps, art.spec.error_taps, 4)
+    batch = predict_windows(art, w)
+    for attempt in range(2):            # reset() gives the same sequence again
+        pred.reset()
+        out = np.array([pred.step({c: log.columns[c][k] for c in log.columns}) for k in range(len(log))])
+        assert np.all(np.isnan(out[:art.spec.span - 1]))
+        np.testing.assert_allclose(out[w.row], batch, atol=1e-6, rtol=0)
+
+
+def test_infer_does_not_import_torch():
+    code = "import sys, simcar.nn.infer; sys.exit('torch' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_ten_member_tdnn_step_is_fast():
+    art10 = train_model(LOGS, "tdnn", ensemble=10, max_epochs=1, horizon=4)
+    pred = OnlinePredictor(art10)
+    cols = synth_columns(3000, seed=9)
+    rows = [{f: float(cols[f][k]) for f in art10.features} for k in range(3000)]
+    times = np.empty(3000)
+    for k, row in enumerate(rows):
+        t0 = time.perf_counter_ns()
+        pred.step(row)
+        times[k] = time.perf_counter_ns() - t0
+    assert np.median(times[20:]) / 1e3 < 50.0

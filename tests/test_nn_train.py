@@ -1,0 +1,58 @@
+"""Training: every architecture learns a delayed signal; the vectorised ensemble equals its
+members trained one by one; the same seed gives the same weights."""
+import numpy as np
+import pytest
+
+from simcar.nn.data import FEATURE_PRESETS, Normalisation, split_windows
+from simcar.nn.spec import NetSpec
+from simcar.nn.synthetic import synth_logs
+from simcar.nn.train import FitSettings, fit_ensemble, fit_members_one_by_one, train_model
+
+LOGS = synth_logs(n_logs=2, n_rows=500)
+FEATS = FEATURE_PRESETS["default"]
+
+
+def _blocks(spec, horizon=4, feats=FEATS):
+    blocks = split_windows(LOGS, feats, spec.taps, spec.error_taps, horizon)
+    return blocks, Normalisation.fit(blocks["train"])
+
+
+@pytest.mark.parametrize("arch, epochs", [("tdnn", 6), ("bp", 15), ("narx", 6), ("lstm", 3)])
+def test_training_loss_falls_for_every_architecture(arch, epochs):
+    feats = FEATS + ("steering_wheel_angle",)   # BP sees the current error: something to learn from
+    spec = NetSpec.make(arch, len(feats))
+    blocks, norm = _blocks(spec, feats=feats)
+    _, history = fit_ensemble(spec, norm, blocks["train"], blocks["train"], [0, 1], FitSettings(epochs, None))
+    for before, after in zip(history["initial_val_loss"], history["best_val_loss"]):
+        assert after < 0.75 * before
+
+
+@pytest.mark.parametrize("arch", ["tdnn", "narx"])
+def test_vectorised_ensemble_equals_members_trained_alone(arch):
+    spec = NetSpec.make(arch, len(FEATS))
+    blocks, norm = _blocks(spec)
+    settings = FitSettings(4, 2, batch_size=32)
+    together, _ = fit_ensemble(spec, norm, blocks["train"], blocks["val"], [5, 6, 7], settings)
+    alone = fit_members_one_by_one(spec, norm, blocks["train"], blocks["val"], [5, 6, 7], settings)
+    for name in together:
+        assert together[name].shape[0] == 3
+        np.testing.assert_allclose(together[name], alone[name], rtol=1e-7, atol=1e-9)
+
+
+def test_same_seed_same_weights_other_seed_other_weights():
+    a = train_model(LOGS, "tdnn", ensemble=2, seed=3, max_epochs=2, horizon=4)
+    b = train_model(LOGS, "tdnn", ensemble=2, seed=3, max_epochs=2, horizon=4)
+    c = train_model(LOGS, "tdnn", ensemble=2, seed=4, max_epochs=2, horizon=4)
+    assert all(np.array_equal(a.params[k], b.params[k]) for k in a.params)
+    assert not np.array_equal(a.params["w1"], c.params["w1"])
+    assert np.array_equal(a.params["w1"][1], c.params["w1"][0])     # member seeds 3,4 and 4,5 share seed 4
+    assert a.training["fingerprint"] == b.training["fingerprint"]
+
+
+def test_train_model_reports_split_and_test_scores():
+    art = train_model(LOGS, "narx", ensemble=2, max_epochs=3, horizon=4)
+    t = art.training
+    assert t["n_train"] > t["n_val"] > 0 and t["n_test"] > 0
+    assert art.horizon_ticks == 4 and art.spec.error_taps == art.spec.taps
+    assert set(art.metrics) == {"val", "test", "test_free_run"}
+    assert art.metrics["test"]["all"]["cc"] > 0.5
