@@ -1,0 +1,166 @@
+"""`simcar compare`: one scenario and noise seed, four ways.
+
+no_delay (ideal actuator), baseline (delayed, no compensation), learned (delayed,
+the paper's TDNN + eq. (5) compensator) and known_delay (delayed, a model-based
+compensator told the true dead time). Writes the four logs, compare.md,
+compare.json and the paper's Fig 11 (path) and Fig 12 (steering-wheel angle).
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from simcar.config import SimConfig
+from simcar.errors import SimcarError
+from simcar.logs import atomic_write_text, write_log
+from simcar.metrics import change_percent, gap_closure
+from simcar.plotting import new_figure, save_figure
+from simcar.runspec import config_from_args, speed_from_kmh
+from simcar.tracks import Track, load_track
+
+RUNS = ("no_delay", "baseline", "learned", "known_delay")
+LABELS = {"no_delay": "no delay", "baseline": "delayed baseline", "learned": "delayed + learned compensator",
+          "known_delay": "delayed + known-delay compensator"}
+METRIC_KEYS = ("max_abs_lateral_error", "rms_lateral_error", "steering_oscillation")
+PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
+
+
+def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
+                   speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS) -> dict[str, Any]:
+    """The runs of one comparison; returns {name: RunResult}."""
+    from simcar.drive import build_learned
+    from simcar.loop_compensators import KnownDelayCompensator
+    from simcar.sim import simulate
+
+    learned = build_learned(model_dir, cfg) if "learned" in runs else None   # fail before driving
+    results = {}
+    for name in runs:
+        run_cfg = cfg.replace("actuator", ideal=True) if name == "no_delay" else cfg
+        comp = {"learned": learned,
+                "known_delay": KnownDelayCompensator(track, cfg, speed_override_m_s, speed_scale)
+                if name == "known_delay" else None}.get(name)
+        result = simulate(track, run_cfg, speed_override_m_s=speed_override_m_s, speed_scale=speed_scale,
+                          compensator=comp, label=LABELS[name], extra_meta={"compare_run": name})
+        if comp is not None:
+            result.metrics["compensator_faults"] = comp.faults
+            result.meta["metrics"] = result.metrics
+        results[name] = result
+    return results
+
+
+def summarise(results: dict[str, Any]) -> dict[str, Any]:
+    """compare.json: each run's metrics, plus changes against the baseline and gap closure."""
+    out: dict[str, Any] = {name: dict(r.metrics) for name, r in results.items()}
+    base, ideal = out.get("baseline"), out.get("no_delay")
+    for name in ("learned", "known_delay"):
+        if name not in out or base is None:
+            continue
+        m = out[name]
+        m["change_percent"] = {k: change_percent(base[k], m[k]) for k in METRIC_KEYS}
+        if ideal is not None:
+            m["gap_closure"] = {k: gap_closure(base[k], m[k], ideal[k]) for k in METRIC_KEYS}
+    return out
+
+
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None or not math.isfinite(x) else f"{x:+.1f} %"
+
+
+def markdown_table(summary: dict[str, Any], title: str) -> str:
+    lines = [f"### {title}", "",
+             "| run | max \\|lateral error\\| (m) | RMS lateral error (m) | steering oscillation (rad/s) | "
+             "max error vs baseline | oscillation vs baseline | gap closure (max error) | status |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name in RUNS:
+        if name not in summary:
+            continue
+        m = summary[name]
+        ch = m.get("change_percent", {})
+        gc = m.get("gap_closure", {}).get("max_abs_lateral_error")
+        lines.append(f"| {LABELS[name]} | {m['max_abs_lateral_error']:.3f} | {m['rms_lateral_error']:.3f} | "
+                     f"{m['steering_oscillation']:.3f} | {_pct(ch.get('max_abs_lateral_error'))} | "
+                     f"{_pct(ch.get('steering_oscillation'))} | "
+                     f"{'n/a' if gc is None or not math.isfinite(gc) else f'{100 * gc:.0f} %'} | {m['status']} |")
+    lines += ["", f"Paper (section V): max path-tracking error {PAPER['max_abs_lateral_error']} %, "
+              f"steering oscillation {PAPER['steering_oscillation']} %.", ""]
+    return "\n".join(lines)
+
+
+def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> list[Path]:
+    """Fig 11 (path and lateral error) and Fig 12 (steering-wheel angle)."""
+    colours = {"no_delay": "0.4", "baseline": "tab:red", "learned": "tab:blue", "known_delay": "tab:green"}
+    fig = new_figure(9, 6)
+    ax1, ax2 = fig.subplots(2, 1)
+    ax1.plot(track.xyz[:, 0], track.xyz[:, 1], "k--", lw=1, label="reference")
+    for name, r in results.items():
+        c = r.columns
+        ax1.plot(c["x"], c["y"], color=colours[name], lw=1.2, label=LABELS[name])
+        ax2.plot(c["s"], c["lateral_error"], color=colours[name], lw=1.2, label=LABELS[name])
+    ax1.set(xlabel="x (m)", ylabel="y (m)", title=f"Fig 11: path tracking on {track.name}")
+    ax2.set(xlabel="distance along path (m)", ylabel="lateral error (m)")
+    ax1.legend(fontsize=8)
+    ax2.grid(alpha=0.3)
+    paths = [save_figure(fig, out_dir / "fig11_path.png")]
+    fig = new_figure(9, 4)
+    ax = fig.subplots()
+    for name, r in results.items():
+        ax.plot(r.columns["t"], r.columns["steering_wheel_angle"], color=colours[name], lw=1.2, label=LABELS[name])
+    ax.set(xlabel="time (s)", ylabel="steering-wheel angle (rad)", title="Fig 12: steering-wheel angle (measured)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    paths.append(save_figure(fig, out_dir / "fig12_steering.png"))
+    return paths
+
+
+def main_compare(args) -> int:
+    from simcar.drive import DEFAULT_MODEL, check_output
+
+    cfg = config_from_args(args.config, args.seed)
+    track = load_track(args.track)
+    speed = speed_from_kmh(args.speed)
+    video = check_output(args.video, args.force, ".mp4")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise SimcarError(f"--out {out} is a file; give a folder")
+    results = run_comparison(track, cfg, args.model or DEFAULT_MODEL, speed)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SimcarError(f"cannot create {out} ({exc.strerror}); choose a writable --out") from None
+    for name, r in results.items():
+        write_log(out / f"{name}.parquet", r.columns, r.meta)
+    summary = summarise(results)
+    speed_txt = f"{args.speed:g} km/h" if args.speed else "track speed"
+    title = f"{track.name}, {speed_txt}, dead time {cfg.actuator.dead_time_s:g} s, seed {cfg.run.seed}"
+    atomic_write_text(out / "compare.json", json.dumps(json_clean(summary), indent=1))
+    atomic_write_text(out / "compare.md", markdown_table(summary, title))
+    plot_comparison(results, track, out)
+    if video is not None:
+        from simcar.render import render_logs
+        render_logs([out / "baseline.parquet", out / "learned.parquet"], video,
+                    labels=[LABELS["baseline"], LABELS["learned"]], ghost_paths=[out / "no_delay.parquet"])
+    if args.json:
+        print(json.dumps(json_clean(summary)))
+    else:
+        print(markdown_table(summary, title))
+        print(f"wrote {out}/{{no_delay,baseline,learned,known_delay}}.parquet, compare.md, compare.json, "
+              "fig11_path.png, fig12_steering.png", file=sys.stderr)
+    return 0
+
+
+def json_clean(obj: Any) -> Any:
+    """The same structure with NaN/inf as None (strict JSON)."""
+    if isinstance(obj, dict):
+        return {k: json_clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_clean(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj

@@ -1,0 +1,110 @@
+"""`simcar drive`: one run on one track, with or without delay or compensation."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from simcar.config import SimConfig
+from simcar.errors import SimcarError
+from simcar.logs import write_log
+from simcar.runspec import config_from_args, speed_from_kmh
+from simcar.tracks import load_track
+
+REPO_MODELS = Path(__file__).resolve().parent.parent / "models"
+DEFAULT_MODEL = REPO_MODELS / "tdnn"
+PAPER_MODEL = REPO_MODELS / "tdnn_paper"
+MAX_HORIZON_S = 2.0
+
+
+def check_output(path: str | None, force: bool, suffix: str) -> Path | None:
+    """Refuse an output path that exists (without --force), is a folder, or cannot be written."""
+    if path is None:
+        return None
+    out = Path(path)
+    if out.is_dir():
+        raise SimcarError(f"output {out} is a directory; give a file name ending in {suffix}")
+    if out.exists() and not force:
+        raise SimcarError(f"output {out} exists; pass --force to overwrite it")
+    if out.suffix.lower() != suffix:
+        raise SimcarError(f"output {out} must end in {suffix}")
+    parent = out.parent if str(out.parent) else Path(".")
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK):
+        raise SimcarError(f"cannot write {out}: {probe} is not a writable folder; choose another path")
+    return out
+
+
+def load_compensator_predictor(model_dir: str | Path, cfg: SimConfig):
+    """Load a model for the loop and check it fits the run (SimcarError otherwise)."""
+    from simcar.nn.infer import load_predictor
+    from simcar.sim import COLUMNS
+
+    path = Path(model_dir)
+    if not path.exists():
+        raise SimcarError(f"model {path} does not exist; train one with `simcar train` or omit --model")
+    predictor = load_predictor(path)
+    period = cfg.control.control_period_s
+    if abs(predictor.sample_period_s - period) > 1e-9:
+        raise SimcarError(f"model {path} was trained at a {predictor.sample_period_s} s sample period, the run "
+                          f"controls every {period} s; retrain on logs of this control period")
+    unknown = [f for f in predictor.features if f not in COLUMNS]
+    if unknown:
+        raise SimcarError(f"model {path} needs feature(s) {', '.join(unknown)} that the simulation does not log")
+    if not 1 <= predictor.horizon_ticks <= MAX_HORIZON_S / period:
+        raise SimcarError(f"model {path} predicts {predictor.horizon_ticks} ticks ahead; the compensator needs "
+                          f"1 to {int(MAX_HORIZON_S / period)} ticks")
+    return predictor
+
+
+def build_learned(model_dir: str | Path, cfg: SimConfig):
+    from simcar.loop_compensators import LearnedCompensator
+    return LearnedCompensator(load_compensator_predictor(model_dir, cfg), cfg)
+
+
+def format_metrics(m: dict[str, Any]) -> str:
+    return (f"max |lateral error| {m['max_abs_lateral_error']:.3f} m, RMS lateral error "
+            f"{m['rms_lateral_error']:.3f} m, steering oscillation {m['steering_oscillation']:.3f} rad/s, "
+            f"{m['duration']:.1f} s, {m['status']}")
+
+
+def main(args) -> int:
+    cfg = config_from_args(args.config, args.seed, args.no_delay)
+    track = load_track(args.track)
+    speed = speed_from_kmh(args.speed)
+    out = check_output(args.out, args.force, ".parquet")
+    video = check_output(args.video, args.force, ".mp4")
+    compensator = None
+    if args.compensate or args.paper:
+        if args.model and args.paper:
+            raise SimcarError("--paper picks the paper-faithful model itself; give either --paper or --model")
+        model = args.model or (PAPER_MODEL if args.paper else DEFAULT_MODEL)
+        compensator = build_learned(model, cfg)
+    from simcar.sim import simulate
+
+    label = ("no-delay" if args.no_delay else "delayed") + (" + compensator" if compensator else "")
+    result = simulate(track, cfg, speed_override_m_s=speed, compensator=compensator, label=label)
+    if compensator is not None:
+        result.metrics["compensator_faults"] = compensator.faults
+        result.meta["metrics"] = result.metrics
+    if out is not None:
+        write_log(out, result.columns, result.meta)
+    if video is not None:
+        from simcar.render import render_logs
+        with tempfile.TemporaryDirectory() as tmp:
+            replay = out or write_log(Path(tmp) / "run.parquet", result.columns, result.meta)
+            render_logs([replay], video, labels=[label])
+    m = result.metrics
+    if args.json:
+        print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}))
+    else:
+        print(f"{track.name} ({label}): {format_metrics(m)}")
+        if out is not None:
+            print(f"log: {out}", file=sys.stderr)
+    return 0 if result.status == "completed" else 1
