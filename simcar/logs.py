@@ -36,9 +36,12 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "steer_angle_fl", "steer_angle_fr",   # road-wheel angles of the front knuckles
     "wheel_angle_fl", "wheel_angle_fr", "wheel_angle_rl", "wheel_angle_rr",   # spin angles, for replay
     "roll", "pitch", "speed",
+    "path_curvature_preview",   # 1/m: reference-path curvature PREVIEW_TIME_S ahead of the car (planner's preview)
 )
 """Also written by simcar's own runs: what replay and analysis need beyond the required set."""
 
+PREVIEW_TIME_S = 0.5
+"""How far ahead (at the current speed) `path_curvature_preview` reads the path."""
 METADATA_KEY = b"simcar"
 LOG_FORMAT_VERSION = 1
 

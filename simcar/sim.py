@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 import numpy as np
 import pybullet as p
@@ -19,7 +19,8 @@ from simcar import __version__
 from simcar.actuator import SteeringActuator
 from simcar.config import SimConfig
 from simcar.control import DbwSteering, PreviewTracker, SpeedController, clamp
-from simcar.logs import EXTRA_COLUMNS, REQUIRED_COLUMNS
+from simcar.faults import fault_records
+from simcar.logs import EXTRA_COLUMNS, PREVIEW_TIME_S, REQUIRED_COLUMNS
 from simcar.metrics import tracking_metrics
 from simcar.tracks import Track
 from simcar.vehicle import Vehicle, steering_wheel_torque_nm
@@ -60,8 +61,13 @@ def _connect() -> int:
 
 def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None = None,
              speed_scale: float = 1.0, compensator: CommandCompensator | None = None, label: str = "baseline",
-             extra_meta: dict[str, Any] | None = None) -> RunResult:
-    """Drive `track` once with config `cfg`; returns the log and metrics. Deterministic in cfg.run.seed."""
+             extra_meta: dict[str, Any] | None = None,
+             actuator_wrapper: Callable[[SteeringActuator], Any] | None = None) -> RunResult:
+    """Drive `track` once with config `cfg`; returns the log and metrics. Deterministic in cfg.run.seed.
+
+    `actuator_wrapper` (e.g. `simcar.faults.actuator_wrapper`) wraps the actuator before the run;
+    injected faults are listed in `meta["faults"]`.
+    """
     period = cfg.control.control_period_s
     n_sub = cfg.physics_steps_per_tick
     rng = np.random.default_rng(cfg.run.seed)
@@ -78,6 +84,8 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
         start_pitch = math.atan(float(track.grade[0]))
         car = Vehicle(client, cfg.vehicle, track.xyz[0], float(track.heading_rad[0]), start_pitch, v0)
         actuator = SteeringActuator(cfg.actuator, period, rng)
+        if actuator_wrapper is not None:
+            actuator = actuator_wrapper(actuator)
         actuator.reset(0.0)
         planner = PreviewTracker(track, cfg.control, speed_override_m_s, speed_scale)
         dbw = DbwSteering(cfg.vehicle, cfg.control)
@@ -92,6 +100,11 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
     metrics = tracking_metrics(columns["lateral_error"], columns["steering_wheel_angle"], period)
     duration = float(columns["t"][-1]) if len(data) else 0.0
     metrics.update(duration=duration, status=status)
+    faults = fault_records(actuator, getattr(compensator, "predictor", None))
+    if faults:
+        metrics["injected_faults"] = sum(f["count"] for f in faults)
+    if getattr(compensator, "faults", None) is not None:
+        metrics["compensator_faults"] = int(compensator.faults)
     meta = {
         "simcar_version": __version__, "track": track.name, "track_source": track.source,
         "track_fingerprint": track.fingerprint, "seed": cfg.run.seed, "config": cfg.to_dict(),
@@ -100,7 +113,7 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
         "compensator": compensator.name if compensator is not None else None,
         "actuator_effective_delay_s": 0.0 if cfg.actuator.ideal else actuator.effective_delay_s,
         "actuator_rejected_commands": actuator.rejected_commands,
-        "metrics": metrics,
+        "faults": faults, "metrics": metrics,
     }
     if extra_meta:
         meta.update(extra_meta)
@@ -138,10 +151,13 @@ def _loop(track, cfg, car, actuator, planner, dbw, speed_pi, compensator, client
         fl, fr, rl, rr = state.wheel_speed_rad_s
         turning_radius = vx / wz if abs(wz) > 1e-3 else math.copysign(1e4, wz or 1.0)
         throttle, brake = speed_pi.step(plan.v_des_m_s, vx, period)
+        s_preview = s + PREVIEW_TIME_S * max(vx, 0.0)
+        kappa_preview = float(track.curvature_1_m[track.index_at(s_preview)]) if s_preview < track.length_m else 0.0
         row = [t, x, y, z, state.yaw_rad, *state.quaternion_xyzw, vx, vy, vz, wx, wy, wz, ax, ay, az,
                nominal, nominal, swa_meas, torque, fl, fr, rl, rr, turning_radius, plan.v_des_m_s,
                plan.yaw_rate_des_rad_s, throttle, brake, s, lat_err, heading_err, 0.0, math.nan,
-               swa_true, *state.steer_angle_rad, *state.wheel_angle_rad, state.roll_rad, state.pitch_rad, speed]
+               swa_true, *state.steer_angle_rad, *state.wheel_angle_rad, state.roll_rad, state.pitch_rad, speed,
+               kappa_preview]
         if compensator is not None:
             u, e_hat = compensator.compensate(dict(zip(COLUMNS, row)))
             cmd = clamp(nominal + u, cfg.vehicle.max_swa_rad)
