@@ -1,0 +1,155 @@
+"""`simcar demo`: the paper's whole story in one command, into runs/demo/.
+
+Stages: collect -> analyze -> train (default TDNN and the paper-faithful one) ->
+Table II -> compare on the DLC -> render the comparison video -> report. Work
+happens in a sibling temporary folder that replaces the previous demo only
+once everything is complete. `--fast` runs a reduced version.
+"""
+from __future__ import annotations
+
+import json
+import platform
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from simcar import __version__
+from simcar.collect import DEFAULT_TRACKS, collect
+from simcar.compare import LABELS, json_clean, markdown_table, plot_comparison, run_comparison, summarise
+from simcar.config import SimConfig
+from simcar.errors import SimcarError
+from simcar.logs import atomic_write_text, find_logs, read_log, write_log
+from simcar.report import write_report
+from simcar.tracks import load_track
+
+
+class Stages:
+    """Times each stage and prints a line when it starts and ends."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+
+    def run(self, name: str, func, *args, **kwargs):
+        print(f"[demo] {name} ...", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        result = func(*args, **kwargs)
+        self.seconds[name] = round(time.perf_counter() - t0, 2)
+        print(f"[demo] {name} done in {self.seconds[name]:.1f} s", file=sys.stderr, flush=True)
+        return result
+
+
+def _train(logs, features, ensemble, epochs, out: Path):
+    from simcar.nn.artifact import save_artifact
+    from simcar.nn.train import train_model
+    art = train_model(logs, "tdnn", features, ensemble=ensemble, max_epochs=epochs, progress=True)
+    save_artifact(art, out, force=True)
+    return art
+
+
+def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: int = 0) -> dict[str, Any]:
+    from simcar.analysis import analyze, headline, summary_markdown
+    from simcar.nn.evaluate import table2, table2_markdown
+
+    final = Path(out_dir)
+    if final.exists() and not final.is_dir():
+        raise SimcarError(f"--out {final} is a file; give a folder")
+    work = final.parent / f".{final.name}.incomplete"
+    if work.exists():
+        shutil.rmtree(work)
+    work.mkdir(parents=True)
+    cfg = SimConfig().replace("run", seed=seed)
+    runs_per_track = 2 if fast else 4
+    ensemble, epochs = (3, 40) if fast else (10, None)
+    st = Stages()
+    st.run("collect", collect, work / "collect", list(DEFAULT_TRACKS), runs_per_track, cfg, workers=2)
+    logs = [read_log(p) for p in find_logs([work / "collect"])]
+    analysis = st.run("analyze", analyze, logs, work / "analyze")
+    st.run("train", _train, logs, None, ensemble, epochs, work / "model")
+    st.run("train_paper", _train, logs, ("paper",), ensemble, epochs, work / "model_paper")
+    t2 = None if fast else st.run("table2", table2, logs, ensemble=10, out_dir=work / "table2")
+    track = load_track("dlc")
+    results = st.run("compare", run_comparison, track, cfg, work / "model")
+    paper = st.run("compare_paper", run_comparison, track, cfg, work / "model_paper", runs=("learned",))
+    cmp_dir = work / "compare"
+    cmp_dir.mkdir()
+    for name, r in results.items():
+        write_log(cmp_dir / f"{name}.parquet", r.columns, r.meta)
+    write_log(cmp_dir / "learned_paper.parquet", paper["learned"].columns, paper["learned"].meta)
+    summary = summarise(results)
+    summary_paper = summarise({"baseline": results["baseline"], "no_delay": results["no_delay"],
+                               "learned": paper["learned"]})["learned"]
+    summary["learned_paper"] = summary_paper
+    atomic_write_text(cmp_dir / "compare.json", json.dumps(json_clean(summary), indent=1))
+    plot_comparison(results, track, cmp_dir)
+    video_path = None
+    if video:
+        from simcar.render import render_logs
+        video_path = work / "dlc_compare.mp4"
+        size = (640, 360) if fast else (1280, 720)
+        st.run("render", render_logs, [cmp_dir / "baseline.parquet", cmp_dir / "learned.parquet"], video_path,
+               size=size, labels=[LABELS["baseline"], LABELS["learned"]])
+    atomic_write_text(work / "timings.json", json.dumps({"stages_s": st.seconds, "fast": fast,
+                                                         "total_s": round(sum(st.seconds.values()), 1)}, indent=1))
+    md = _report_markdown(analysis, summary, t2, st.seconds, cfg, fast, video_path is not None,
+                          summary_markdown(analysis), table2_markdown(t2) if t2 else None, headline(analysis))
+    write_report(work, md, "simcar reproduction report")
+    if final.exists():
+        old = final.parent / f".{final.name}.old"
+        shutil.rmtree(old, ignore_errors=True)
+        final.rename(old)
+        work.rename(final)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        work.rename(final)
+    return {"summary": summary, "timings": st.seconds, "out": str(final)}
+
+
+def _report_markdown(analysis, summary, t2, seconds, cfg, fast, has_video, analysis_md, table2_md, head) -> str:
+    paper_row = summary["learned_paper"]
+    ch = paper_row.get("change_percent", {})
+    lines = ["# simcar: reproduction report", "",
+             f"simcar {__version__}, Python {platform.python_version()}, {platform.machine()}; "
+             f"{'reduced (--fast) run' if fast else 'full run'}; seed {cfg.run.seed}; total "
+             f"{sum(seconds.values()):.0f} s. Rerun with `simcar demo{' --fast' if fast else ''}`.", "",
+             "## DLC comparison (paper section IV.B, Figs 11-12)", "",
+             markdown_table(summary, "dlc, 30 km/h, dead time 0.2 s"),
+             f"Paper-faithful variant (features steering-wheel angle, torque, vx; TDNN 8-6; eq. (5)): max error "
+             f"{paper_row['max_abs_lateral_error']:.3f} m ({ch.get('max_abs_lateral_error', float('nan')):+.1f} %), "
+             f"oscillation {paper_row['steering_oscillation']:.3f} rad/s "
+             f"({ch.get('steering_oscillation', float('nan')):+.1f} %), status {paper_row['status']}.", "",
+             "![Fig 11](compare/fig11_path.png)", "", "![Fig 12](compare/fig12_steering.png)", ""]
+    if has_video:
+        lines += ["Video: [dlc_compare.mp4](dlc_compare.mp4) (delayed baseline and learned compensator, side by side).",
+                  ""]
+    lines += ["## Data analysis (paper section III.B: Table I, Figs 6-7)", "",
+              f"tau_hat = {head['tau_hat']} s (paper 0.2 s), delay share {100 * head['delay_share']:.1f} % "
+              f"(paper 71.3 %).", "", _demote(analysis_md), "",
+              "![Fig 6](analyze/fig6_steering.png)", "", "![Fig 7](analyze/fig7_delay.png)", ""]
+    if table2_md:
+        lines += ["## Error prediction (paper section IV.A: Table II, Figs 8-9)", "", _demote(table2_md), "",
+                  "![Fig 8](table2/fig8_predictions.png)", "", "![Fig 9](table2/fig9_scatter.png)", ""]
+    lines += ["## Stage timings", "", "| stage | seconds |", "|---|---|"]
+    lines += [f"| {k} | {v:.1f} |" for k, v in seconds.items()]
+    lines += ["", "## Config", "", "Built-in defaults (`simcar/config.py`); actuator dead time "
+              f"{cfg.actuator.dead_time_s} s, lag {cfg.actuator.lag_tau_s} s, rate limit "
+              f"{cfg.actuator.rate_limit_rad_s} rad/s; compensator kp {cfg.compensator.kp}, ki {cfg.compensator.ki}, "
+              f"kd {cfg.compensator.kd}, threshold {cfg.compensator.yaw_rate_threshold_rad_s:.4f} rad/s.", ""]
+    return "\n".join(lines)
+
+
+def _demote(md: str) -> str:
+    """Headings of an embedded section one level down."""
+    return "\n".join("#" + line if line.startswith("#") else line for line in md.splitlines())
+
+
+def main(args) -> int:
+    try:
+        result = run_demo(args.out, fast=args.fast, video=not args.no_video)
+    except KeyboardInterrupt:
+        print(f"simcar demo: interrupted; the previous {args.out} (if any) is untouched", file=sys.stderr)
+        return 130
+    print(markdown_table(result["summary"], "dlc, 30 km/h, dead time 0.2 s"))
+    print(f"report: {result['out']}/report.md and report.html", file=sys.stderr)
+    return 0
