@@ -28,7 +28,7 @@ def measure_latency(model_dir: str | Path = DEFAULT_MODEL, n_steps: int = 5000) 
     """Median and 99th-percentile microseconds per tick, NumPy and torch."""
     import torch
     from simcar.nn.infer import OnlinePredictor
-    from simcar.nn.nets import forward
+    from simcar.nn.nets import forward, prepare
     from simcar.nn.synthetic import synth_columns
     torch.set_num_threads(1)
     art, source = _artifact(Path(model_dir))
@@ -51,7 +51,7 @@ def measure_latency(model_dir: str | Path = DEFAULT_MODEL, n_steps: int = 5000) 
             x = torch.as_tensor((data[k - spec.taps + 1:k + 1] - norm.feature_mean) / norm.feature_std)[None]
             e = torch.as_tensor((err[k - spec.error_taps + 1:k + 1] - norm.target_mean) / norm.target_std)[None] \
                 if spec.error_taps else torch.zeros(1, 0, dtype=torch.float64)
-            float(forward(spec, params, x, e).mean()) * norm.target_std + norm.target_mean
+            float(forward(spec, params, prepare(spec, x, e)).mean()) * norm.target_std + norm.target_mean
             torch_us.append((time.perf_counter_ns() - t0) / 1e3)
     steady = numpy_us[spec.span:]
     return {"model": source, "arch": spec.arch, "members": art.ensemble_size, "steps": n_steps,

@@ -30,8 +30,8 @@ PCA_FEATURES: tuple[str, ...] = (
 steering-wheel angle and torque, four wheel speeds, turning radius."""
 
 RANK_FEATURES: tuple[str, ...] = PCA_FEATURES + (
-    NOMINAL, "steering_wheel_angle_cmd", "yaw_rate_des", "lateral_error", "heading_error")
-"""Candidates ranked by what they tell about e(t + tau)."""
+    NOMINAL, "steering_wheel_angle_cmd", "yaw_rate_des", "lateral_error", "heading_error", "path_curvature_preview")
+"""Candidates ranked by what they tell about e(t + tau) (those a log lacks are skipped)."""
 
 COMMAND, MEASURED = "steering_wheel_angle_cmd", "steering_wheel_angle"
 SHIFTS_S: tuple[float, ...] = tuple(round(0.02 * i, 2) for i in range(21))
@@ -282,11 +282,12 @@ def summary_markdown(result: dict[str, Any]) -> str:
               for r in rank["rows"]]
     lines += ["", "Feature presets, joint tap-model R^2: " +
               ", ".join(f"`{k}` ({', '.join(FEATURE_PRESETS[k])}) {v:.3f}" for k, v in rank["preset_tap_r2"].items()),
-              "", "The trainer's default preset is `default`: the nominal command's history with vx and the "
-              "desired yaw rate. It carries the information about the future error (the command's trend) "
-              "without the measured steering angle, which in closed loop would feed the predictor its own "
-              "compensation back through the actuator (DESIGN.md, closed-loop pitfall). `--features paper` "
-              "trains on the paper's PCA selection.", "",
+              "", f"The trainer's default preset is `default` ({', '.join(FEATURE_PRESETS['default'])}): the "
+              "nominal command's history and what the planner knows of the path ahead. It carries the "
+              "information about the future error (where the command is going over the delay) without the "
+              "measured steering angle, which in closed loop would feed the predictor its own compensation "
+              "back through the actuator (DESIGN.md, closed-loop pitfall). `--features paper` trains on the "
+              "paper's PCA selection.", "",
               "## Fig 6: command vs measured steering-wheel angle", "",
               "| RMSE (rad) | ours | paper |", "|---|---|---|",
               f"| straight, abs(cmd) <= 0.2 rad ({d['n_straight']} rows) | {_fmt(d['rmse_straight'])} | {PAPER['rmse_straight']} |",

@@ -23,12 +23,12 @@ def art(request):
 
 def test_numpy_forward_equals_torch(art):
     import torch
-    from simcar.nn.nets import forward
+    from simcar.nn.nets import forward, prepare
     w = whole_windows(LOGS, art.features, art.spec.taps, art.spec.error_taps, 4)
     x, e = art.normalisation.inputs(w)
     with torch.no_grad():
         ref = forward(art.spec, {k: torch.as_tensor(v) for k, v in art.params.items()},
-                      torch.as_tensor(x), torch.as_tensor(e)).numpy()
+                      prepare(art.spec, torch.as_tensor(x), torch.as_tensor(e))).numpy()
     np.testing.assert_allclose(forward_standardised(art, x, e), ref, atol=1e-9, rtol=0)
 
 

@@ -27,10 +27,12 @@ ERROR_COLUMNS: tuple[str, ...] = (NOMINAL, MEASURED)
 
 FEATURE_PRESETS: dict[str, tuple[str, ...]] = {
     "paper": ("steering_wheel_angle", "steering_wheel_torque", "vx"),
-    "default": ("steering_wheel_angle_cmd_nominal", "vx", "yaw_rate_des"),
+    "default": ("steering_wheel_angle_cmd_nominal", "vx", "yaw_rate_des", "path_curvature_preview"),
 }
 """`paper`: the PCA selection of section II.A. `default`: the nominal command's history,
-which the compensation does not feed back into (DESIGN.md, closed-loop pitfall)."""
+which the compensation does not feed back into (DESIGN.md, closed-loop pitfall), and the
+planner's preview of the path curvature ahead (what the paper's preview waypoints give the
+upper layer): together they tell where the nominal command is going over the delay."""
 
 FEATURE_COLUMNS: tuple[str, ...] = tuple(c for c in REQUIRED_COLUMNS + EXTRA_COLUMNS if c != "t")
 """Every log column that may be a feature."""
@@ -40,6 +42,8 @@ BLOCKS: tuple[str, ...] = ("train", "val", "test")
 
 CURVE_THRESHOLD_RAD = 0.2
 """|steering-wheel angle| above this is a curve (paper, Fig 6)."""
+CASES: tuple[str, ...] = ("all", "straight", "curve")
+"""Which targets a dataset keeps; `curve`: |nominal command| at the target row > CURVE_THRESHOLD_RAD."""
 
 
 def resolve_features(names: list[str] | tuple[str, ...] | None) -> tuple[str, ...]:
@@ -72,11 +76,35 @@ def horizon_ticks(horizon_s: float, period_s: float) -> int:
     return int(round(ticks))
 
 
-def block_bounds(n_rows: int) -> dict[str, tuple[int, int]]:
-    """Row ranges [start, stop) of the train, validation and test blocks of a run."""
-    a = int(round(SPLIT_FRACTIONS[0] * n_rows))
-    b = int(round((SPLIT_FRACTIONS[0] + SPLIT_FRACTIONS[1]) * n_rows))
+def block_bounds(n_rows: int, case_rows: np.ndarray | None = None) -> dict[str, tuple[int, int]]:
+    """Row ranges [start, stop) of the train, validation and test blocks of a run.
+
+    The cuts fall at 70 % and 85 % of the rows, or, when `case_rows` (bool per row) marks the rows
+    of one case, at 70 % and 85 % of that case's rows, so each block holds its share of the case.
+    """
+    idx = np.flatnonzero(case_rows) if case_rows is not None else np.zeros(0, dtype=np.int64)
+    if len(idx) >= 3:
+        a = int(idx[int(round(SPLIT_FRACTIONS[0] * (len(idx) - 1)))])
+        b = int(idx[int(round((SPLIT_FRACTIONS[0] + SPLIT_FRACTIONS[1]) * (len(idx) - 1)))])
+    else:
+        a = int(round(SPLIT_FRACTIONS[0] * n_rows))
+        b = int(round((SPLIT_FRACTIONS[0] + SPLIT_FRACTIONS[1]) * n_rows))
     return {"train": (0, a), "val": (a, b), "test": (b, n_rows)}
+
+
+def case_rows(log: Log, case: str) -> np.ndarray | None:
+    """Rows whose target belongs to `case` (`curve`: |nominal command| > 0.2 rad); None for `all`."""
+    if case not in CASES:
+        raise SimcarError(f"unknown case {case!r}; choose one of {', '.join(CASES)}")
+    if case == "all":
+        return None
+    curve = np.abs(log.columns[NOMINAL]) > CURVE_THRESHOLD_RAD
+    return curve if case == "curve" else ~curve
+
+
+def log_block_bounds(log: Log, case: str = "all") -> dict[str, tuple[int, int]]:
+    """The blocks of one log for one case."""
+    return block_bounds(len(log), case_rows(log, case))
 
 
 def sample_rows(start: int, stop: int, span: int, horizon: int) -> np.ndarray:
@@ -130,17 +158,27 @@ def log_windows(log: Log, features: tuple[str, ...], taps: int, error_taps: int,
 
 
 def split_windows(logs: list[Log], features: tuple[str, ...], taps: int, error_taps: int,
-                  horizon: int) -> dict[str, Windows]:
-    """Train / val / test samples over all logs, each log split into contiguous blocks."""
+                  horizon: int, case: str = "all") -> dict[str, Windows]:
+    """Train / val / test samples of one case over all logs, each log split into contiguous blocks."""
     need = min_rows(max(taps, error_taps), horizon)
     parts: dict[str, list[Windows]] = {b: [] for b in BLOCKS}
     for i, log in enumerate(logs):
         if len(log) < need:
             raise SimcarError(f"log {log.path} has {len(log)} rows; taps + horizon need at least {need} "
                               "to fill train/val/test blocks; use longer runs or fewer --taps")
-        for block, (start, stop) in block_bounds(len(log)).items():
+        for block, (start, stop) in log_block_bounds(log, case).items():
             parts[block].append(log_windows(log, features, taps, error_taps, horizon, start, stop, i))
-    return {b: Windows.concat(p) for b, p in parts.items()}
+    return {b: select_case(Windows.concat(p), case) for b, p in parts.items()}
+
+
+def case_mask(curve: np.ndarray, case: str) -> np.ndarray:
+    """Samples of a case, from their curve flags."""
+    return np.ones(len(curve), bool) if case == "all" else (curve if case == "curve" else ~curve)
+
+
+def select_case(windows: Windows, case: str) -> Windows:
+    """Samples of one case (`all`, `straight`, `curve`)."""
+    return windows if case == "all" else windows.subset(np.flatnonzero(case_mask(windows.curve, case)))
 
 
 def whole_windows(logs: list[Log], features: tuple[str, ...], taps: int, error_taps: int,

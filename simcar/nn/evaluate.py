@@ -48,10 +48,10 @@ def seen_in_training(art: ModelArtifact, logs: list[Log]) -> list[bool]:
 
 
 def evaluate_model(art: ModelArtifact, logs: list[Log]) -> dict[str, Any]:
-    """Scores of `art` on `logs`: test blocks of logs it saw, whole logs it did not."""
+    """Scores of `art` on `logs`: test blocks (of its training case's split) of logs it saw, whole logs it did not."""
     check_compatible(art, common_period_s(logs), set.intersection(*(set(lg.columns) for lg in logs)))
     seen = seen_in_training(art, logs)
-    spans = test_spans(logs, seen)
+    spans = test_spans(logs, seen, art.training.get("case", "all"))
     windows = Windows.concat([log_windows(lg, art.features, art.spec.taps, art.spec.error_taps,
                                           art.horizon_ticks, a, b, i) for i, (lg, (a, b)) in enumerate(zip(logs, spans))])
     if len(windows) < 2:
@@ -151,9 +151,7 @@ def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | Non
 
 def _case_predictions(art: ModelArtifact, logs: list[Log], case: str) -> tuple[np.ndarray, np.ndarray]:
     from simcar.nn.data import split_windows
-    from simcar.nn.train import select_case
-    test = select_case(split_windows(logs, art.features, art.spec.taps, art.spec.error_taps,
-                                     art.horizon_ticks)["test"], case)
+    test = split_windows(logs, art.features, art.spec.taps, art.spec.error_taps, art.horizon_ticks, case)["test"]
     scored = window_scores(art, test)
     return scored["y"], scored["y_hat"]
 

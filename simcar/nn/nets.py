@@ -37,32 +37,36 @@ def init_ensemble(spec: NetSpec, generators: list[torch.Generator]) -> dict[str,
     return {name: torch.stack([m[name] for m in members]) for name in members[0]}
 
 
-def mlp_input(x: torch.Tensor, e_past: torch.Tensor) -> torch.Tensor:
-    """Flatten (..., taps, F) windows tap-major and append past errors (..., q)."""
+def prepare(spec: NetSpec, x: torch.Tensor, e_past: torch.Tensor) -> torch.Tensor:
+    """Network input from windows (N, taps, F) and past errors (N, q): MLPs get flat rows
+    (N, taps*F + q, tap-major, errors last), the LSTM the windows themselves."""
+    if spec.arch == "lstm":
+        return x
     flat = x.flatten(-2)
     return torch.cat([flat, e_past], dim=-1) if e_past.shape[-1] else flat
 
 
-def forward(spec: NetSpec, params: dict[str, torch.Tensor], x: torch.Tensor, e_past: torch.Tensor) -> torch.Tensor:
-    """Standardised predictions (E, B). x: (E, B, taps, F) or shared (B, taps, F); e_past likewise (.., q)."""
+def forward(spec: NetSpec, params: dict[str, torch.Tensor], inp: torch.Tensor) -> torch.Tensor:
+    """Standardised predictions (E, B) from prepared inputs, per member (E, B, ...) or shared (B, ...)."""
+    n_members = params["b_out" if spec.arch == "lstm" else "b3"].shape[0]
+    if inp.dim() == (3 if spec.arch == "lstm" else 2):
+        inp = inp.expand(n_members, *inp.shape)
     if spec.arch == "lstm":
-        return _lstm(params, x)
-    inp = mlp_input(x, e_past)
-    h = torch.tanh(torch.matmul(inp, params["w1"]) + params["b1"].unsqueeze(1))
-    h = torch.tanh(torch.matmul(h, params["w2"]) + params["b2"].unsqueeze(1))
-    return (torch.matmul(h, params["w3"]) + params["b3"].unsqueeze(1)).squeeze(-1)
+        return _lstm(params, inp)
+    h = torch.tanh(torch.baddbmm(params["b1"].unsqueeze(1), inp, params["w1"]))
+    h = torch.tanh(torch.baddbmm(params["b2"].unsqueeze(1), h, params["w2"]))
+    return torch.baddbmm(params["b3"].unsqueeze(1), h, params["w3"]).squeeze(-1)
 
 
 def _lstm(params: dict[str, torch.Tensor], x: torch.Tensor) -> torch.Tensor:
-    n_members = params["w_ih"].shape[0]
-    batch = x.shape[-3]
+    """x: (E, B, taps, F); zero initial state; output from the last hidden state."""
+    n_members, batch, taps, _ = x.shape
     h = torch.zeros(n_members, batch, LSTM_HIDDEN, dtype=x.dtype)
     c = torch.zeros_like(h)
-    x_proj = torch.matmul(x.flatten(-3, -2), params["w_ih"])
-    x_proj = x_proj.reshape(n_members, batch, x.shape[-2], -1) + params["b"].unsqueeze(1).unsqueeze(1)
-    for j in range(x.shape[-2]):
+    x_proj = torch.matmul(x, params["w_ih"].unsqueeze(1)) + params["b"].unsqueeze(1).unsqueeze(1)
+    for j in range(taps):
         gates = x_proj[:, :, j] + torch.bmm(h, params["w_hh"])
         i, f, g, o = gates.chunk(4, dim=-1)
         c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
         h = torch.sigmoid(o) * torch.tanh(c)
-    return (torch.bmm(h, params["w_out"]) + params["b_out"].unsqueeze(1)).squeeze(-1)
+    return torch.baddbmm(params["b_out"].unsqueeze(1), h, params["w_out"]).squeeze(-1)

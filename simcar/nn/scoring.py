@@ -10,15 +10,8 @@ import numpy as np
 from simcar.logs import Log, finite_or_none
 from simcar.metrics import prediction_scores
 from simcar.nn.artifact import ModelArtifact
-from simcar.nn.data import CURVE_THRESHOLD_RAD, NOMINAL, Windows, block_bounds, steering_error
+from simcar.nn.data import CASES, CURVE_THRESHOLD_RAD, NOMINAL, Windows, case_mask, log_block_bounds, steering_error
 from simcar.nn.infer import narx_free_run, predict_windows
-
-CASES: tuple[str, ...] = ("all", "straight", "curve")
-
-
-def case_mask(curve: np.ndarray, case: str) -> np.ndarray:
-    """Samples of a case: `curve` targets have |nominal command| > 0.2 rad, `straight` the rest."""
-    return np.ones(len(curve), bool) if case == "all" else (curve if case == "curve" else ~curve)
 
 
 def scores(y: np.ndarray, y_hat: np.ndarray) -> dict[str, Any]:
@@ -52,9 +45,9 @@ def free_run_scores(art: ModelArtifact, logs: list[Log], spans: list[tuple[int, 
     return out
 
 
-def test_spans(logs: list[Log], seen: list[bool]) -> list[tuple[int, int]]:
-    """Rows scored per log: the test block of a log seen in training, the whole of an unseen one."""
-    return [block_bounds(len(lg))["test"] if s else (0, len(lg)) for lg, s in zip(logs, seen)]
+def test_spans(logs: list[Log], seen: list[bool], case: str = "all") -> list[tuple[int, int]]:
+    """Rows scored per log: the test block (of `case`'s split) of a log seen in training, the whole of an unseen one."""
+    return [log_block_bounds(lg, case)["test"] if s else (0, len(lg)) for lg, s in zip(logs, seen)]
 
 
 def strip_arrays(result: dict[str, Any]) -> dict[str, Any]:

@@ -46,6 +46,7 @@ def synth_columns(n_rows: int = 800, seed: int = 0, delay_ticks: int = 4, period
         "wheel_speed_rl": vx / 0.33, "wheel_speed_rr": vx / 0.33,
         "turning_radius": np.clip(2.85 / np.where(np.abs(delta) < 1e-4, 1e-4, np.tan(delta)), -1e3, 1e3),
         "v_des": vx, "yaw_rate_des": vx * np.tan(nominal / 14.8) / 2.85,
+        "path_curvature_preview": np.tan(np.concatenate([nominal[10:], np.repeat(nominal[-1], 10)]) / 14.8) / 2.85,
         "x": np.cumsum(vx) * period_s,
     })
     return cols

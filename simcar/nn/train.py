@@ -24,7 +24,7 @@ from simcar.logset import common_period_s, load_logs, log_fingerprint, logs_fing
 from simcar.nn.artifact import ModelArtifact, save_artifact
 from simcar.nn.data import (ERROR_COLUMNS, SPLIT_FRACTIONS, Normalisation, Windows, horizon_ticks,
                             prefix_per_log, resolve_features, split_windows)
-from simcar.nn.scoring import case_mask, free_run_scores, strip_arrays, test_spans, window_scores
+from simcar.nn.scoring import free_run_scores, strip_arrays, test_spans, window_scores
 from simcar.nn.spec import NetSpec
 
 LEARNING_RATE = 0.001
@@ -52,10 +52,13 @@ class FitSettings:
         return int(np.clip(n_train // MIN_BATCHES_PER_EPOCH, 8, BATCH_SIZE))
 
 
-def _tensors(norm: Normalisation, w: Windows, dtype: Any) -> tuple[Any, Any, Any]:
+def _tensors(spec: NetSpec, norm: Normalisation, w: Windows) -> tuple[Any, Any]:
+    """Prepared network inputs and standardised targets of a block, as torch tensors."""
     import torch
+    from simcar.nn.nets import DTYPES, prepare
     x, e = norm.inputs(w)
-    return (torch.as_tensor(x, dtype=dtype), torch.as_tensor(e, dtype=dtype),
+    dtype = DTYPES[spec.arch]
+    return (prepare(spec, torch.as_tensor(x, dtype=dtype), torch.as_tensor(e, dtype=dtype)).contiguous(),
             torch.as_tensor(norm.target(w.y), dtype=dtype))
 
 
@@ -64,21 +67,21 @@ def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Window
     """Train len(seeds) members at once; returns their best-validation weights (E, ...) and a history."""
     import torch
     from tqdm import tqdm
-    from simcar.nn.nets import DTYPES, forward, init_ensemble
+    from simcar.nn.nets import forward, init_ensemble
     torch.use_deterministic_algorithms(True)
     torch.set_num_threads(TORCH_THREADS)
     generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
     params = {k: v.requires_grad_(True) for k, v in init_ensemble(spec, generators).items()}
     opt = torch.optim.Adam(list(params.values()), lr=settings.lr, foreach=True)
-    xt, et, yt = _tensors(norm, train, DTYPES[spec.arch])
-    xv, ev, yv = _tensors(norm, val, DTYPES[spec.arch])
+    xt, yt = _tensors(spec, norm, train)
+    xv, yv = _tensors(spec, norm, val)
     n, n_members = len(yt), len(seeds)
     batch = settings.batch_for(n)
     best = {k: v.detach().clone() for k, v in params.items()}
     best_loss = torch.full((n_members,), float("inf"), dtype=yt.dtype)
     best_epoch = torch.zeros(n_members, dtype=torch.long)
     with torch.no_grad():
-        initial_val_loss = 0.5 * ((forward(spec, params, xv, ev) - yv) ** 2).mean(dim=1)
+        initial_val_loss = 0.5 * ((forward(spec, params, xv) - yv) ** 2).mean(dim=1)
     bar = tqdm(range(settings.max_epochs), desc=f"train {spec.arch} x{n_members}", unit="epoch",
                disable=not progress, file=sys.stderr, mininterval=1.0)
     epochs_run = 0
@@ -86,14 +89,14 @@ def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Window
         perms = torch.stack([torch.randperm(n, generator=g) for g in generators])
         for start in range(0, n, batch):
             idx = perms[:, start:start + batch]
-            pred = forward(spec, params, xt[idx], et[idx])
+            pred = forward(spec, params, xt[idx])
             loss = 0.5 * ((pred - yt[idx]) ** 2).mean(dim=1).sum()
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
         epochs_run = epoch + 1
         with torch.no_grad():
-            val_loss = 0.5 * ((forward(spec, params, xv, ev) - yv) ** 2).mean(dim=1)
+            val_loss = 0.5 * ((forward(spec, params, xv) - yv) ** 2).mean(dim=1)
             improved = val_loss < best_loss
             best_loss = torch.where(improved, val_loss, best_loss)
             best_epoch = torch.where(improved, torch.full_like(best_epoch, epoch), best_epoch)
@@ -116,11 +119,6 @@ def fit_members_one_by_one(spec: NetSpec, norm: Normalisation, train: Windows, v
     return {k: np.concatenate([m[k] for m in members]) for k in members[0]}
 
 
-def select_case(windows: Windows, case: str) -> Windows:
-    """Samples of one case (`all`, `straight`, `curve`)."""
-    return windows.subset(np.flatnonzero(case_mask(windows.curve, case)))
-
-
 def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple[str, ...] | None = None,
                 taps: int | None = None, horizon: int | None = None, ensemble: int = 10, seed: int = 0,
                 max_epochs: int | None = None, patience: int | None = -1, case: str = "all",
@@ -139,8 +137,7 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
         horizon = default_horizon_ticks(logs)
     period = common_period_s(logs)
     settings = FitSettings(max_epochs or MAX_EPOCHS[arch], PATIENCE[arch] if patience == -1 else patience)
-    blocks = {b: select_case(w, case) for b, w in split_windows(logs, feats, spec.taps, spec.error_taps,
-                                                                  horizon).items()}
+    blocks = split_windows(logs, feats, spec.taps, spec.error_taps, horizon, case)
     if max_train_samples is not None:
         blocks["train"] = prefix_per_log(blocks["train"], max_train_samples)
     for name, w in blocks.items():
@@ -165,7 +162,8 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
     art.metrics = {"val": strip_arrays(window_scores(art, blocks["val"])),
                    "test": strip_arrays(window_scores(art, blocks["test"]))}
     if spec.arch == "narx":
-        art.metrics["test_free_run"] = strip_arrays(free_run_scores(art, logs, test_spans(logs, [True] * len(logs))))
+        spans = test_spans(logs, [True] * len(logs), case)
+        art.metrics["test_free_run"] = strip_arrays(free_run_scores(art, logs, spans))
     return art
 
 
