@@ -98,8 +98,9 @@ class CompensatorParams:
     """Eq. (5) of the paper: PI on straight road, PD in curves, on the predicted error."""
 
     kp: float = 0.5
-    ki: float = 0.5
+    ki: float = 0.0
     kd: float = 0.02
+    """kp, ki, kd chosen by tools/tune_compensator.py on the RFS tracks, then frozen."""
     yaw_rate_threshold_rad_s: float = math.radians(2.0)
     max_compensation_rad: float = 1.5
     """Authority: |compensation| at the steering wheel never exceeds this."""
@@ -109,6 +110,11 @@ class CompensatorParams:
     """Predictions beyond this (or NaN/inf) are rejected and count as faults."""
     transfer_time_constant_s: float = 0.25
     """Bumpless PI/PD switch: the output difference at a switch decays with this time constant."""
+    max_prediction_residual_rad: float = 0.5
+    """Prediction monitor: the compensation is zero while the smoothed RMS residual of the
+    predictions against what happened (`LearnedCompensator`) exceeds this."""
+    residual_time_constant_s: float = 0.5
+    """Smoothing time constant of the prediction monitor's residual."""
 
 
 @dataclass(frozen=True)
@@ -246,5 +252,7 @@ def validate(cfg: SimConfig) -> None:
     for key in ("max_compensation_rad", "max_compensation_rate_rad_s", "max_abs_prediction_rad"):
         positive("compensator", key)
     positive("compensator", "transfer_time_constant_s", allow_zero=True)
+    for key in ("max_prediction_residual_rad", "residual_time_constant_s"):
+        positive("compensator", key)
     for key in ("max_lateral_error_m", "max_roll_pitch_rad", "max_duration_s", "stall_time_s"):
         positive("run", key)
