@@ -48,7 +48,7 @@ def measure_training(n_rows_total: int = 6000, members: int = 10, loop_epochs: i
     loop_s = time.perf_counter() - t0
     return {"data": source, "rows": int(sum(len(lg) for lg in logs)), "n_train": art.training["n_train"],
             "members": members, "torch_threads": torch.get_num_threads(),
-            "default_train_s": art.training["train_seconds"], "default_total_s": round(default_total_s, 3),
+            "default_train_s": round(default_total_s, 3),
             "default_epochs_run": art.training["epochs_run"],
             "fixed_epochs": loop_epochs, "vectorised_s": round(vectorised_s, 3), "loop_s": round(loop_s, 3),
             "speedup": round(loop_s / vectorised_s, 2)}

@@ -178,9 +178,12 @@ def delay_sweep(logs: list[Log], shifts_s: tuple[float, ...] = SHIFTS_S) -> np.n
 
 
 def actuator_delay_s(logs: list[Log]) -> float | None:
-    """Dead time plus lag time constant from the logs' config (the effective low-frequency delay)."""
+    """The actuator's effective delay the logs record (dead time + lag), if all logs agree."""
     values = set()
     for log in logs:
+        if "actuator_effective_delay_s" in log.meta:
+            values.add(round(float(log.meta["actuator_effective_delay_s"]), 9))
+            continue
         act = (log.meta.get("config") or {}).get("actuator") or {}
         if "dead_time_s" not in act:
             return None
@@ -296,7 +299,7 @@ def summary_markdown(result: dict[str, Any]) -> str:
               "## Fig 7: delay sweep", "",
               "| | ours | paper |", "|---|---|---|",
               f"| tau_hat (s) | {d['tau_hat']:.2f} (parabolic {d['tau_hat_refined']:.3f}) | {PAPER['tau_hat']} |",
-              f"| actuator dead time + lag (s) | {_fmt(d['actuator_delay_s'], '.3f')} | |",
+              f"| actuator effective delay, dead time + lag (s) | {_fmt(d['actuator_delay_s'], '.3f')} | |",
               f"| RMSE(0) (rad) | {d['rmse_at_zero']:.4f} | |",
               f"| RMSE(tau_hat) (rad) | {d['rmse_at_tau_hat']:.4f} | {PAPER['rmse_at_tau_hat']} |",
               f"| delay share 1 - RMSE(tau_hat)/RMSE(0) | {100 * d['delay_share']:.1f} % | {100 * PAPER['delay_share']:.1f} % |",

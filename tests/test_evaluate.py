@@ -55,13 +55,13 @@ def test_table2_runs_every_cell_and_writes_figures(tmp_path, capsys):
     assert main(["evaluate", "--table2", str(tmp_path / "logs"), "--ensemble", "2", "--epochs", "1",
                  "--out", str(out), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert len(d["rows"]) == 16
-    cells = {(r["case"], r["samples"], r["network"]) for r in d["rows"]}
-    assert ("curve", 425, "tdnn") in cells and ("straight", 5989, "lstm") in cells
-    tdnn = next(r for r in d["rows"] if (r["case"], r["samples"], r["network"]) == ("curve", 5989, "tdnn"))
+    row = {(r["case"], r["samples"], r["network"], r["features"]): r for r in d["rows"]}
+    assert len(d["rows"]) == len(row) == 20        # 2 cases x 2 sizes x (4 paper networks + default TDNN)
+    assert ("curve", 425, "tdnn", "default") in row and ("straight", 5989, "lstm", "paper") in row
+    tdnn = row[("curve", 5989, "tdnn", "paper")]
     assert tdnn["paper_cc"] == 0.981 and tdnn["n_train"] < 5989
-    row = {(r["case"], r["samples"], r["network"]): r for r in d["rows"]}
-    assert row[("curve", 425, "tdnn")]["n_train"] == min(425, tdnn["n_train"])
+    assert row[("curve", 5989, "tdnn", "default")]["paper_cc"] is None
+    assert row[("curve", 425, "tdnn", "paper")]["n_train"] == min(425, tdnn["n_train"])
     for name in ("table2.md", "table2.json", "fig8_predictions.png", "fig9_scatter.png"):
         assert (out / name).stat().st_size > 0
 

@@ -5,9 +5,10 @@ with CC, CE, RMSE and fit %: a log the model was trained on is scored on its
 held-out test block only, a log it never saw is scored whole.
 
 `simcar evaluate --table2 LOGS...` trains TDNN, NARX, BP and LSTM ensembles on
-the paper's features for the straight and curve cases with 5989 and 425
-training samples (capped by what the logs hold; the count used is reported)
-and scores each on its case's test blocks, with the paper's values beside ours.
+the paper's features (and a TDNN on the `default` preset) for the straight and
+curve cases with 5989 and 425 training samples (capped by what the logs hold;
+the count used is reported) and scores each on its case's test samples, with
+the paper's values beside ours.
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ from simcar.nn.scoring import free_run_scores, strip_arrays, test_spans, window_
 TABLE2_CASES: tuple[str, ...] = ("straight", "curve")
 TABLE2_SIZES: tuple[int, ...] = (5989, 425)
 TABLE2_ARCHS: tuple[str, ...] = ("tdnn", "narx", "bp", "lstm")
-TABLE2_EPOCHS: dict[str, int] = {"tdnn": 100, "narx": 100, "bp": 100, "lstm": 6}
+TABLE2_EPOCHS: dict[str, int] = {"tdnn": 100, "narx": 100, "bp": 100, "lstm": 3}
 """Table II trains 16 ensembles; the LSTM gets few epochs to keep the whole table to minutes."""
 PAPER_TABLE2: dict[tuple[str, int, str], tuple[float, float]] = {
     ("straight", 5989, "tdnn"): (0.895, 0.874), ("straight", 5989, "narx"): (0.924, 0.901),
@@ -105,42 +106,50 @@ def _plot_scatter(panels: list[tuple[str, np.ndarray, np.ndarray]], path: Path, 
 
 
 # ------------------------------------------------------------ Table II
+def _table2_networks(logs: list[Log]) -> list[tuple[str, str]]:
+    """(architecture, feature preset) per Table II row: the paper's four on its features, plus our
+    TDNN on the `default` preset when the logs hold those columns."""
+    nets = [(arch, "paper") for arch in TABLE2_ARCHS]
+    if all(f in lg.columns for lg in logs for f in FEATURE_PRESETS["default"]):
+        nets.append(("tdnn", "default"))
+    return nets
+
+
 def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | None = None,
-           features: tuple[str, ...] = FEATURE_PRESETS["paper"], out_dir: str | Path | None = None,
-           progress: bool = False) -> dict[str, Any]:
+           out_dir: str | Path | None = None, progress: bool = False) -> dict[str, Any]:
     """Train and score every Table II cell; with `out_dir`, write table2.md/json and Figs 8-9."""
     from simcar.analysis import default_horizon_ticks
     from simcar.nn.train import train_model
     horizon = default_horizon_ticks(logs)
-    rows, figure = [], {}
+    rows, panels = [], []
     t_start = time.perf_counter()
     for case in TABLE2_CASES:
         for size in TABLE2_SIZES:
-            for arch in TABLE2_ARCHS:
+            for arch, preset in _table2_networks(logs):
                 t0 = time.perf_counter()
-                art = train_model(logs, arch, features, None, horizon, ensemble, seed,
+                art = train_model(logs, arch, [preset], None, horizon, ensemble, seed,
                                   epochs or TABLE2_EPOCHS[arch], case=case, max_train_samples=size,
                                   progress=progress)
                 test = art.metrics["test"][case]
-                paper = PAPER_TABLE2.get((case, size, arch))
+                paper = PAPER_TABLE2.get((case, size, arch)) if preset == "paper" else None
                 row = {"case": case, "samples": size, "n_train": art.training["n_train"],
-                       "n_test": test["n"], "network": arch, "cc": test["cc"], "ce": test["ce"],
-                       "rmse": test["rmse"], "fit": test["fit"], "epochs_run": art.training["epochs_run"],
+                       "n_test": test["n"], "network": arch, "features": preset, "cc": test["cc"],
+                       "ce": test["ce"], "rmse": test["rmse"], "fit": test["fit"],
+                       "epochs_run": art.training["epochs_run"],
                        "paper_cc": paper[0] if paper else None, "paper_ce": paper[1] if paper else None,
                        "seconds": round(time.perf_counter() - t0, 2)}
                 if arch == "narx":
                     free = art.metrics["test_free_run"][case]
                     row.update(free_run_cc=free["cc"], free_run_ce=free["ce"])
                 rows.append(row)
-                if case == "curve" and size == TABLE2_SIZES[0]:
-                    figure[arch] = _case_predictions(art, logs, case)
-    result = {"horizon_ticks": horizon, "features": list(features), "ensemble": ensemble, "seed": seed,
+                if case == "curve" and size == TABLE2_SIZES[0] and out_dir is not None:
+                    label = f"{arch.upper()} ({preset} features)  CC {_f(row['cc'])}  CE {_f(row['ce'])}"
+                    panels.append((label, *_case_predictions(art, logs, case)))
+    result = {"horizon_ticks": horizon, "presets": {k: list(v) for k, v in FEATURE_PRESETS.items()},
+              "ensemble": ensemble, "seed": seed, "epochs": {a: epochs or TABLE2_EPOCHS[a] for a in TABLE2_ARCHS},
               "rows": rows, "seconds": round(time.perf_counter() - t_start, 1)}
     if out_dir is not None:
         out = Path(out_dir)
-        panels = [(f"{a.upper()}  CC {_f(r['cc'])}  CE {_f(r['ce'])}", *figure[a])
-                  for a in TABLE2_ARCHS for r in rows
-                  if r["network"] == a and r["case"] == "curve" and r["samples"] == TABLE2_SIZES[0]]
         title = f"curve case, {TABLE2_SIZES[0]}-sample setting, test blocks, {ensemble}-member ensembles"
         _plot_predictions(panels, out / "fig8_predictions.png", "Fig 8: " + title)
         _plot_scatter(panels, out / "fig9_scatter.png", "Fig 9: " + title)
@@ -161,16 +170,21 @@ def _f(x: float | None) -> str:
 
 
 def table2_markdown(result: dict[str, Any]) -> str:
+    presets = result["presets"]
     lines = ["# Table II: predicting e(t + tau) on the straight and curve cases", "",
-             f"Features {', '.join(result['features'])} (the paper's); horizon {result['horizon_ticks']} ticks; "
-             f"{result['ensemble']}-member ensembles averaged; contiguous 70/15/15 blocks per run, scored on the "
-             f"test blocks of each case. `samples` is the paper's training-set size, `n_train` what the logs "
-             f"held for it. Total {result['seconds']} s.", "",
-             "| case | samples | n_train | n_test | network | CC | CE | RMSE (rad) | paper CC | paper CE |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             f"Horizon {result['horizon_ticks']} ticks; {result['ensemble']}-member ensembles averaged; "
+             "contiguous 70/15/15 blocks per run, cut at 70 % and 85 % of each case's rows, scored on the "
+             "case's test samples. `samples` is the paper's training-set size, `n_train` what the logs held "
+             "for it. Maximum epochs " + ", ".join(f"{a.upper()} {n}" for a, n in result["epochs"].items()) +
+             " (the LSTM's few epochs keep the table to minutes). "
+             f"`paper` features: {', '.join(presets['paper'])}; `default`: {', '.join(presets['default'])}. "
+             f"Total {result['seconds']} s.", "",
+             "| case | samples | n_train | n_test | network | features | CC | CE | RMSE (rad) | paper CC | paper CE |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         lines.append(f"| {r['case']} | {r['samples']} | {r['n_train']} | {r['n_test']} | {r['network'].upper()} | "
-                     f"{_f(r['cc'])} | {_f(r['ce'])} | {_f(r['rmse'])} | {_f(r['paper_cc'])} | {_f(r['paper_ce'])} |")
+                     f"{r['features']} | {_f(r['cc'])} | {_f(r['ce'])} | {_f(r['rmse'])} | {_f(r['paper_cc'])} | "
+                     f"{_f(r['paper_ce'])} |")
     free = [r for r in result["rows"] if "free_run_cc" in r]
     if free:
         lines += ["", "NARX in free run (its own predictions fed back instead of measured errors):", "",
@@ -187,9 +201,8 @@ def main(args) -> int:
     if args.epochs is not None and args.epochs < 1:
         raise SimcarError(f"--epochs {args.epochs} must be at least 1")
     if args.table2:
-        feats = FEATURE_PRESETS["paper"]
-        logs = load_logs(args.items, feats + ERROR_COLUMNS + ("steering_wheel_angle_cmd",))
-        result = table2(logs, args.ensemble, args.seed, args.epochs, feats, args.out, progress=not args.json)
+        logs = load_logs(args.items, FEATURE_PRESETS["paper"] + ERROR_COLUMNS + ("steering_wheel_angle_cmd",))
+        result = table2(logs, args.ensemble, args.seed, args.epochs, args.out, progress=not args.json)
         if args.json:
             print(json.dumps(result))
         else:

@@ -145,9 +145,7 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
             raise SimcarError(f"only {len(w)} {case} sample(s) in the {name} block; use more or longer logs")
     norm = Normalisation.fit(blocks["train"])
     seeds = [seed + i for i in range(ensemble)]
-    t0 = time.perf_counter()
     params, history = fit_ensemble(spec, norm, blocks["train"], blocks["val"], seeds, settings, progress)
-    seconds = time.perf_counter() - t0
     used = tuple(dict.fromkeys(("t",) + feats + ERROR_COLUMNS))
     prints = [log_fingerprint(lg, used) for lg in logs]
     training = {"logs": [{"name": lg.path.name if lg.path else "", "rows": len(lg), "fingerprint": fp}
@@ -156,8 +154,7 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
                 "case": case, "split": list(SPLIT_FRACTIONS),
                 "n_train": len(blocks["train"]), "n_val": len(blocks["val"]), "n_test": len(blocks["test"]),
                 "optimizer": "adam", "lr": settings.lr,
-                "max_epochs": settings.max_epochs, "patience": settings.patience, **history,
-                "train_seconds": round(seconds, 3)}
+                "max_epochs": settings.max_epochs, "patience": settings.patience, **history}
     art = ModelArtifact(spec, feats, int(horizon), period, norm, params, seeds, training, {})
     art.metrics = {"val": strip_arrays(window_scores(art, blocks["val"])),
                    "test": strip_arrays(window_scores(art, blocks["test"]))}
@@ -185,14 +182,16 @@ def main(args) -> int:
     logs = load_logs(args.logs, needed)
     period = common_period_s(logs)
     horizon = None if args.horizon is None else horizon_ticks(args.horizon, period)
+    t0 = time.perf_counter()
     art = train_model(logs, args.arch, feats, spec.taps, horizon, args.ensemble, args.seed, args.epochs,
                       progress=True)
+    seconds = time.perf_counter() - t0
     save_artifact(art, out, force=args.force)
     t, m = art.training, art.metrics["test"]
     print(f"{args.arch} x{args.ensemble}: features {', '.join(feats)}; taps {spec.taps}; horizon "
           f"{art.horizon_ticks} ticks ({art.horizon_ticks * period:g} s)")
     print(f"samples train/val/test {t['n_train']}/{t['n_val']}/{t['n_test']}; {t['epochs_run']} epochs in "
-          f"{t['train_seconds']:.1f} s")
+          f"{seconds:.1f} s")
     for case in ("all", "straight", "curve"):
         s = m[case]
         if s["cc"] is not None:
