@@ -96,7 +96,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--ensemble", type=int, default=10, metavar="N", help="members for --table2 (default 10)")
     p.add_argument("--epochs", type=int, default=None, help="maximum epochs per --table2 network "
-                   "(default 100, LSTM 6)")
+                   "(default 100, LSTM 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first member for --table2 (default 0)")
 
     p = sub.add_parser("compare", help="no-delay vs delayed vs learned vs known-delay compensator",
