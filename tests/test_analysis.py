@@ -4,8 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from simcar.analysis import (analyze, delay_analysis, delay_sweep, feature_ranking, pca_table,
-                             steering_rmse)
+from simcar.analysis import delay_analysis, delay_sweep, feature_ranking, pca_table, steering_rmse
 from simcar.cli import main
 from simcar.logs import Log
 from simcar.nn.synthetic import synth_columns, synth_logs, synth_meta, write_synth_logs
