@@ -73,3 +73,27 @@ def test_prefix_per_log_keeps_contiguous_share_of_each_log():
         rows = sub.row[sub.log_index == i]
         assert np.all(np.diff(rows) == 1) and rows[0] == train.row[train.log_index == i][0]
     assert abs(np.sum(sub.log_index == 0) - 2 * np.sum(sub.log_index == 1)) <= 3
+
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+
+@settings(max_examples=40, deadline=None)
+@given(n_rows=st.integers(120, 600), taps=st.integers(1, 12), error_taps=st.sampled_from([0, 3]),
+       horizon=st.integers(1, 8), case=st.sampled_from(["all", "straight", "curve"]))
+def test_any_split_has_exact_shift_and_disjoint_blocks(n_rows, taps, error_taps, horizon, case):
+    log = _ramp_log(n_rows)
+    log.columns["steering_wheel_angle_cmd_nominal"] = np.where(np.arange(n_rows) % 50 < 20, 1.0, 0.0)
+    log.columns["steering_wheel_angle"] = log.columns["steering_wheel_angle_cmd_nominal"] - np.arange(n_rows)
+    blocks = split_windows([log], ("vx",), taps, error_taps, horizon, case)
+    span = max(taps, error_taps)
+    spans = {}
+    for name, w in blocks.items():
+        assert np.array_equal(w.y, w.row + horizon)                    # e[k] = k here
+        assert np.array_equal(w.x[:, -1, 0], 1000 + w.row)
+        if len(w):
+            spans[name] = (w.row.min() - span + 1, w.row.max() + horizon)
+    names = sorted(spans, key=lambda b: spans[b][0])
+    for a, b in zip(names, names[1:]):
+        assert spans[a][1] < spans[b][0]

@@ -31,7 +31,7 @@ LEARNING_RATE = 0.001
 BATCH_SIZE = 64
 MIN_BATCHES_PER_EPOCH = 50
 """Smaller training sets get smaller batches (down to 8) so that an epoch still takes ~50 Adam steps."""
-MAX_EPOCHS: dict[str, int] = {"tdnn": 120, "bp": 120, "narx": 120, "lstm": 20}
+MAX_EPOCHS: dict[str, int] = {"tdnn": 120, "bp": 120, "narx": 120, "lstm": 10}
 PATIENCE: dict[str, int] = {"tdnn": 15, "bp": 15, "narx": 15, "lstm": 4}
 TORCH_THREADS = 1
 """Threads `fit_ensemble` sets for torch: the networks are tiny, so more threads only add overhead."""
