@@ -134,6 +134,8 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=int, default=20)
     p.add_argument("--labels", help="comma-separated labels, one per log")
     p.add_argument("--force", action="store_true", help="overwrite the output if it exists")
+    p.add_argument("--renderer", default="auto", choices=("auto", "egl", "tiny"),
+                   help="auto: EGL (llvmpipe or GPU), else the TinyRenderer with a warning (default auto)")
 
     p = sub.add_parser("demo", help="the whole paper end to end: collect, analyze, train, compare, render, report",
                        description="Run every stage on built-in defaults into runs/demo/ and write report.md "
