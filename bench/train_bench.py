@@ -23,8 +23,9 @@ def _logs(n_rows_total: int):
     return synth_logs(n_logs=6, n_rows=n_rows_total // 6), "synthetic"
 
 
-def measure_training(n_rows_total: int = 6000, members: int = 10, loop_epochs: int = 15, seed: int = 0) -> dict:
-    """Seconds for the default `simcar train` ensemble, and vectorised vs loop at fixed epochs."""
+def measure_training(n_rows_total: int = 6000, members: int = 10, loop_epochs: int = 15, seed: int = 0,
+                     repeats: int = 3) -> dict:
+    """Seconds for the default `simcar train` ensemble, and vectorised vs loop at fixed epochs (best of `repeats`)."""
     import torch
     from simcar.nn.data import FEATURE_PRESETS, Normalisation, split_windows
     from simcar.nn.spec import NetSpec
@@ -40,17 +41,20 @@ def measure_training(n_rows_total: int = 6000, members: int = 10, loop_epochs: i
     norm = Normalisation.fit(blocks["train"])
     settings = FitSettings(loop_epochs, None)
     seeds = [seed + i for i in range(members)]
-    t0 = time.perf_counter()
-    fit_ensemble(spec, norm, blocks["train"], blocks["val"], seeds, settings)
-    vectorised_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    fit_members_one_by_one(spec, norm, blocks["train"], blocks["val"], seeds, settings)
-    loop_s = time.perf_counter() - t0
+    vectorised, loop = [], []
+    for _ in range(repeats):   # alternate and keep the fastest of each: robust to other load on the machine
+        t0 = time.perf_counter()
+        fit_ensemble(spec, norm, blocks["train"], blocks["val"], seeds, settings)
+        vectorised.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        fit_members_one_by_one(spec, norm, blocks["train"], blocks["val"], seeds, settings)
+        loop.append(time.perf_counter() - t0)
+    vectorised_s, loop_s = min(vectorised), min(loop)
     return {"data": source, "rows": int(sum(len(lg) for lg in logs)), "n_train": art.training["n_train"],
             "members": members, "torch_threads": torch.get_num_threads(),
             "default_train_s": round(default_total_s, 3),
             "default_epochs_run": art.training["epochs_run"],
-            "fixed_epochs": loop_epochs, "vectorised_s": round(vectorised_s, 3), "loop_s": round(loop_s, 3),
+            "fixed_epochs": loop_epochs, "repeats": repeats, "vectorised_s": round(vectorised_s, 3), "loop_s": round(loop_s, 3),
             "speedup": round(loop_s / vectorised_s, 2)}
 
 
