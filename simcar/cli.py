@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from simcar import __version__
@@ -17,6 +18,13 @@ EPILOG = "Paper: Wang, Shi, Zou, Xin, Chan, 'A Data Driven Method of Feedforward
          "for Autonomous Vehicle Control'. Each sub-command has its own --help."
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, except that a usage error is one line on stderr (exit 2) like every simcar error."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}; see `{self.prog} --help`\n")
+
+
 def _common_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE.toml", help="TOML file overriding default parameters "
                    "(tables [vehicle] [actuator] [control] [compensator] [run])")
@@ -24,7 +32,7 @@ def _common_run_args(p: argparse.ArgumentParser) -> None:
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="simcar", epilog=EPILOG,
         description="Delayed steering, path tracking and a learned feedforward compensator on a simulated "
                     "Lincoln MKZ (PyBullet).")
@@ -158,19 +166,36 @@ HANDLERS = {
     "render": ("simcar.render", "main"),
     "demo": ("simcar.demo", "main"),
 }
+PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "render", "demo")
+
+
+def _import_pybullet_quietly() -> None:
+    """Import pybullet with its build-time banner (its C module prints it on stderr) silenced,
+    so that an error stays the one line on stderr."""
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 2)
+            import pybullet  # noqa: F401
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _build_parser().parse_args(argv)
     module_name, func_name = HANDLERS[args.command]
     try:
+        if args.command in PYBULLET_COMMANDS:
+            _import_pybullet_quietly()
         handler = getattr(importlib.import_module(module_name), func_name)
         return int(handler(args) or 0)
     except SimcarError as exc:
         print(f"simcar {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"simcar {args.command}: interrupted", file=sys.stderr)
+        print(f"simcar {args.command}: interrupted; outputs finished before it are kept, the unfinished one "
+              "was discarded (no partial file)", file=sys.stderr)
         return 130
 
 

@@ -141,6 +141,11 @@ def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: Si
                 except BaseException:
                     for f in futures:
                         f.cancel()
+                    pool.shutdown(wait=True)   # runs already started finish: list them too
+                    for f in futures:
+                        if f.done() and not f.cancelled() and f.exception() is None:
+                            done[f.result()["file"]] = f.result()
+                    save()
                     raise
     finally:
         bar.close()

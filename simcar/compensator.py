@@ -69,9 +69,10 @@ class FeedforwardCompensator:
         """Start over: zero output and state, `faults` = 0, mode "pi"."""
         self.faults = 0
         self.mode = "pi"
-        self._restart()
+        self.restart()
 
-    def _restart(self) -> None:
+    def restart(self) -> None:
+        """Zero output and dynamic state, as after a fault; `faults` is kept."""
         self._law: str | None = None  # law of the previous accepted tick; None: no history
         self._integral_rad = 0.0
         self._prev_error_rad = 0.0
@@ -94,7 +95,7 @@ class FeedforwardCompensator:
         if not (math.isfinite(e) and abs(e) <= self._max_prediction_rad and math.isfinite(yaw_rate)):
             self.faults += 1
             self.mode = "fault"
-            self._restart()
+            self.restart()
             return 0.0
 
         law = "pi" if abs(yaw_rate) < self._threshold_rad_s else "pd"

@@ -193,7 +193,10 @@ def check_finite(log: Log, names: tuple[str, ...] | list[str]) -> None:
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """Write a text file by temporary file and rename."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SimcarError(f"cannot create folder {path.parent} ({exc.strerror}); choose a writable output") from None
     tmp = path.parent / f".{path.name}.{os.getpid()}.tmp"
     try:
         tmp.write_text(text)

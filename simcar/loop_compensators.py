@@ -3,7 +3,8 @@
 - `LearnedCompensator`: the paper's method. A trained ensemble predicts the
   future steering error e(t + tau) from its own ring buffer of taps; the eq. (5)
   PI/PD stage turns the prediction into a feedforward term added to the
-  nominal command. Any model fault gives zero compensation and is counted.
+  nominal command. Any model fault, and any stretch where the predictions stop
+  matching what happens, gives zero compensation and is counted.
 - `KnownDelayCompensator`: the model-based reference that is told the true dead
   time. Like Autoware's MPC it predicts the car's state over the dead time with
   a kinematic bicycle driven by the commands already in the actuator's
@@ -17,44 +18,86 @@ from collections import deque
 from simcar.compensator import FeedforwardCompensator
 from simcar.config import SimConfig
 from simcar.control import DbwSteering, PreviewTracker
+from simcar.nn.data import MEASURED, NOMINAL
 from simcar.tracks import Track
 
 
 class LearnedCompensator:
-    """Predictor (e.g. `simcar.nn.infer.OnlinePredictor`) + eq. (5) stage."""
+    """Predictor (e.g. `simcar.nn.infer.OnlinePredictor`) + eq. (5) stage, behind two guards.
+
+    - A model fault (the predictor raises) or a NaN, inf or out-of-range prediction gives zero
+      compensation for that tick and is counted.
+    - A prediction monitor checks each prediction against what happened `horizon` ticks later.
+      The model predicts the error of the uncompensated loop; the compensation sent back then
+      has already removed its share, so the outcome is `e(t) + u(t - h)`. While the smoothed
+      RMS residual `ê(t - h) - (e(t) + u(t - h))` exceeds `max_prediction_residual_rad` (a
+      biased or mismatched model, or an actuator that does not do what it is told), the
+      compensation is zero and each such tick is counted; it resumes, through the stage's rate
+      limit, once the residual falls below half the bound.
+    """
 
     name = "learned"
 
     def __init__(self, predictor, cfg: SimConfig) -> None:
         self.predictor = predictor
         self.stage = FeedforwardCompensator(cfg.compensator, cfg.control.control_period_s)
-        self.model_faults = 0
-        self.warmup_ticks = 0
-        self._predicting = False
+        self.horizon_ticks = int(predictor.horizon_ticks)
+        self._max_residual_rad = float(cfg.compensator.max_prediction_residual_rad)
+        self._max_prediction_rad = float(cfg.compensator.max_abs_prediction_rad)
+        self._residual_keep = math.exp(-cfg.control.control_period_s / cfg.compensator.residual_time_constant_s)
+        self.reset()
 
     def reset(self) -> None:
         self.predictor.reset()
         self.stage.reset()
         self.model_faults = 0
+        self.monitor_faults = 0
         self.warmup_ticks = 0
         self._predicting = False
+        self._sent: deque[tuple[float, float]] = deque(maxlen=self.horizon_ticks)   # (ê, u) of past ticks
+        self.residual_rms_rad = 0.0
+        self.tripped = False
+
+    def _monitor(self, row: dict[str, float]) -> bool:
+        """Fold in the residual of the prediction made `horizon` ticks ago; True while tripped."""
+        if len(self._sent) == self.horizon_ticks:
+            e_old, u_old = self._sent[0]
+            residual = e_old - (row[NOMINAL] - row[MEASURED] + u_old)
+            if math.isfinite(residual):
+                keep = self._residual_keep
+                self.residual_rms_rad = math.sqrt(keep * self.residual_rms_rad ** 2 + (1 - keep) * residual ** 2)
+        if self.residual_rms_rad > self._max_residual_rad:
+            self.tripped = True
+        elif self.residual_rms_rad < 0.5 * self._max_residual_rad:
+            self.tripped = False
+        return self.tripped
 
     def compensate(self, row: dict[str, float]) -> tuple[float, float]:
+        tripped = self._monitor(row)
         try:
             e_hat = float(self.predictor.step(row))
         except Exception:   # a broken model must never take the car down with it
             self.model_faults += 1
-            self.stage.reset()
+            self.stage.restart()
+            self._sent.append((math.nan, 0.0))
             return 0.0, math.nan
         if math.isnan(e_hat) and not self._predicting:
             self.warmup_ticks += 1   # taps still filling: no prediction yet, not a fault
+            self._sent.append((math.nan, 0.0))
             return 0.0, e_hat
         self._predicting = True
-        return self.stage.step(e_hat, row["yaw_rate_des"]), e_hat
+        if tripped:
+            self.monitor_faults += 1
+            self.stage.restart()
+            u = 0.0
+        else:
+            u = self.stage.step(e_hat, row["yaw_rate_des"])
+        self._sent.append((e_hat if abs(e_hat) <= self._max_prediction_rad else math.nan, u))   # only sane ones
+        return u, e_hat
 
     @property
     def faults(self) -> int:
-        return self.stage.faults + self.model_faults
+        return self.stage.faults + self.model_faults + self.monitor_faults
 
 
 class KnownDelayCompensator:

@@ -20,7 +20,10 @@ def new_figure(width_in: float = 8.0, height_in: float = 4.5) -> Figure:
 def save_figure(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
     """Write `fig` to `path` (PNG) through a temporary file and rename."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SimcarError(f"cannot create folder {path.parent} ({exc.strerror}); choose a writable --out") from None
     tmp = path.parent / f".{path.name}.{os.getpid()}.tmp"
     try:
         fig.savefig(tmp, format="png", dpi=dpi)

@@ -103,3 +103,44 @@ def test_any_nan_inf_or_huge_prediction_gives_zero_and_is_counted(params, histor
     huge = (-1.0 if negative else 1.0) * (bad_e * scale if math.isfinite(bad_e) else bad_e)
     assert comp.step(huge, 0.0) == 0.0
     assert comp.faults == faults + 1 and comp.mode == "fault"
+
+
+class _Scripted:
+    """A predictor that returns (or raises) a given sequence of values."""
+
+    horizon_ticks = 4
+
+    def __init__(self, outputs):
+        self.outputs = list(outputs)
+
+    def reset(self):
+        self.k = 0
+
+    def step(self, row):
+        value = self.outputs[self.k]
+        self.k += 1
+        if value is None:
+            raise RuntimeError("model crashed")
+        return value
+
+
+@FAST
+@given(st.lists(st.tuples(finite | bad | st.none(), st.floats(-0.5, 0.5), st.floats(-5.0, 5.0)),
+                min_size=1, max_size=80))
+def test_learned_compensator_gives_zero_for_every_bad_prediction_and_counts_it(ticks):
+    from simcar.config import SimConfig
+    from simcar.loop_compensators import LearnedCompensator
+
+    cfg = SimConfig()
+    comp = LearnedCompensator(_Scripted([e for e, _, _ in ticks]), cfg)
+    comp.reset()
+    limit = cfg.compensator.max_compensation_rad
+    for e, yaw_rate, swa in ticks:
+        u, e_hat = comp.compensate({"yaw_rate_des": yaw_rate, "steering_wheel_angle_cmd_nominal": swa,
+                                    "steering_wheel_angle": swa})
+        assert math.isfinite(u) and abs(u) <= limit
+        if e is None or not math.isfinite(e) or abs(e) > cfg.compensator.max_abs_prediction_rad:
+            assert u == 0.0
+    rejected = sum(e is None or (math.isfinite(e) and abs(e) > cfg.compensator.max_abs_prediction_rad)
+                   or (e is not None and math.isinf(e)) for e, _, _ in ticks)
+    assert comp.faults >= rejected

@@ -80,10 +80,10 @@ def save_artifact(art: ModelArtifact, out_dir: str | Path, force: bool = False) 
             os.replace(out, old)
         os.replace(tmp, out)
     except OSError as exc:
+        raise SimcarError(f"cannot write model directory {out} ({exc.strerror}); choose a writable --out") from None
+    finally:   # also on Ctrl-C: never lose the old model between the two renames
         if old.exists() and not out.exists():
             os.replace(old, out)
-        raise SimcarError(f"cannot write model directory {out} ({exc.strerror}); choose a writable --out") from None
-    finally:
         shutil.rmtree(tmp, ignore_errors=True)
         shutil.rmtree(old, ignore_errors=True)
     return out

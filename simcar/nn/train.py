@@ -183,8 +183,13 @@ def main(args) -> int:
     period = common_period_s(logs)
     horizon = None if args.horizon is None else horizon_ticks(args.horizon, period)
     t0 = time.perf_counter()
-    art = train_model(logs, args.arch, feats, spec.taps, horizon, args.ensemble, args.seed, args.epochs,
-                      progress=True)
+    try:
+        art = train_model(logs, args.arch, feats, spec.taps, horizon, args.ensemble, args.seed, args.epochs,
+                          progress=True)
+    except KeyboardInterrupt:
+        print(f"simcar train: interrupted before the model was saved; {out} "
+              f"{'is unchanged' if out.exists() else 'was not created'}", file=sys.stderr)
+        return 130
     seconds = time.perf_counter() - t0
     save_artifact(art, out, force=args.force)
     t, m = art.training, art.metrics["test"]
