@@ -46,6 +46,9 @@ import numpy as np
 from simcar.errors import SimcarError
 
 SPACING_M = 0.25
+GENERATION_SPACING_M = SPACING_M / 8
+"""Segments are generated this finely, then resampled to SPACING_M (no chord beat)."""
+CURVATURE_SMOOTHING_M = 1.0
 BUILTIN_DIR = Path(__file__).resolve().parent.parent / "tracks"
 _PACKAGED_DIR = Path(__file__).resolve().parent / "data" / "tracks"
 
@@ -74,11 +77,13 @@ class Track:
         d = np.diff(self.xyz[:, :2], axis=0)
         seg = np.hypot(d[:, 0], d[:, 1])
         object.__setattr__(self, "s_m", np.concatenate([[0.0], np.cumsum(seg)]))
-        heading = np.arctan2(d[:, 1], d[:, 0])
-        heading = np.concatenate([heading, heading[-1:]])
-        object.__setattr__(self, "heading_rad", np.unwrap(heading))
-        dh = np.gradient(self.heading_rad, self.s_m)
-        object.__setattr__(self, "curvature_1_m", dh)
+        # tangent by central differences, curvature smoothed over CURVATURE_SMOOTHING_M
+        heading = np.unwrap(np.arctan2(np.gradient(self.xyz[:, 1], self.s_m), np.gradient(self.xyz[:, 0], self.s_m)))
+        object.__setattr__(self, "heading_rad", heading)
+        k = max(1, int(round(CURVATURE_SMOOTHING_M / SPACING_M)))
+        dh = np.gradient(heading, self.s_m)
+        padded = np.concatenate([np.full(k, dh[0]), dh, np.full(k, dh[-1])])
+        object.__setattr__(self, "curvature_1_m", np.convolve(padded, np.ones(k) / k, mode="same")[k:-k])
         grade = np.gradient(self.xyz[:, 2], self.s_m)
         object.__setattr__(self, "grade", grade)
 
@@ -133,8 +138,8 @@ class Track:
             dist2 = (x_m - q[0]) ** 2 + (y_m - q[1]) ** 2
             if best is None or dist2 < best[0]:
                 cross = d[0] * (y_m - p0[1]) - d[1] * (x_m - p0[0])
-                best = (dist2, self.s_m[a] + u * math.sqrt(seg2), math.copysign(math.sqrt(dist2), cross),
-                        math.atan2(d[1], d[0]))
+                heading = self.heading_rad[a] + u * (self.heading_rad[a + 1] - self.heading_rad[a])
+                best = (dist2, self.s_m[a] + u * math.sqrt(seg2), math.copysign(math.sqrt(dist2), cross), heading)
         assert best is not None
         return best[1], best[2], best[3]
 
@@ -184,7 +189,7 @@ def _segments_to_points(segments: list[dict], start_heading: float, default_spee
         grade = float(seg.get("grade", 0.0))
         if kind == "straight":
             length = _positive(seg, "length_m", where, i)
-            n = max(1, int(math.ceil(length / SPACING_M)))
+            n = max(1, int(math.ceil(length / GENERATION_SPACING_M)))
             for k in range(1, n + 1):
                 u = length * k / n
                 pts.append((x + u * math.cos(h), y + u * math.sin(h), z + grade * u))
@@ -204,7 +209,7 @@ def _segments_to_points(segments: list[dict], start_heading: float, default_spee
             # curvature ramps linearly over a clothoid of transition_m at each end, constant in
             # between; the ramps add transition_m to the length and keep the turn angle
             length = constant + 2 * transition
-            n = max(2, int(math.ceil(length / SPACING_M)))
+            n = max(2, int(math.ceil(length / GENERATION_SPACING_M)))
             ds = length / n
             for k in range(1, n + 1):
                 u = (k - 0.5) * ds
@@ -217,7 +222,7 @@ def _segments_to_points(segments: list[dict], start_heading: float, default_spee
         elif kind == "dlc":
             length = _positive(seg, "length_m", where, i)
             # the formula's own offset at x = 0 (1.6 mm) is kept, so the path is y(x) exactly
-            xs = np.arange(SPACING_M, length + 1e-9, SPACING_M)
+            xs = np.arange(GENERATION_SPACING_M, length + 1e-9, GENERATION_SPACING_M)
             ys = dlc_lateral_m(xs)
             c, s_ = math.cos(h), math.sin(h)
             y0 = float(dlc_lateral_m(0.0))
@@ -233,7 +238,7 @@ def _segments_to_points(segments: list[dict], start_heading: float, default_spee
     pts_arr = np.array(pts, dtype=float)
     # smooth the height profile over ~12 m so grade changes are vertical curves, not kinks
     if np.ptp(pts_arr[:, 2]) > 0:
-        k = int(12.0 / SPACING_M)
+        k = int(12.0 / GENERATION_SPACING_M)
         zpad = np.concatenate([np.full(k, pts_arr[0, 2]), pts_arr[:, 2], np.full(k, pts_arr[-1, 2])])
         pts_arr[:, 2] = np.convolve(zpad, np.ones(k) / k, mode="same")[k:-k]
     return pts_arr, np.array(speeds)

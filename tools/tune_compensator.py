@@ -18,7 +18,7 @@ from simcar.drive import DEFAULT_MODEL, build_learned
 from simcar.sim import simulate
 from simcar.tracks import load_track
 
-KP = (0.25, 0.5, 0.75, 1.0)
+KP = (0.25, 0.5, 0.75, 1.0, 1.25)
 KI = (0.0, 0.5, 2.0)
 KD = (0.0, 0.02, 0.05)
 SPEED_SCALES = (1.0, 1.2)
