@@ -7,6 +7,7 @@ so a crash never leaves half a log behind.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -65,6 +66,12 @@ class Log:
         return float(self.meta.get("control_period_s", np.median(np.diff(self.columns["t"]))))
 
 
+def _discard(tmp: Path) -> None:
+    """Remove a temporary file if it is there; never raise (the caller is already failing)."""
+    with contextlib.suppress(OSError):
+        tmp.unlink()
+
+
 def _atomic_write_table(table: pa.Table, path: Path) -> None:
     path = Path(path)
     if path.exists() and path.is_dir():
@@ -80,10 +87,10 @@ def _atomic_write_table(table: pa.Table, path: Path) -> None:
         pq.write_table(table, tmp, compression="zstd")
         os.replace(tmp, path)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
+        _discard(tmp)
         raise SimcarError(f"cannot write {path} ({exc.strerror}); choose a writable --out") from None
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        _discard(tmp)
         raise
 
 
@@ -202,7 +209,7 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
         tmp.write_text(text)
         os.replace(tmp, path)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
+        _discard(tmp)
         raise SimcarError(f"cannot write {path} ({exc.strerror}); choose a writable output") from None
     return path
 

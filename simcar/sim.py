@@ -187,7 +187,7 @@ def _loop(track, cfg, car, actuator, planner, dbw, speed_pi, compensator, client
         prev_swa_true = swa_true
         swa_true, swa_meas = actuator.step(cmd)
         car.apply_steering(swa_true, period)
-        car.apply_drive(throttle, brake)
+        car.apply_drive(throttle, brake, vx)
         for _ in range(n_sub):
             step(physicsClientId=client)
         prev_world_v = state.world_velocity_com_m_s

@@ -97,7 +97,8 @@ class Track:
         return float(self.s_m[-1])
 
     def index_at(self, s_m: float) -> int:
-        return int(np.clip(np.searchsorted(self.s_m, s_m), 0, len(self.s_m) - 1))
+        """Index of the first sample at or beyond arc length s (clamped)."""
+        return min(max(int(np.searchsorted(self.s_m, s_m)), 0), len(self.s_m) - 1)
 
     def point_at(self, s_m: float) -> np.ndarray:
         """The centreline point (x, y, z) at arc length s (clamped to the track)."""
@@ -111,7 +112,7 @@ class Track:
         return float(np.interp(s_m, self.s_m, self.heading_rad))
 
     def project(self, x_m: float, y_m: float, s_hint_m: float | None = None,
-                window_m: float = 30.0) -> tuple[float, float, float]:
+                window_m: float = 8.0) -> tuple[float, float, float]:
         """Nearest point on the path: (s, signed lateral error, path heading).
 
         The lateral error is positive when (x, y) lies left of the path. With
@@ -260,8 +261,10 @@ def _check_points(points: np.ndarray, speed: np.ndarray, where: str) -> None:
     if np.any(step < 1e-6):
         k = int(np.argmax(step < 1e-6)) + 1
         raise SimcarError(f"{where}: points {k} and {k + 1} are the same; remove duplicate waypoints")
-    if np.any(speed < 0) or np.max(speed) <= 0:
-        raise SimcarError(f"{where}: the speed profile must be positive (m/s); a zero profile never moves the car")
+    if np.any(speed <= 0):
+        k = int(np.argmax(speed <= 0)) + 1
+        raise SimcarError(f"{where}: speed at point {k} is {speed[k - 1]:g}; every target speed must be "
+                          "positive (m/s), a car told to stop never finishes the track")
     if _self_crossing(points[:, :2]):
         raise SimcarError(f"{where}: the centreline crosses itself; a track must be a simple path")
 

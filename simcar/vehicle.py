@@ -23,6 +23,10 @@ URDF_PATH = Path(__file__).resolve().parent.parent / "urdf" / "mkz.urdf"
 _PACKAGED_URDF = Path(__file__).resolve().parent / "data" / "mkz.urdf"
 GRAVITY_M_S2 = 9.81
 MAX_ROAD_WHEEL_ANGLE_RAD = 0.7
+TRACTION_SLIP = 0.08
+"""Traction control: longitudinal slip the drive may reach before it stops adding torque."""
+TRACTION_MARGIN_M_S = 0.5
+"""Traction control: extra wheel speed allowed at a standstill (m/s at the rim)."""
 
 
 def urdf_path() -> Path:
@@ -121,8 +125,12 @@ class Vehicle:
                                     physicsClientId=self.client)
         self._last_delta = delta
 
-    def apply_drive(self, throttle: float, brake: float) -> None:
-        """Throttle and brake in [0, 1]: front-wheel drive torque, brake torque on all four wheels."""
+    def apply_drive(self, throttle: float, brake: float, speed_m_s: float) -> None:
+        """Throttle and brake in [0, 1]: front-wheel drive torque, brake torque on all four wheels.
+
+        Traction control: the driven wheels' motors aim at no more than TRACTION_SLIP above the
+        car's speed, so full throttle cannot spin them up (which would cost the tyres their grip).
+        """
         r = self.params.wheel_radius_m
         fl, fr, rl, rr = self.wheel_joints
         brake_each = brake * self.params.max_brake_torque_nm / 4.0
@@ -132,7 +140,8 @@ class Vehicle:
                 p.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=0.0,
                                         force=brake_each, physicsClientId=self.client)
             else:
-                p.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=60.0 / r,
+                target = (max(speed_m_s, 0.0) * (1.0 + TRACTION_SLIP) + TRACTION_MARGIN_M_S) / r
+                p.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=target,
                                         force=drive_each, physicsClientId=self.client)
         for j in (rl, rr):
             p.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=0.0,

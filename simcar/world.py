@@ -148,8 +148,10 @@ def _build(client: int, track: Track, friction: float, meshes: _MeshFolder | Non
         plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
         vis = meshes.visual(*_ground_quad(track, GROUND_VISUAL_Z_M), GRASS_RGBA) if meshes else -1
         ground = p.createMultiBody(0, plane, vis, physicsClientId=client)
+    # contactProcessingThreshold 0: a wheel on the triangle-mesh road keeps its contact instead of
+    # bouncing between triangles (it lost contact in 40 % of the steps without it)
     p.changeDynamics(ground, -1, lateralFriction=friction, rollingFriction=0.0, spinningFriction=0.0,
-                     restitution=0.0, physicsClientId=client)
+                     restitution=0.0, contactProcessingThreshold=0.0, physicsClientId=client)
     if meshes:
         visual_ids += _road_visuals(meshes, track)
     return World(ground, [i for i in visual_ids if i >= 0])

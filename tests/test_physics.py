@@ -40,7 +40,7 @@ def drive_open_loop(delta_rad, v_target_m_s, seconds, v0_m_s, track_name="rfs_st
                          *st.steer_angle_rad))
             throttle, brake = speed_pi.step(v_target_m_s, st.velocity_m_s[0], period)
             car.apply_steering(delta_rad * CFG.vehicle.steering_ratio, period)
-            car.apply_drive(throttle, brake)
+            car.apply_drive(throttle, brake, st.velocity_m_s[0])
             for _ in range(CFG.physics_steps_per_tick):
                 p.stepSimulation(physicsClientId=client)
         return np.array(rows)
