@@ -104,9 +104,23 @@ def frustum_matrix(left: float, right: float, bottom: float, top: float, near: f
     return m.T.ravel().tolist()
 
 
+def horizon_row(view: list[float], fov_deg: float, height_px: int) -> float:
+    """Picture row of the horizon (the vanishing line of level ground) for a camera without roll;
+    -inf for a camera looking straight down or up."""
+    m = np.reshape(view, (4, 4)).T
+    forward = -m[2, :3]
+    level = np.array([forward[0], forward[1], 0.0])
+    if np.linalg.norm(level) < 1e-9:
+        return -math.inf
+    level /= np.linalg.norm(level)
+    ndc_y = (m[1, :3] * level).sum() / (forward * level).sum() / math.tan(math.radians(fov_deg) / 2)
+    return (1.0 - ndc_y) / 2.0 * height_px
+
+
 def tile_projections(width_px: int, height_px: int, fov_deg: float, near_m: float, tile_w_px: int,
-                     tile_h_px: int) -> list[tuple[slice, slice, list[float]]]:
-    """Split a picture into tiles of at most tile_w x tile_h pixels: (rows, columns, projection) each.
+                     tile_h_px: int, first_row: int = 0) -> list[tuple[slice, slice, list[float]]]:
+    """Split the rows from `first_row` down of a picture into tiles of at most tile_w x tile_h pixels:
+    (rows, columns, projection) each.
 
     Rendering the tiles with off-axis projections and putting them side by side
     gives exactly the picture one projection of the whole size would give.
@@ -114,7 +128,7 @@ def tile_projections(width_px: int, height_px: int, fov_deg: float, near_m: floa
     top = near_m * math.tan(math.radians(fov_deg) / 2)
     right = top * width_px / height_px
     tiles = []
-    for r0 in range(0, height_px, tile_h_px):
+    for r0 in range(first_row, height_px, tile_h_px):
         r1 = min(r0 + tile_h_px, height_px)
         for c0 in range(0, width_px, tile_w_px):
             c1 = min(c0 + tile_w_px, width_px)

@@ -304,7 +304,7 @@ def _draw_frame(k: int, t_s: float, scene: ReplayScene, runs: list[Run], main_ru
         else:
             cars = [_hud_car(r, k, t_s) for r in runs]
         s = shots[i]
-        scene.render_into(panel, view_matrix(s.eye_m[k], s.target_m[k], s.up), s.fov_deg, s.near_m)
+        scene.render_into(panel, view_matrix(s.eye_m[k], s.target_m[k], s.up), s.fov_deg, s.near_m, s.eye_m[k, 2])
         hud.draw(panel, t_s, cars)
 
 

@@ -19,6 +19,7 @@ Quirks of the plugin that shape this module and its neighbours:
 """
 from __future__ import annotations
 
+import math
 import os
 import pkgutil
 import re
@@ -31,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-from simcar.camera import tile_projections
+from simcar.camera import horizon_row, tile_projections
 from simcar.tracks import Track
 from simcar.vehicle import urdf_path
 from simcar.world import add_reference_path, build_world
@@ -43,6 +44,11 @@ STEER_JOINTS = ("front_left_steer", "front_right_steer")
 SPIN_JOINTS = ("front_left_wheel_spin", "front_right_wheel_spin", "rear_left_wheel_spin", "rear_right_wheel_spin")
 PARKED_XYZ_M = (0.0, 0.0, -1000.0)
 """Where cars wait that another panel shows: beyond every camera's far plane."""
+CLEAR_RGB = {"egl": (178, 178, 204), "tiny": (255, 255, 255)}
+"""What each renderer shows where nothing is drawn: the sky fades into it at the horizon."""
+SKY_TOP_RGB = (96, 140, 205)
+TALLEST_M = 2.5
+"""Nothing in the scene stands higher than this above the track (car roof 1.5 m, posts 1 m)."""
 
 _PROBE = """
 import pkgutil, pybullet as p
@@ -138,7 +144,9 @@ class ReplayScene:
         # PyBullet places a base by its inertial frame; the logs give the rear-axle pose
         self._com_offset_m = [np.array(p.getDynamicsInfo(b, -1, physicsClientId=self.client)[3])
                               for b in self.cars]
-        self._tiles: dict[tuple[int, int, float, float], list] = {}
+        self._tiles: dict[tuple[int, int, float, float, int], list] = {}
+        self._skies: dict[tuple[int, int], np.ndarray] = {}
+        self._top_z_m = float(track.xyz[:, 2].max()) + TALLEST_M
         self._renderer_id = p.ER_BULLET_HARDWARE_OPENGL if self.renderer == "egl" else p.ER_TINY_RENDERER
         self._flags = p.ER_NO_SEGMENTATION_MASK | (p.ER_USE_PROJECTIVE_TEXTURE if self.renderer == "egl" else 0)
 
@@ -158,13 +166,31 @@ class ReplayScene:
         """Move `car` out of every camera's sight."""
         p.resetBasePositionAndOrientation(self.cars[car], PARKED_XYZ_M, (0, 0, 0, 1), physicsClientId=self.client)
 
-    def render_into(self, out: np.ndarray, view: list[float], fov_deg: float, near_m: float) -> None:
-        """Render the camera `view` into `out`, an (H, W, 3) uint8 array (a view into the frame)."""
+    def _sky(self, w: int, rows: int) -> np.ndarray:
+        """Sky for the top `rows` rows: blue at the top, fading to the renderer's clear colour."""
+        if (w, rows) not in self._skies:
+            f = (np.arange(rows) / max(rows - 1, 1)) ** 0.8
+            column = (np.outer(1 - f, SKY_TOP_RGB) + np.outer(f, CLEAR_RGB[self.renderer])).astype(np.uint8)
+            self._skies[(w, rows)] = np.repeat(column[:, None, :], w, axis=1)
+        return self._skies[(w, rows)]
+
+    def render_into(self, out: np.ndarray, view: list[float], fov_deg: float, near_m: float,
+                    eye_z_m: float) -> None:
+        """Render the camera `view` (eye at height `eye_z_m`) into `out`, an (H, W, 3) uint8 array.
+
+        Where the whole scene lies below the eye, it lies below the horizon too:
+        the rows above it are painted as sky and not rendered (pixels cost time).
+        """
         h, w = out.shape[:2]
-        key = (w, h, fov_deg, near_m)
+        first = 0
+        horizon = horizon_row(view, fov_deg, h)
+        if eye_z_m > self._top_z_m and horizon > 2:
+            first = min(math.floor(horizon) - 2, h - 1)
+            out[:first] = self._sky(w, first)
+        key = (w, h, fov_deg, near_m, first)
         if key not in self._tiles:
             tile_w, tile_h = EGL_TILE_PX if self.renderer == "egl" else (w, h)
-            self._tiles[key] = tile_projections(w, h, fov_deg, near_m, tile_w, tile_h)
+            self._tiles[key] = tile_projections(w, h, fov_deg, near_m, tile_w, tile_h, first)
         for rows, cols, proj in self._tiles[key]:
             tw, th = cols.stop - cols.start, rows.stop - rows.start
             extra = {"projectiveTextureView": view, "projectiveTextureProj": proj} if self.renderer == "egl" else {}

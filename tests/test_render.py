@@ -169,11 +169,11 @@ def test_an_interrupted_render_leaves_no_file(logs, tmp_path, monkeypatch):
     calls = []
     original = ReplayScene.render_into
 
-    def interrupt(self, *args):
+    def interrupt(self, *args, **kwargs):
         calls.append(1)
         if len(calls) == 3:
             raise KeyboardInterrupt
-        original(self, *args)
+        original(self, *args, **kwargs)
 
     monkeypatch.setattr(ReplayScene, "render_into", interrupt)
     with pytest.raises(KeyboardInterrupt):
@@ -280,3 +280,27 @@ def test_chase_camera_follows_without_lag_and_damps_the_weave():
     look = shots.target_m - shots.eye_m
     camera_yaw = np.arctan2(look[:, 1], look[:, 0])
     assert np.ptp(camera_yaw[50:]) < 0.3 * np.ptp(yaw[50:])
+
+
+def test_painting_the_sky_instead_of_rendering_it_loses_nothing():
+    from simcar.camera import horizon_row, view_matrix
+    from simcar.scene import CLEAR_RGB
+
+    track = load_track("dlc")
+    xyz = np.column_stack([track.xyz[200:260:10, 0], track.xyz[200:260:10, 1], np.full(6, 0.33)])
+    shots = rig("chase", xyz, track.heading_rad[200:260:10], np.full(6, 10.0), 0.05)
+    view = view_matrix(shots.eye_m[-1], shots.target_m[-1], shots.up)
+    scene = ReplayScene(track, [(0.2, 0.5, 1.0)], [1.0], "egl", reference_path=False)
+    try:
+        scene.place(0, xyz[-1], (0, 0, math.sin(track.heading_rad[250] / 2), math.cos(track.heading_rad[250] / 2)),
+                    (0, 0), (0, 0, 0, 0))
+        full, painted = np.zeros((H, W, 3), np.uint8), np.zeros((H, W, 3), np.uint8)
+        scene.render_into(full, view, shots.fov_deg, shots.near_m, eye_z_m=-math.inf)   # everything rendered
+        scene.render_into(painted, view, shots.fov_deg, shots.near_m, eye_z_m=shots.eye_m[-1, 2])
+    finally:
+        scene.close()
+    horizon = int(horizon_row(view, shots.fov_deg, H))
+    assert 20 < horizon < H / 2
+    assert np.all(full[:horizon - 2] == CLEAR_RGB["egl"]), "something was drawn above the horizon"
+    np.testing.assert_array_equal(painted[horizon - 2:], full[horizon - 2:])
+    assert not np.all(painted[:horizon - 2] == CLEAR_RGB["egl"])
