@@ -183,7 +183,7 @@ class FaultyPredictor:
                 e_hat = math.nan
             elif isinstance(fault, PredictorBias):
                 e_hat = e_hat + fault.bias_rad
-            else:
+            elif isinstance(fault, PredictorError):
                 raise InjectedFault(f"injected {fault.kind} at t = {t:.2f} s")
         return e_hat
 
@@ -236,7 +236,7 @@ class FaultyActuator:
                 dropping = True
                 if self._received is not None:
                     cmd = self._received
-            else:
+            elif isinstance(fault, StuckSteering):
                 stuck = True
             self.counts[i] += 1
         if stuck:

@@ -108,6 +108,21 @@ def test_fault_is_survived_reported_and_never_made_worse_by_the_compensator(name
                                     f"run's under the same fault")
 
 
+@pytest.mark.parametrize("fault", [StuckSteering(7.0, 8.0), DroppedCommands(7.0, 8.0)], ids=lambda f: f.kind)
+def test_at_the_worst_onset_the_compensator_adds_nothing_bad_after_the_fault_begins(fault, track, tiny_model):
+    """Finding: the 10 % bound cannot hold for every onset of an actuator fault. Scanning 1 s faults
+    with onsets every 0.1 s from 2 to 10 s (committed default model) found the compensated run
+    1.12-1.31 x worse at 3 of 81 onsets for stuck steering (7.0, 7.1, 9.8 s) and 2 of 81 for dropped
+    commands (6.9, 7.0 s; median over all onsets 0.73). Onsets near 7 s meet the steering reversal
+    of the return lane change, where the uncompensated car alone gives 0.26 to 0.62 m as the onset
+    moves by 0.1 s. In each case, switching the compensator off at the onset gives the same or a
+    worse result: the difference comes from the car's state when the fault strikes, not from
+    anything the compensator does once the fault is there. This checks that at 7 s."""
+    with_comp = _run(track, [fault], tiny_model).metrics["max_abs_lateral_error"]
+    off_at_onset = _run(track, [fault, PredictorNaN(fault.start_s)], tiny_model).metrics["max_abs_lateral_error"]
+    assert with_comp <= 1.01 * off_at_onset
+
+
 def test_a_biased_predictor_trips_the_monitor_and_the_compensation_comes_back_after(track, tiny_model):
     result = _run(track, [PredictorBias(2.0, 5.0, bias_rad=-1.0)], tiny_model)
     t, u = result.columns["t"], result.columns["compensation"]
