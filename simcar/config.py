@@ -88,6 +88,8 @@ class ControlParams:
     """Throttle (or brake) fraction per m/s of speed error."""
     speed_ki: float = 0.08
     """Throttle fraction per m of integrated speed error."""
+    max_planned_lateral_accel_m_s2: float = 5.0
+    """A speed profile scaled up (collect, sweep) is lowered in curves to stay below this."""
     speed_preview_s: float = 1.0
     """The speed target is read this far ahead along the path."""
     min_speed_for_yaw_m_s: float = 0.5
@@ -244,7 +246,7 @@ def validate(cfg: SimConfig) -> None:
         positive("actuator", key)
     if cfg.actuator.substeps < 1:
         raise SimcarError(f"config [actuator] substeps = {cfg.actuator.substeps} must be >= 1")
-    for key in ("control_period_s", "physics_hz", "lookahead_min_m"):
+    for key in ("control_period_s", "physics_hz", "lookahead_min_m", "max_planned_lateral_accel_m_s2"):
         positive("control", key)
     positive("control", "lookahead_time_s", allow_zero=True)
     positive("control", "curvature_preview_s", allow_zero=True)

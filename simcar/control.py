@@ -13,8 +13,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from simcar.config import ControlParams, VehicleParams
-from simcar.tracks import Track
+from simcar.tracks import Track, limit_speed_for_curvature
 
 
 @dataclass(frozen=True)
@@ -41,7 +43,9 @@ class PreviewTracker:
         self.track = track
         self.params = params
         self.speed_override_m_s = speed_override_m_s
-        self.speed_scale = speed_scale
+        # a scaled profile is re-limited so no curve is planned above max_planned_lateral_accel
+        self.speed_profile_m_s = limit_speed_for_curvature(track.xyz, speed_scale * track.speed_m_s,
+                                                           params.max_planned_lateral_accel_m_s2)
 
     def lookahead_m(self, speed_m_s: float) -> float:
         return max(self.params.lookahead_min_m, self.params.lookahead_time_s * speed_m_s)
@@ -49,7 +53,8 @@ class PreviewTracker:
     def target_speed_m_s(self, s_m: float, speed_m_s: float) -> float:
         if self.speed_override_m_s is not None:
             return self.speed_override_m_s
-        return self.speed_scale * self.track.speed_at(s_m + self.params.speed_preview_s * max(speed_m_s, 1.0))
+        s_preview = s_m + self.params.speed_preview_s * max(speed_m_s, 1.0)
+        return float(np.interp(s_preview, self.track.s_m, self.speed_profile_m_s))
 
     def plan(self, s_m: float, lateral_error_m: float, heading_error_rad: float, speed_m_s: float) -> PlanCommand:
         """Commanded (v_d, w_d) for the rear axle at arc length s with the given path errors."""

@@ -162,7 +162,9 @@ def _resample(points: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.nda
     return xyz, np.interp(s_new, s, speed)
 
 
-def _limit_speed_for_curvature(track_xyz: np.ndarray, speed: np.ndarray, max_lat_accel: float) -> np.ndarray:
+def limit_speed_for_curvature(track_xyz: np.ndarray, speed: np.ndarray, max_lat_accel: float) -> np.ndarray:
+    """`speed` lowered where the path's curvature would need more than `max_lat_accel`, with
+    1.5 m/s^2 ramps before and after."""
     tmp = Track("tmp", track_xyz, speed)
     kappa = np.abs(tmp.curvature_1_m)
     # smooth curvature over ~5 m so the limit is not spiky at segment joints
@@ -333,7 +335,7 @@ def _load_toml(path: Path) -> Track:
                                      float(speed_kmh) / 3.6, where)
     _check_points(pts, speed, where)
     xyz, v = _resample(pts, speed)
-    v = _limit_speed_for_curvature(xyz, v, float(meta.get("max_lateral_accel_m_s2", 2.5)))
+    v = limit_speed_for_curvature(xyz, v, float(meta.get("max_lateral_accel_m_s2", 2.5)))
     width = float(meta.get("road_width_m", 7.4))
     if width <= 2.0:
         raise SimcarError(f"{where}: road_width_m must be more than 2 m, got {width}")
