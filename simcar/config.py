@@ -77,7 +77,7 @@ class ControlParams:
     control_period_s: float = 0.05
     physics_hz: float = 240.0
     lookahead_min_m: float = 3.0
-    lookahead_time_s: float = 0.8
+    lookahead_time_s: float = 0.7
     """Feedback preview distance Ld = max(lookahead_min_m, lookahead_time_s * v); both chosen
     by tools/tune_baseline.py on the ideal actuator, then frozen."""
     curvature_preview_s: float = 0.0
@@ -99,7 +99,7 @@ class ControlParams:
 class CompensatorParams:
     """Eq. (5) of the paper: PI on straight road, PD in curves, on the predicted error."""
 
-    kp: float = 0.5
+    kp: float = 0.75
     ki: float = 0.5
     kd: float = 0.02
     """kp, ki, kd chosen by tools/tune_compensator.py on the RFS tracks, then frozen."""
