@@ -143,7 +143,8 @@ def main_compare(args) -> int:
     if video is not None:
         from simcar.render import render_logs
         render_logs([out / "baseline.parquet", out / "learned.parquet"], video,
-                    labels=[LABELS["baseline"], LABELS["learned"]], ghost_paths=[out / "no_delay.parquet"])
+                    labels=[LABELS["baseline"], LABELS["learned"]], ghost_paths=[out / "no_delay.parquet"],
+                    force=args.force)
     if args.json:
         print(json.dumps(json_clean(summary)))
     else:

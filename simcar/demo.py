@@ -89,7 +89,8 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
         video_path = work / "dlc_compare.mp4"
         size = (640, 360) if fast else (1280, 720)
         st.run("render", render_logs, [cmp_dir / "baseline.parquet", cmp_dir / "learned.parquet"], video_path,
-               size=size, labels=[LABELS["baseline"], LABELS["learned"]])
+               size=size, labels=[LABELS["baseline"], LABELS["learned"]],
+               ghost_paths=[cmp_dir / "no_delay.parquet"])
     atomic_write_text(work / "timings.json", json.dumps({"stages_s": st.seconds, "fast": fast,
                                                          "total_s": round(sum(st.seconds.values()), 1)}, indent=1))
     md = _report_markdown(analysis, summary, t2, st.seconds, cfg, fast, video_path is not None,

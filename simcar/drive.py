@@ -99,7 +99,7 @@ def main(args) -> int:
         from simcar.render import render_logs
         with tempfile.TemporaryDirectory() as tmp:
             replay = out or write_log(Path(tmp) / "run.parquet", result.columns, result.meta)
-            render_logs([replay], video, labels=[label])
+            render_logs([replay], video, labels=[label], force=args.force)
     m = result.metrics
     if args.json:
         print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}))

@@ -191,8 +191,10 @@ def main(args) -> int:
     try:
         result = sweep(args.out, args.dead_times, args.speeds, args.seeds, args.tracks, cfg, args.workers)
     except KeyboardInterrupt:
-        print(f"simcar sweep: interrupted; finished cells kept in {args.out}/sweep.json (partial: true), "
-              "collected data and models kept; rerun to finish", file=sys.stderr)
+        kept = ("finished cells kept in sweep.json (partial: true); "
+                if (Path(args.out) / "sweep.json").exists() else "")
+        print(f"simcar sweep: interrupted; {kept}complete collections and models kept under {args.out}; "
+              "rerun to reuse them", file=sys.stderr)
         return 130
     print(markdown(result))
     print(f"wrote {args.out}/sweep.json, sweep.md, sweep_heatmap.png", file=sys.stderr)
