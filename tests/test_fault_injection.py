@@ -46,7 +46,7 @@ CASES = {
     "model trained for 0.1 s dead time": "other_delay",
     "stuck steering": [StuckSteering(5.0, 6.0)],
     "dropped commands": [DroppedCommands(5.0, 6.0)],
-    "delay spike +0.2 s": [DelaySpike(2.0, 9.0, extra_delay_s=0.2)],
+    "delay spike +0.2 s": [DelaySpike(5.0, 6.0, extra_delay_s=0.2)],   # 1 s, like the other actuator faults
 }
 
 

@@ -75,7 +75,7 @@ def test_prefix_per_log_keeps_contiguous_share_of_each_log():
     assert abs(np.sum(sub.log_index == 0) - 2 * np.sum(sub.log_index == 1)) <= 3
 
 
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 
@@ -83,6 +83,8 @@ from hypothesis import strategies as st
 @given(n_rows=st.integers(120, 600), taps=st.integers(1, 12), error_taps=st.sampled_from([0, 3]),
        horizon=st.integers(1, 8), case=st.sampled_from(["all", "straight", "curve"]))
 def test_any_split_has_exact_shift_and_disjoint_blocks(n_rows, taps, error_taps, horizon, case):
+    from simcar.nn.data import min_rows
+    assume(n_rows >= min_rows(max(taps, error_taps), horizon))   # shorter logs are refused (tested above)
     log = _ramp_log(n_rows)
     log.columns["steering_wheel_angle_cmd_nominal"] = np.where(np.arange(n_rows) % 50 < 20, 1.0, 0.0)
     log.columns["steering_wheel_angle"] = log.columns["steering_wheel_angle_cmd_nominal"] - np.arange(n_rows)
