@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from simcar import __version__
 from simcar.collect import DEFAULT_RUNS_PER_TRACK, DEFAULT_TRACKS, collect
 from simcar.compare import METRIC_KEYS, json_clean, run_comparison, summarise
 from simcar.config import SimConfig, load_config
@@ -30,10 +32,19 @@ UNSTABLE_STATUSES = ("off_road", "rolled_over", "stalled", "timeout")
 
 
 def train_for_dead_time(cfg: SimConfig, work: Path, progress: bool) -> Path:
-    """Collect the RFS set with this actuator and train the default model on it."""
+    """Collect the RFS set with this actuator and train the default model on it.
+
+    A finished collection and model in `work` are reused only when they were made with the
+    same config, tracks and simcar version (stamp.json)."""
     from simcar.nn.artifact import save_artifact
     from simcar.nn.train import train_model
 
+    stamp = json.dumps({"config": cfg.to_dict(), "tracks": {t: load_track(t).fingerprint for t in DEFAULT_TRACKS},
+                        "simcar": __version__}, sort_keys=True)
+    if work.exists() and (not (work / "stamp.json").exists() or (work / "stamp.json").read_text() != stamp):
+        shutil.rmtree(work)   # data or model of another config: never reuse
+    work.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(work / "stamp.json", stamp)
     data = work / "collect"
     collect(data, list(DEFAULT_TRACKS), DEFAULT_RUNS_PER_TRACK, cfg, workers=1, resume=True, progress=False)
     model = work / "model"
