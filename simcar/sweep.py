@@ -3,7 +3,8 @@
 The method is data-driven, so each dead time gets its own data and model:
 collect the RFS set with that actuator, train the default TDNN ensemble on it
 (horizon from the delay analysis of that data), then run the four-way
-comparison in every cell. Cells run in parallel processes. Writes
+comparison in every cell, with kp chosen for that actuator by the gain rule of
+`simcar/tuning.py` (on the RFS tracks). Cells run in parallel processes. Writes
 `sweep.json`, `sweep.md` and `sweep_heatmap.png` into DIR.
 """
 from __future__ import annotations
@@ -27,12 +28,16 @@ from simcar.errors import SimcarError
 from simcar.logs import atomic_write_text, find_logs, read_log
 from simcar.plotting import new_figure, save_figure
 from simcar.tracks import load_track
+from simcar.tuning import choose_gains
 
 UNSTABLE_STATUSES = ("off_road", "rolled_over", "stalled", "timeout")
+SWEEP_KP = (0.25, 0.5, 0.75)
+"""The kp grid the gain rule searches for each dead time."""
 
 
-def train_for_dead_time(cfg: SimConfig, work: Path, progress: bool) -> Path:
-    """Collect the RFS set with this actuator and train the default model on it.
+def train_for_dead_time(cfg: SimConfig, work: Path, progress: bool) -> tuple[Path, dict[str, float]]:
+    """Collect the RFS set with this actuator, train the default model on it and choose kp
+    for it by the gain rule (simcar/tuning.py); returns the model folder and the gains.
 
     A finished collection and model in `work` are reused only when they were made with the
     same config, tracks and simcar version (stamp.json)."""
@@ -51,7 +56,12 @@ def train_for_dead_time(cfg: SimConfig, work: Path, progress: bool) -> Path:
     if not (model / "model.json").exists():
         logs = [read_log(p) for p in find_logs([data])]
         save_artifact(train_model(logs, progress=progress), model, force=True)
-    return model
+    gains_path = work / "gains.json"
+    if not gains_path.exists():
+        # the gain rule again for this actuator, over kp (ki, kd as frozen in the config)
+        gains = choose_gains(model, cfg, SWEEP_KP, (cfg.compensator.ki,), (cfg.compensator.kd,))
+        atomic_write_text(gains_path, json.dumps(gains))
+    return model, json.loads(gains_path.read_text())
 
 
 def speed_args(track_name: str, speed_kmh: float) -> tuple[float | None, float]:
@@ -67,7 +77,8 @@ def speed_args(track_name: str, speed_kmh: float) -> tuple[float | None, float]:
 def run_cell(cell: dict[str, Any], cfg: SimConfig) -> dict[str, Any]:
     """One cell: the four-way comparison; returns the cell with its compare summary."""
     track = load_track(cell["track"])
-    run_cfg = cfg.replace("actuator", dead_time_s=cell["dead_time_s"]).replace("run", seed=cell["seed"])
+    run_cfg = (cfg.replace("actuator", dead_time_s=cell["dead_time_s"]).replace("run", seed=cell["seed"])
+               .replace("compensator", kp=cell["gains"]["kp"], ki=cell["gains"]["ki"], kd=cell["gains"]["kd"]))
     override, scale = speed_args(cell["track"], cell["speed_kmh"])
     results = run_comparison(track, run_cfg, cell["model"], override, scale)
     return dict(cell, summary=summarise(results))
@@ -108,6 +119,9 @@ def markdown(result: dict[str, Any]) -> str:
         lines.append(f"| {name} | {me['median']:+.1f} % / {me['worst']:+.1f} % | {osc['median']:+.1f} % / "
                      f"{osc['worst']:+.1f} % | {100 * gc['median']:.0f} % / {100 * gc['worst']:.0f} % | "
                      f"{a['unstable_runs']} | {a['cells_more_than_5pct_worse_max_error']} |")
+    kp = {c["dead_time_s"]: c["gains"]["kp"] for c in result["cells"]}
+    lines += ["", "kp chosen per dead time on the RFS tracks: "
+              + ", ".join(f"{d:g} s: {k:g}" for d, k in sorted(kp.items())) + "."]
     lines += ["", f"Baseline runs off the road or otherwise unstable: {agg['baseline_unstable_runs']}; "
               f"no-delay runs: {agg['no_delay_unstable_runs']}.", "",
               "Per cell (median over seeds), learned compensator, change of max |lateral error| vs baseline:", ""]
@@ -165,10 +179,12 @@ def sweep(out_dir: str | Path, dead_times: list[float], speeds: list[float], see
     for t in tracks:
         load_track(t)
     out = Path(out_dir)
-    models = {}
-    for d in tqdm(dead_times, desc="collect+train", unit="dead time", disable=not progress, file=sys.stderr):
-        models[d] = train_for_dead_time(cfg.replace("actuator", dead_time_s=d), out / f"dead_time_{d:g}", False)
-    cells = [{"track": t, "dead_time_s": d, "speed_kmh": v, "seed": cfg.run.seed + k, "model": str(models[d])}
+    models, gains = {}, {}
+    for d in tqdm(dead_times, desc="collect+train+gains", unit="dead time", disable=not progress, file=sys.stderr):
+        models[d], gains[d] = train_for_dead_time(cfg.replace("actuator", dead_time_s=d), out / f"dead_time_{d:g}",
+                                                  False)
+    cells = [{"track": t, "dead_time_s": d, "speed_kmh": v, "seed": cfg.run.seed + k, "model": str(models[d]),
+              "gains": gains[d]}
              for t in tracks for d in dead_times for v in speeds for k in range(seeds)]
     done: list[dict[str, Any]] = []
     bar = tqdm(total=len(cells), desc="sweep", unit="cell", disable=not progress, file=sys.stderr)
