@@ -1,0 +1,81 @@
+"""The compensator in the loop: drive --compensate, the loop compensators, compare's outputs."""
+import json
+
+import numpy as np
+import pytest
+
+from simcar.cli import main
+from simcar.config import SimConfig
+from simcar.loop_compensators import KnownDelayCompensator
+from simcar.logs import read_log, read_meta
+from simcar.sim import simulate
+from simcar.tracks import load_track
+
+
+def test_compensated_dlc_run_completes_and_logs_compensation_and_prediction(tmp_path, capsys):
+    out = tmp_path / "run.parquet"
+    assert main(["drive", "--track", "dlc", "--compensate", "--out", str(out), "--json"]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["status"] == "completed" and metrics["compensator_faults"] == 0
+    log = read_log(out)
+    pred, comp = log["predicted_error"], log["compensation"]
+    warmup = int(np.argmax(np.isfinite(pred)))
+    assert 0 < warmup < 20 and np.all(np.isfinite(pred[warmup:]))
+    assert np.all(comp[:warmup] == 0.0) and np.max(np.abs(comp)) > 0.05
+    cfg = SimConfig().compensator
+    assert np.max(np.abs(comp)) <= cfg.max_compensation_rad + 1e-12
+    assert np.max(np.abs(np.diff(comp))) <= cfg.max_compensation_rate_rad_s * 0.05 + 1e-9
+    np.testing.assert_allclose(log["steering_wheel_angle_cmd"],
+                               log["steering_wheel_angle_cmd_nominal"] + comp, atol=1e-12)
+    assert read_meta(out)["compensator"] == "learned"
+
+
+def test_compensate_on_an_ideal_actuator_is_allowed(capsys):
+    assert main(["drive", "--track", "dlc", "--no-delay", "--compensate", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["status"] == "completed"
+
+
+def test_known_delay_compensator_does_nothing_without_delay_and_helps_with_it():
+    track = load_track("dlc")
+    ideal = SimConfig().replace("actuator", ideal=True)
+    r = simulate(track, ideal, compensator=KnownDelayCompensator(track, ideal))
+    assert np.max(np.abs(r.columns["compensation"])) < 1e-9
+    cfg = SimConfig()
+    base = simulate(track, cfg).metrics["max_abs_lateral_error"]
+    known = simulate(track, cfg, compensator=KnownDelayCompensator(track, cfg)).metrics["max_abs_lateral_error"]
+    assert known < 0.5 * base
+
+
+def test_compare_writes_four_logs_table_json_and_figures(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    assert main(["compare", "--track", "dlc", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    for name in ("no_delay", "baseline", "learned", "known_delay"):
+        assert read_meta(out / f"{name}.parquet")["compare_run"] == name
+        assert {"max_abs_lateral_error", "rms_lateral_error", "steering_oscillation", "duration",
+                "status"} <= set(summary[name])
+    assert json.loads((out / "compare.json").read_text()) == summary
+    table = (out / "compare.md").read_text()
+    assert "delayed + learned compensator" in table and "-44.4" in table
+    assert (out / "fig11_path.png").stat().st_size > 10_000 and (out / "fig12_steering.png").stat().st_size > 10_000
+    base, learned = summary["baseline"], summary["learned"]
+    expected = 100 * (learned["max_abs_lateral_error"] - base["max_abs_lateral_error"]) / base["max_abs_lateral_error"]
+    assert learned["change_percent"]["max_abs_lateral_error"] == pytest.approx(expected)
+    gap = (base["max_abs_lateral_error"] - learned["max_abs_lateral_error"]) / (
+        base["max_abs_lateral_error"] - summary["no_delay"]["max_abs_lateral_error"])
+    assert learned["gap_closure"]["max_abs_lateral_error"] == pytest.approx(gap)
+    # the paper's premise, as this simulation shows it: delay hurts tracking and steadiness
+    assert base["max_abs_lateral_error"] > summary["no_delay"]["max_abs_lateral_error"]
+    assert base["steering_oscillation"] > summary["no_delay"]["steering_oscillation"]
+
+
+def test_report_html_embeds_images_and_tables(tmp_path):
+    from simcar.plotting import new_figure, save_figure
+    from simcar.report import write_report
+
+    save_figure(new_figure(2, 2), tmp_path / "fig.png")
+    md = "# Title\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n![Fig](fig.png)\n\ntext with `code` and **bold**\n"
+    _, html_path = write_report(tmp_path, md, "t")
+    html = html_path.read_text()
+    assert "<table>" in html and "<td>1</td>" in html and "data:image/png;base64," in html
+    assert "<code>code</code>" in html and "<b>bold</b>" in html
