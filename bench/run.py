@@ -217,6 +217,30 @@ def _bare_stepping(track, cfg, n_steps: int) -> dict[str, float]:
     return {"setup_s": t1 - t0, "step_s": t2 - t1, "total_s": t3 - t0, "cpu_s": time.process_time() - c0}
 
 
+def _time_inside_stepping(track, cfg) -> tuple[float, float]:
+    """(wall of one simulate, wall spent inside its own stepSimulation calls): the engine's
+    cost of the very motion the run makes, against which simcar's Python is overhead."""
+    import pybullet as p
+
+    from simcar.sim import simulate
+
+    original = p.stepSimulation
+    inside = [0.0]
+
+    def timed(**kwargs):
+        t0 = time.perf_counter()
+        original(**kwargs)
+        inside[0] += time.perf_counter() - t0
+
+    p.stepSimulation = timed
+    try:
+        t0 = time.perf_counter()
+        simulate(track, cfg)
+        return time.perf_counter() - t0, inside[0]
+    finally:
+        p.stepSimulation = original
+
+
 def bench_simulation(quick: bool) -> dict[str, Any]:
     from simcar.config import SimConfig
     from simcar.sim import simulate
@@ -238,6 +262,7 @@ def bench_simulation(quick: bool) -> dict[str, Any]:
             ticks = len(run.columns["t"])
             n_steps = (ticks - 1) * n_sub   # the loop steps physics after every tick but the last
             bare.append(_bare_stepping(track, cfg, n_steps))
+        split = [_time_inside_stepping(track, cfg) for _ in range(reps)]
     sim_s = (ticks - 1) * cfg.control.control_period_s
     sim_wall = median(sim_walls)
     bare_total = median([b["total_s"] for b in bare])
@@ -263,6 +288,12 @@ def bench_simulation(quick: bool) -> dict[str, Any]:
         "cpu_ratio_to_bare": round(median(sim_cpus) / median([b["cpu_s"] for b in bare]), 3),
         "loop_ratio_to_bare": round(loop_wall / bare_step, 3),
         "python_us_per_tick": round(1e6 * (loop_wall - bare_step) / max(ticks, 1), 1),
+        "inside_own_stepping_s": round(median([x[1] for x in split]), 4),
+        "ratio_to_own_stepping": round(median([x[0] / x[1] for x in split]), 3),
+        "python_us_per_tick_measured": round(1e6 * (median([x[0] - x[1] for x in split]) - setup) / max(ticks, 1), 1),
+        "own_stepping_note": ("the parked car of the bare loop steps faster than the driving, steering car of the "
+                              "run; ratio_to_own_stepping divides simulate's wall time by the time its own "
+                              "stepSimulation calls took, so only simcar's Python (and set-up) is overhead"),
         "target_ratio_max": RATIO_TARGET, "target_rtf_min": RTF_TARGET,
         "meets_ratio_target": ratio <= RATIO_TARGET,
         "meets_rtf_target": sim_s / sim_wall >= RTF_TARGET,
@@ -451,7 +482,9 @@ def table(results: dict[str, Any]) -> str:
                  ("", "control loop / bare stepping (set-up excluded)", _fmt(s["loop_ratio_to_bare"])),
                  ("", "simulate / bare CPU time (less sensitive to load)", _fmt(s["cpu_ratio_to_bare"])),
                  ("", f"RTF >= {RTF_TARGET:.0f}x", _fmt(s["meets_rtf_target"])),
-                 ("", "Python per control tick", _fmt(s["python_us_per_tick"], " us"))]
+                 ("", "Python per control tick", _fmt(s["python_us_per_tick"], " us")),
+                 ("", "simulate / its own stepSimulation calls", _fmt(s["ratio_to_own_stepping"])),
+                 ("", "Python per control tick, measured outside stepping", _fmt(s["python_us_per_tick_measured"], " us"))]
         cli = s.get("cli", {})
         if "wall_s" in cli:
             rows.append(("", "`simcar drive --track dlc` wall (process start incl.)", _fmt(cli["wall_s"], " s")))

@@ -13,8 +13,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from simcar.config import ControlParams, VehicleParams
 from simcar.tracks import Track, limit_speed_for_curvature
 
@@ -45,7 +43,8 @@ class PreviewTracker:
         self.speed_override_m_s = speed_override_m_s
         # a scaled profile is re-limited so no curve is planned above max_planned_lateral_accel
         self.speed_profile_m_s = limit_speed_for_curvature(track.xyz, speed_scale * track.speed_m_s,
-                                                           params.max_planned_lateral_accel_m_s2)
+                                                           params.max_planned_lateral_accel_m_s2).tolist()
+        self._curvature = track.curvature_1_m.tolist()
 
     def lookahead_m(self, speed_m_s: float) -> float:
         return max(self.params.lookahead_min_m, self.params.lookahead_time_s * speed_m_s)
@@ -54,14 +53,14 @@ class PreviewTracker:
         if self.speed_override_m_s is not None:
             return self.speed_override_m_s
         s_preview = s_m + self.params.speed_preview_s * max(speed_m_s, 1.0)
-        return float(np.interp(s_preview, self.track.s_m, self.speed_profile_m_s))
+        return self.track.interp(self.speed_profile_m_s, s_preview)
 
     def plan(self, s_m: float, lateral_error_m: float, heading_error_rad: float, speed_m_s: float) -> PlanCommand:
         """Commanded (v_d, w_d) for the rear axle at arc length s with the given path errors."""
         v_des = self.target_speed_m_s(s_m, speed_m_s)
         ld = self.lookahead_m(speed_m_s)
         s_ff = s_m + self.params.curvature_preview_s * max(speed_m_s, 0.0)
-        kappa_path = float(self.track.curvature_1_m[self.track.index_at(s_ff)]) if s_ff < self.track.length_m else 0.0
+        kappa_path = self._curvature[self.track.index_at(s_ff)] if s_ff < self.track.length_m else 0.0
         curvature = kappa_path - 2.0 * lateral_error_m / (ld * ld) - 2.0 * math.sin(heading_error_rad) / ld
         return PlanCommand(v_des, v_des * curvature, curvature)
 

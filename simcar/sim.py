@@ -133,6 +133,7 @@ def _loop(track, cfg, car, actuator, planner, dbw, speed_pi, compensator, client
     max_ticks = int(run.max_duration_s / period)
     status = "timeout"
     step = p.stepSimulation
+    curvature = track.curvature_1_m.tolist()
     for k in range(max_ticks):
         t = k * period
         x, y, z = state.position_m
@@ -152,7 +153,7 @@ def _loop(track, cfg, car, actuator, planner, dbw, speed_pi, compensator, client
         turning_radius = vx / wz if abs(wz) > 1e-3 else math.copysign(1e4, wz or 1.0)
         throttle, brake = speed_pi.step(plan.v_des_m_s, vx, period)
         s_preview = s + PREVIEW_TIME_S * max(vx, 0.0)
-        kappa_preview = float(track.curvature_1_m[track.index_at(s_preview)]) if s_preview < track.length_m else 0.0
+        kappa_preview = curvature[track.index_at(s_preview)] if s_preview < track.length_m else 0.0
         row = [t, x, y, z, state.yaw_rad, *state.quaternion_xyzw, vx, vy, vz, wx, wy, wz, ax, ay, az,
                nominal, nominal, swa_meas, torque, fl, fr, rl, rr, turning_radius, plan.v_des_m_s,
                plan.yaw_rate_des_rad_s, throttle, brake, s, lat_err, heading_err, 0.0, math.nan,

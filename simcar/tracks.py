@@ -34,6 +34,7 @@ Everything is resampled to an even spacing of ``SPACING_M`` along the path.
 """
 from __future__ import annotations
 
+import bisect
 import csv
 import hashlib
 import math
@@ -86,11 +87,20 @@ class Track:
         object.__setattr__(self, "curvature_1_m", np.convolve(padded, np.ones(k) / k, mode="same")[k:-k])
         grade = np.gradient(self.xyz[:, 2], self.s_m)
         object.__setattr__(self, "grade", grade)
+        # plain lists for the per-tick scalar look-ups (much faster than NumPy scalar indexing)
+        object.__setattr__(self, "_x", self.xyz[:, 0].tolist())
+        object.__setattr__(self, "_y", self.xyz[:, 1].tolist())
+        object.__setattr__(self, "_s", self.s_m.tolist())
+        object.__setattr__(self, "_heading", heading.tolist())
 
     s_m: np.ndarray = field(init=False, repr=False)
     heading_rad: np.ndarray = field(init=False, repr=False)
     curvature_1_m: np.ndarray = field(init=False, repr=False)
     grade: np.ndarray = field(init=False, repr=False)
+    _x: list = field(init=False, repr=False, compare=False)
+    _y: list = field(init=False, repr=False, compare=False)
+    _s: list = field(init=False, repr=False, compare=False)
+    _heading: list = field(init=False, repr=False, compare=False)
 
     @property
     def length_m(self) -> float:
@@ -98,7 +108,18 @@ class Track:
 
     def index_at(self, s_m: float) -> int:
         """Index of the first sample at or beyond arc length s (clamped)."""
-        return min(max(int(np.searchsorted(self.s_m, s_m)), 0), len(self.s_m) - 1)
+        return min(bisect.bisect_left(self._s, s_m), len(self._s) - 1)
+
+    def interp(self, values: list[float], s_m: float) -> float:
+        """Linear interpolation of per-sample `values` (a list) at arc length s (clamped)."""
+        ss = self._s
+        i = bisect.bisect_left(ss, s_m)
+        if i <= 0:
+            return values[0]
+        if i >= len(ss):
+            return values[-1]
+        u = (s_m - ss[i - 1]) / (ss[i] - ss[i - 1])
+        return values[i - 1] + u * (values[i] - values[i - 1])
 
     def point_at(self, s_m: float) -> np.ndarray:
         """The centreline point (x, y, z) at arc length s (clamped to the track)."""
@@ -119,30 +140,40 @@ class Track:
         `s_hint_m` only a window around it is searched (fast, and never jumps to
         another leg of a U-turn).
         """
+        xs, ys, n = self._x, self._y, len(self._s)
         if s_hint_m is None:
-            lo, hi = 0, len(self.s_m)
+            i = int(np.argmin((self.xyz[:, 0] - x_m) ** 2 + (self.xyz[:, 1] - y_m) ** 2))
         else:
-            lo = max(0, self.index_at(s_hint_m - window_m))
-            hi = min(len(self.s_m), self.index_at(s_hint_m + window_m) + 1)
-        xs, ys = self.xyz[lo:hi, 0], self.xyz[lo:hi, 1]
-        i = lo + int(np.argmin((xs - x_m) ** 2 + (ys - y_m) ** 2))
+            # walk from the hint to the nearest sample, no further than window_m
+            i = self.index_at(s_hint_m)
+            lo = self.index_at(s_hint_m - window_m)
+            hi = self.index_at(s_hint_m + window_m)
+            best = (xs[i] - x_m) ** 2 + (ys[i] - y_m) ** 2
+            for step in (1, -1):
+                j = i + step
+                while lo <= j <= hi:
+                    d2 = (xs[j] - x_m) ** 2 + (ys[j] - y_m) ** 2
+                    if d2 >= best:
+                        break
+                    best, i = d2, j
+                    j += step
         # refine on the segment before or after the nearest sample
-        best = None
+        result = None
         for a in (i - 1, i):
-            if a < 0 or a + 1 >= len(self.s_m):
+            if a < 0 or a + 1 >= n:
                 continue
-            p0, p1 = self.xyz[a, :2], self.xyz[a + 1, :2]
-            d = p1 - p0
-            seg2 = float(d @ d)
-            u = float(np.clip(((x_m - p0[0]) * d[0] + (y_m - p0[1]) * d[1]) / seg2, 0.0, 1.0))
-            q = p0 + u * d
-            dist2 = (x_m - q[0]) ** 2 + (y_m - q[1]) ** 2
-            if best is None or dist2 < best[0]:
-                cross = d[0] * (y_m - p0[1]) - d[1] * (x_m - p0[0])
-                heading = self.heading_rad[a] + u * (self.heading_rad[a + 1] - self.heading_rad[a])
-                best = (dist2, self.s_m[a] + u * math.sqrt(seg2), math.copysign(math.sqrt(dist2), cross), heading)
-        assert best is not None
-        return best[1], best[2], best[3]
+            x0, y0 = xs[a], ys[a]
+            dx, dy = xs[a + 1] - x0, ys[a + 1] - y0
+            seg2 = dx * dx + dy * dy
+            u = min(max(((x_m - x0) * dx + (y_m - y0) * dy) / seg2, 0.0), 1.0)
+            qx, qy = x0 + u * dx, y0 + u * dy
+            dist2 = (x_m - qx) ** 2 + (y_m - qy) ** 2
+            if result is None or dist2 < result[0]:
+                cross = dx * (y_m - y0) - dy * (x_m - x0)
+                heading = self._heading[a] + u * (self._heading[a + 1] - self._heading[a])
+                result = (dist2, self._s[a] + u * math.sqrt(seg2), math.copysign(math.sqrt(dist2), cross), heading)
+        assert result is not None
+        return result[1], result[2], result[3]
 
 
 def _fingerprint(xyz: np.ndarray, speed: np.ndarray, width: float) -> str:
