@@ -26,7 +26,6 @@ import datetime as _dt
 import importlib
 import importlib.metadata
 import json
-import math
 import os
 import platform
 import statistics
@@ -192,20 +191,12 @@ def _bare_stepping(track, cfg, n_steps: int) -> dict[str, float]:
     """The same world, car and time step as simulate(), stepped n_steps times with nothing in between."""
     import pybullet as p
 
-    from simcar.vehicle import Vehicle
-    from simcar.world import build_world
+    from simcar.sim import open_world
 
     c0 = time.process_time()
     t0 = time.perf_counter()
-    client = p.connect(p.DIRECT)
+    client, _ = open_world(track, cfg, track.speed_at(0.0))
     try:
-        p.setGravity(0, 0, -9.81, physicsClientId=client)
-        p.setTimeStep(1.0 / cfg.control.physics_hz, physicsClientId=client)
-        p.setPhysicsEngineParameter(enableConeFriction=0, deterministicOverlappingPairs=1, physicsClientId=client)
-        build_world(client, track, cfg.vehicle.tyre_friction, visual=False)
-        v0 = track.speed_at(0.0)
-        Vehicle(client, cfg.vehicle, track.xyz[0], float(track.heading_rad[0]),
-                math.atan(float(track.grade[0])), v0)
         t1 = time.perf_counter()
         step = p.stepSimulation
         for _ in range(n_steps):

@@ -55,8 +55,24 @@ class RunResult:
         return self.meta["status"]
 
 
-def _connect() -> int:
-    return p.connect(p.DIRECT)
+def open_world(track: Track, cfg: SimConfig, start_speed_m_s: float) -> tuple[int, Vehicle]:
+    """A new DIRECT client with the track's ground and the car at the start, rolling at the given speed.
+
+    The caller disconnects the client (`p.disconnect(client)`).
+    """
+    client = p.connect(p.DIRECT)
+    try:
+        p.setGravity(0, 0, -9.81, physicsClientId=client)
+        p.setTimeStep(1.0 / cfg.control.physics_hz, physicsClientId=client)
+        p.setPhysicsEngineParameter(enableConeFriction=0, deterministicOverlappingPairs=1,
+                                    physicsClientId=client)
+        build_world(client, track, cfg.vehicle.tyre_friction, visual=False)
+        start_pitch = math.atan(float(track.grade[0]))
+        car = Vehicle(client, cfg.vehicle, track.xyz[0], float(track.heading_rad[0]), start_pitch, start_speed_m_s)
+    except BaseException:
+        p.disconnect(client)
+        raise
+    return client, car
 
 
 def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None = None,
@@ -71,18 +87,11 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
     period = cfg.control.control_period_s
     n_sub = cfg.physics_steps_per_tick
     rng = np.random.default_rng(cfg.run.seed)
-    client = _connect()
+    v0 = cfg.run.initial_speed_m_s
+    if v0 < 0:
+        v0 = speed_override_m_s if speed_override_m_s is not None else speed_scale * track.speed_at(0.0)
+    client, car = open_world(track, cfg, v0)
     try:
-        p.setGravity(0, 0, -9.81, physicsClientId=client)
-        p.setTimeStep(1.0 / cfg.control.physics_hz, physicsClientId=client)
-        p.setPhysicsEngineParameter(enableConeFriction=0, deterministicOverlappingPairs=1,
-                                    physicsClientId=client)
-        build_world(client, track, cfg.vehicle.tyre_friction, visual=False)
-        v0 = cfg.run.initial_speed_m_s
-        if v0 < 0:
-            v0 = speed_override_m_s if speed_override_m_s is not None else speed_scale * track.speed_at(0.0)
-        start_pitch = math.atan(float(track.grade[0]))
-        car = Vehicle(client, cfg.vehicle, track.xyz[0], float(track.heading_rad[0]), start_pitch, v0)
         actuator = SteeringActuator(cfg.actuator, period, rng)
         if actuator_wrapper is not None:
             actuator = actuator_wrapper(actuator)

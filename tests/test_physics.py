@@ -8,10 +8,9 @@ import pytest
 
 from simcar.config import SimConfig
 from simcar.control import SpeedController
-from simcar.sim import COLUMNS, simulate
+from simcar.sim import COLUMNS, open_world, simulate
 from simcar.tracks import load_track
-from simcar.vehicle import Vehicle, ackermann_angles
-from simcar.world import build_world
+from simcar.vehicle import ackermann_angles
 
 CFG = SimConfig()
 L = CFG.vehicle.wheelbase_m
@@ -25,13 +24,8 @@ def drive_open_loop(delta_rad, v_target_m_s, seconds, v0_m_s, track_name="rfs_st
     """
     track = load_track(track_name)
     period = CFG.control.control_period_s
-    client = p.connect(p.DIRECT)
+    client, car = open_world(track, CFG, v0_m_s)
     try:
-        p.setGravity(0, 0, -9.81, physicsClientId=client)
-        p.setTimeStep(1.0 / CFG.control.physics_hz, physicsClientId=client)
-        p.setPhysicsEngineParameter(enableConeFriction=0, deterministicOverlappingPairs=1, physicsClientId=client)
-        build_world(client, track, CFG.vehicle.tyre_friction, visual=False)
-        car = Vehicle(client, CFG.vehicle, track.xyz[0], float(track.heading_rad[0]), 0.0, v0_m_s)
         speed_pi = SpeedController(CFG.control)
         rows = []
         for k in range(int(round(seconds / period))):
