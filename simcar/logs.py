@@ -13,7 +13,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pyarrow as pa
@@ -197,8 +197,11 @@ def check_finite(log: Log, names: tuple[str, ...] | list[str]) -> None:
                               "drop the log or re-collect it")
 
 
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write a text file by temporary file and rename."""
+def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
+    """Call `write(tmp)` on a temporary file beside `path`, then rename it to `path`.
+
+    Any failure leaves `path` as it was and no temporary file behind (SimcarError on OSError).
+    """
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -206,12 +209,20 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
         raise SimcarError(f"cannot create folder {path.parent} ({exc.strerror}); choose a writable output") from None
     tmp = path.parent / f".{path.name}.{os.getpid()}.tmp"
     try:
-        tmp.write_text(text)
+        write(tmp)
         os.replace(tmp, path)
     except OSError as exc:
         _discard(tmp)
         raise SimcarError(f"cannot write {path} ({exc.strerror}); choose a writable output") from None
+    except BaseException:
+        _discard(tmp)
+        raise
     return path
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write a text file by temporary file and rename."""
+    return atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
 def finite_or_none(x: float) -> float | None:
