@@ -120,8 +120,9 @@ def _build_parser() -> argparse.ArgumentParser:
     _common_run_args(p)
 
     p = sub.add_parser("sweep", help="compare over dead time x speed x seed x track, retraining per dead time",
-                       description="For each dead time: collect, train, then compare on dlc and rfs_uturn over "
-                                   "speeds and seeds. Writes sweep.json, sweep.md and a heat map.")
+                       description="For each dead time: collect, train, choose kp by the gain rule on the RFS "
+                                   "tracks (simcar/tuning.py), then compare on dlc and rfs_uturn over speeds and "
+                                   "seeds. Writes sweep.json, sweep.md and a heat map.")
     p.add_argument("--workers", type=int, default=2, metavar="K", help="parallel processes (default 2)")
     p.add_argument("--out", default="runs/sweep", metavar="DIR", help="output folder (default runs/sweep)")
     p.add_argument("--dead-times", nargs="+", type=float, metavar="S",
