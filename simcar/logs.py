@@ -76,22 +76,7 @@ def _atomic_write_table(table: pa.Table, path: Path) -> None:
     path = Path(path)
     if path.exists() and path.is_dir():
         raise SimcarError(f"output {path} is a directory; give a file name ending in .parquet")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.exists():
-        try:
-            parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise SimcarError(f"cannot create folder {parent} ({exc.strerror}); choose a writable --out") from None
-    tmp = parent / f".{path.name}.{os.getpid()}.tmp"
-    try:
-        pq.write_table(table, tmp, compression="zstd")
-        os.replace(tmp, path)
-    except OSError as exc:
-        _discard(tmp)
-        raise SimcarError(f"cannot write {path} ({exc.strerror}); choose a writable --out") from None
-    except BaseException:
-        _discard(tmp)
-        raise
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
 
 
 def write_log(path: str | Path, columns: dict[str, np.ndarray], meta: dict[str, Any]) -> Path:
