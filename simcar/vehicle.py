@@ -39,6 +39,7 @@ class VehicleState:
 
     position_m: tuple[float, float, float]
     quaternion_xyzw: tuple[float, float, float, float]
+    rotation: tuple[float, ...]                     # row-major 3x3, world <- vehicle
     roll_rad: float
     pitch_rad: float
     yaw_rad: float
@@ -172,7 +173,7 @@ class Vehicle:
         roll, pitch, yaw = p.getEulerFromQuaternion(q)
         states = p.getJointStates(self.body, self._all_joints, physicsClientId=c)
         return VehicleState(
-            position_m=axle, quaternion_xyzw=q, roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
+            position_m=axle, quaternion_xyzw=q, rotation=rot, roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
             velocity_m_s=(vx, vy, vz), angular_velocity_rad_s=(wx, wy, wz), world_velocity_com_m_s=lin,
             wheel_speed_rad_s=tuple(s[1] for s in states[2:]), wheel_angle_rad=tuple(s[0] for s in states[2:]),
             steer_angle_rad=(states[0][0], states[1][0]))
@@ -183,6 +184,6 @@ class Vehicle:
         ax = (state.world_velocity_com_m_s[0] - prev_world_velocity[0]) / dt_s
         ay = (state.world_velocity_com_m_s[1] - prev_world_velocity[1]) / dt_s
         az = (state.world_velocity_com_m_s[2] - prev_world_velocity[2]) / dt_s + GRAVITY_M_S2
-        r = p.getMatrixFromQuaternion(state.quaternion_xyzw)
+        r = state.rotation
         return (r[0] * ax + r[3] * ay + r[6] * az, r[1] * ax + r[4] * ay + r[7] * az,
                 r[2] * ax + r[5] * ay + r[8] * az)
