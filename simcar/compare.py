@@ -57,8 +57,8 @@ def summarise(results: dict[str, Any]) -> dict[str, Any]:
     """compare.json: each run's metrics, plus changes against the baseline and gap closure."""
     out: dict[str, Any] = {name: dict(r.metrics) for name, r in results.items()}
     base, ideal = out.get("baseline"), out.get("no_delay")
-    for name in ("learned", "known_delay"):
-        if name not in out or base is None:
+    for name in out:
+        if name in ("baseline", "no_delay") or base is None:
             continue
         m = out[name]
         m["change_percent"] = {k: change_percent(base[k], m[k]) for k in METRIC_KEYS}
@@ -117,6 +117,26 @@ def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> lis
     return paths
 
 
+def comparison_title(track: Track, speed_kmh: float | None, cfg: SimConfig) -> str:
+    speed = f"{speed_kmh:g} km/h" if speed_kmh else "track speed"
+    return f"{track.name}, {speed}, dead time {cfg.actuator.dead_time_s:g} s, seed {cfg.run.seed}"
+
+
+def write_comparison(results: dict[str, Any], track: Track, out_dir: Path, title: str) -> dict[str, Any]:
+    """Write every run's log, compare.json and compare.md (the RUNS rows) and Figs 11-12; returns the summary."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SimcarError(f"cannot create {out_dir} ({exc.strerror}); choose a writable --out") from None
+    for name, r in results.items():
+        write_log(out_dir / f"{name}.parquet", r.columns, r.meta)
+    summary = summarise(results)
+    atomic_write_text(out_dir / "compare.json", json.dumps(json_clean(summary), indent=1))
+    atomic_write_text(out_dir / "compare.md", markdown_table(summary, title))
+    plot_comparison({name: results[name] for name in RUNS if name in results}, track, out_dir)
+    return summary
+
+
 def main_compare(args) -> int:
     from simcar.drive import DEFAULT_MODEL, check_output
 
@@ -128,18 +148,8 @@ def main_compare(args) -> int:
     if out.exists() and not out.is_dir():
         raise SimcarError(f"--out {out} is a file; give a folder")
     results = run_comparison(track, cfg, args.model or DEFAULT_MODEL, speed)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise SimcarError(f"cannot create {out} ({exc.strerror}); choose a writable --out") from None
-    for name, r in results.items():
-        write_log(out / f"{name}.parquet", r.columns, r.meta)
-    summary = summarise(results)
-    speed_txt = f"{args.speed:g} km/h" if args.speed else "track speed"
-    title = f"{track.name}, {speed_txt}, dead time {cfg.actuator.dead_time_s:g} s, seed {cfg.run.seed}"
-    atomic_write_text(out / "compare.json", json.dumps(json_clean(summary), indent=1))
-    atomic_write_text(out / "compare.md", markdown_table(summary, title))
-    plot_comparison(results, track, out)
+    title = comparison_title(track, args.speed, cfg)
+    summary = write_comparison(results, track, out, title)
     if video is not None:
         from simcar.render import render_logs
         render_logs([out / "baseline.parquet", out / "learned.parquet"], video,

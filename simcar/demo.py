@@ -17,12 +17,16 @@ from typing import Any
 
 from simcar import __version__
 from simcar.collect import DEFAULT_TRACKS, collect
-from simcar.compare import LABELS, json_clean, markdown_table, plot_comparison, run_comparison, summarise
+from simcar.compare import LABELS, markdown_table, run_comparison, write_comparison
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
-from simcar.logs import atomic_write_text, find_logs, read_log, write_log
+from simcar.logs import atomic_write_text, find_logs, read_log
 from simcar.report import write_report
 from simcar.tracks import load_track
+
+
+DEMO_TITLE = "dlc, 30 km/h, dead time 0.2 s"
+"""The demo's comparison: the built-in DLC at its own 30 km/h with the default 0.2 s dead time."""
 
 
 class Stages:
@@ -73,16 +77,7 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
     results = st.run("compare", run_comparison, track, cfg, work / "model")
     paper = st.run("compare_paper", run_comparison, track, cfg, work / "model_paper", runs=("learned",))
     cmp_dir = work / "compare"
-    cmp_dir.mkdir()
-    for name, r in results.items():
-        write_log(cmp_dir / f"{name}.parquet", r.columns, r.meta)
-    write_log(cmp_dir / "learned_paper.parquet", paper["learned"].columns, paper["learned"].meta)
-    summary = summarise(results)
-    summary_paper = summarise({"baseline": results["baseline"], "no_delay": results["no_delay"],
-                               "learned": paper["learned"]})["learned"]
-    summary["learned_paper"] = summary_paper
-    atomic_write_text(cmp_dir / "compare.json", json.dumps(json_clean(summary), indent=1))
-    plot_comparison(results, track, cmp_dir)
+    summary = write_comparison(dict(results, learned_paper=paper["learned"]), track, cmp_dir, DEMO_TITLE)
     video_path = None
     if video:
         from simcar.render import render_logs
@@ -115,7 +110,7 @@ def _report_markdown(analysis, summary, t2, seconds, cfg, fast, has_video, analy
              f"{'reduced (--fast) run' if fast else 'full run'}; seed {cfg.run.seed}; total "
              f"{sum(seconds.values()):.0f} s. Rerun with `simcar demo{' --fast' if fast else ''}`.", "",
              "## DLC comparison (paper section IV.B, Figs 11-12)", "",
-             markdown_table(summary, "dlc, 30 km/h, dead time 0.2 s"),
+             markdown_table(summary, DEMO_TITLE),
              f"Paper-faithful variant (features steering-wheel angle, torque, vx; TDNN 8-6; eq. (5)): max error "
              f"{paper_row['max_abs_lateral_error']:.3f} m ({ch.get('max_abs_lateral_error', float('nan')):+.1f} %), "
              f"oscillation {paper_row['steering_oscillation']:.3f} rad/s "
@@ -151,6 +146,6 @@ def main(args) -> int:
     except KeyboardInterrupt:
         print(f"simcar demo: interrupted; the previous {args.out} (if any) is untouched", file=sys.stderr)
         return 130
-    print(markdown_table(result["summary"], "dlc, 30 km/h, dead time 0.2 s"))
+    print(markdown_table(result["summary"], DEMO_TITLE))
     print(f"report: {result['out']}/report.md and report.html", file=sys.stderr)
     return 0
