@@ -24,7 +24,7 @@ from simcar.logs import Log, atomic_write_text
 from simcar.logset import common_period_s, load_logs, log_fingerprint
 from simcar.nn.artifact import ModelArtifact, check_compatible, load_artifact
 from simcar.nn.data import ERROR_COLUMNS, FEATURE_PRESETS, Windows, log_windows
-from simcar.nn.scoring import free_run_scores, strip_arrays, test_spans, window_scores
+from simcar.nn.scoring import case_score_lines, free_run_scores, strip_arrays, test_spans, window_scores
 
 TABLE2_CASES: tuple[str, ...] = ("straight", "curve")
 TABLE2_SIZES: tuple[int, ...] = (5989, 425)
@@ -231,11 +231,7 @@ def main(args) -> int:
         print(f"{art.spec.arch} x{art.ensemble_size} on {len(logs)} logs ({seen} seen in training: test blocks only)")
         for name, block in [("one step", summary["cases"])] + ([("free run", summary["free_run"])]
                                                               if "free_run" in summary else []):
-            for case in ("all", "straight", "curve"):
-                s = block[case]
-                if s["cc"] is not None:
-                    print(f"{name:8s} {case:8s} n={s['n']:5d}  CC {s['cc']:.3f}  CE {s['ce']:.3f}  "
-                          f"RMSE {s['rmse']:.4f} rad  fit {s['fit']:.1f} %")
+            print("\n".join(case_score_lines(name, block)))
         print(f"wrote {out / 'evaluate.json'}, predictions.png, scatter.png")
     return 0
 

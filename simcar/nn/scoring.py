@@ -53,3 +53,14 @@ def test_spans(logs: list[Log], seen: list[bool], case: str = "all") -> list[tup
 def strip_arrays(result: dict[str, Any]) -> dict[str, Any]:
     """The scores without the prediction arrays (for JSON)."""
     return {k: v for k, v in result.items() if k not in ("y", "y_hat")}
+
+
+def case_score_lines(label: str, cases: dict[str, Any]) -> list[str]:
+    """One printed line per case (all, straight, curve) that has scores: n, CC, CE, RMSE, fit."""
+    lines = []
+    for case in ("all", "straight", "curve"):
+        sc = cases[case]
+        if sc["cc"] is not None:
+            lines.append(f"{label:8s} {case:8s} n={sc['n']:5d}  CC {sc['cc']:.3f}  CE {sc['ce']:.3f}  "
+                         f"RMSE {sc['rmse']:.4f} rad  fit {sc['fit']:.1f} %")
+    return lines

@@ -24,7 +24,7 @@ from simcar.logset import common_period_s, load_logs, log_fingerprint, logs_fing
 from simcar.nn.artifact import ModelArtifact, save_artifact
 from simcar.nn.data import (ERROR_COLUMNS, SPLIT_FRACTIONS, Normalisation, Windows, horizon_ticks,
                             prefix_per_log, resolve_features, split_windows)
-from simcar.nn.scoring import free_run_scores, strip_arrays, test_spans, window_scores
+from simcar.nn.scoring import case_score_lines, free_run_scores, strip_arrays, test_spans, window_scores
 from simcar.nn.spec import NetSpec
 
 LEARNING_RATE = 0.001
@@ -197,10 +197,6 @@ def main(args) -> int:
           f"{art.horizon_ticks} ticks ({art.horizon_ticks * period:g} s)")
     print(f"samples train/val/test {t['n_train']}/{t['n_val']}/{t['n_test']}; {t['epochs_run']} epochs in "
           f"{seconds:.1f} s")
-    for case in ("all", "straight", "curve"):
-        s = m[case]
-        if s["cc"] is not None:
-            print(f"test {case:8s} n={s['n']:5d}  CC {s['cc']:.3f}  CE {s['ce']:.3f}  RMSE {s['rmse']:.4f} rad  "
-                  f"fit {s['fit']:.1f} %")
+    print("\n".join(case_score_lines("test", m)))
     print(f"wrote {out}")
     return 0
