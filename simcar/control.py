@@ -42,7 +42,7 @@ class PreviewTracker:
         self.params = params
         self.speed_override_m_s = speed_override_m_s
         # a scaled profile is re-limited so no curve is planned above max_planned_lateral_accel
-        self.speed_profile_m_s = limit_speed_for_curvature(track.xyz, speed_scale * track.speed_m_s,
+        self.speed_profile_m_s = limit_speed_for_curvature(track.curvature_1_m, speed_scale * track.speed_m_s,
                                                            params.max_planned_lateral_accel_m_s2).tolist()
         self._curvature = track.curvature_1_m.tolist()
 

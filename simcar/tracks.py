@@ -193,11 +193,10 @@ def _resample(points: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.nda
     return xyz, np.interp(s_new, s, speed)
 
 
-def limit_speed_for_curvature(track_xyz: np.ndarray, speed: np.ndarray, max_lat_accel: float) -> np.ndarray:
-    """`speed` lowered where the path's curvature would need more than `max_lat_accel`, with
-    1.5 m/s^2 ramps before and after."""
-    tmp = Track("tmp", track_xyz, speed)
-    kappa = np.abs(tmp.curvature_1_m)
+def limit_speed_for_curvature(curvature_1_m: np.ndarray, speed: np.ndarray, max_lat_accel: float) -> np.ndarray:
+    """`speed` (per SPACING_M sample) lowered where the curvature would need more than
+    `max_lat_accel`, with 1.5 m/s^2 ramps before and after."""
+    kappa = np.abs(curvature_1_m)
     # smooth curvature over ~5 m so the limit is not spiky at segment joints
     k = max(1, int(5.0 / SPACING_M))
     kappa = np.convolve(kappa, np.ones(k) / k, mode="same")
@@ -366,7 +365,8 @@ def _load_toml(path: Path) -> Track:
                                      float(speed_kmh) / 3.6, where)
     _check_points(pts, speed, where)
     xyz, v = _resample(pts, speed)
-    v = limit_speed_for_curvature(xyz, v, float(meta.get("max_lateral_accel_m_s2", 2.5)))
+    v = limit_speed_for_curvature(Track("unlimited", xyz, v).curvature_1_m, v,
+                                  float(meta.get("max_lateral_accel_m_s2", 2.5)))
     width = float(meta.get("road_width_m", 7.4))
     if width <= 2.0:
         raise SimcarError(f"{where}: road_width_m must be more than 2 m, got {width}")
