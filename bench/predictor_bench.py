@@ -12,13 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_MODEL = Path("models/tdnn")
+from simcar.resources import default_model_dir
+
+DEFAULT_MODEL = default_model_dir()
 
 
 def _artifact(model_dir: Path):
-    from simcar.nn.artifact import load_artifact
-    from simcar.nn.synthetic import synth_logs
-    from simcar.nn.train import train_model
+    from simcar.learn.nn.artifact import load_artifact
+    from simcar.learn.nn.synthetic import synth_logs
+    from simcar.learn.nn.train import train_model
     if (model_dir / "model.json").exists():
         return load_artifact(model_dir), str(model_dir)
     return train_model(synth_logs(2, 600), "tdnn", ensemble=10, max_epochs=2), "synthetic tdnn x10"
@@ -27,9 +29,9 @@ def _artifact(model_dir: Path):
 def measure_latency(model_dir: str | Path = DEFAULT_MODEL, n_steps: int = 5000) -> dict:
     """Median and 99th-percentile microseconds per tick, NumPy and torch."""
     import torch
-    from simcar.nn.infer import OnlinePredictor
-    from simcar.nn.nets import forward, prepare
-    from simcar.nn.synthetic import synth_columns
+    from simcar.learn.nn.infer import OnlinePredictor
+    from simcar.learn.nn.nets import forward, prepare
+    from simcar.learn.nn.synthetic import synth_columns
     torch.set_num_threads(1)
     art, source = _artifact(Path(model_dir))
     cols = synth_columns(n_steps, seed=3)

@@ -17,10 +17,10 @@ from pathlib import Path
 
 from simcar.config import SimConfig
 from simcar.logs import read_log, write_log
-from simcar.render import render_logs
-from simcar.scene import egl_status
+from simcar.render.replay import render_logs
+from simcar.render.replay_scene import egl_status
 from simcar.sim import simulate
-from simcar.tracks import load_track
+from simcar.plant.tracks import load_track
 
 TARGET_SECONDS = 60.0
 

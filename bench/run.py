@@ -47,7 +47,7 @@ SIM_TRACK = "dlc"
 RATIO_TARGET = 1.25
 RTF_TARGET = 200.0
 COLLECT_TRACKS = ("rfs_straight", "rfs_uturn", "rfs_slope")
-COLLECT_RUNS_PER_TRACK = 4   # the default collection (simcar.collect.DEFAULT_RUNS_PER_TRACK): 12 runs
+COLLECT_RUNS_PER_TRACK = 4   # the default collection (simcar.experiments.collect.DEFAULT_RUNS_PER_TRACK): 12 runs
 COLLECT_RATIO_TARGET = 1.8
 
 # repetitions per section: (full, --quick)
@@ -235,7 +235,7 @@ def _time_inside_stepping(track, cfg) -> tuple[float, float]:
 def bench_simulation(quick: bool) -> dict[str, Any]:
     from simcar.config import SimConfig
     from simcar.sim import simulate
-    from simcar.tracks import load_track
+    from simcar.plant.tracks import load_track
 
     reps = REPS["simulation"][quick]
     track = load_track(SIM_TRACK)
@@ -320,7 +320,7 @@ def bench_drive_cli(quick: bool, sim_s: float) -> dict[str, Any]:
 _COLLECT_CHILD = """
 import json, sys, tempfile, time
 from pathlib import Path
-from simcar.collect import collect
+from simcar.experiments.collect import collect
 from simcar.config import SimConfig
 tracks, runs, workers = json.loads(sys.argv[1])
 with tempfile.TemporaryDirectory(prefix="simcar-bench-collect-") as tmp:
@@ -406,7 +406,7 @@ def bench_rendering(quick: bool) -> dict[str, Any]:
     reps = REPS["rendering"][quick]
     if quick and all(hasattr(mod, n) for n in ("_dlc_logs", "_head", "renderer_fps")):
         # frames per second only; the full 24 s two-panel comparison video is left to the full bench
-        from simcar.scene import egl_status
+        from simcar.render.replay_scene import egl_status
         with tempfile.TemporaryDirectory(prefix="simcar-bench-render-") as tmp:
             folder = Path(tmp)
             baseline, _ = mod._dlc_logs(folder)

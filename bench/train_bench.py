@@ -14,9 +14,9 @@ COLLECT_DIR = Path("data/collect")
 
 
 def _logs(n_rows_total: int):
-    from simcar.logset import load_logs
-    from simcar.nn.data import ERROR_COLUMNS, FEATURE_PRESETS
-    from simcar.nn.synthetic import synth_logs
+    from simcar.learn.training_logs import load_logs
+    from simcar.learn.nn.data import ERROR_COLUMNS, FEATURE_PRESETS
+    from simcar.learn.nn.synthetic import synth_logs
     if (COLLECT_DIR / "manifest.json").exists():
         return load_logs([COLLECT_DIR], FEATURE_PRESETS["default"] + ERROR_COLUMNS + ("steering_wheel_angle_cmd",)), \
             str(COLLECT_DIR)
@@ -27,9 +27,9 @@ def measure_training(n_rows_total: int = 6000, members: int = 10, loop_epochs: i
                      repeats: int = 3) -> dict:
     """Seconds for the default `simcar train` ensemble, and vectorised vs loop at fixed epochs (best of `repeats`)."""
     import torch
-    from simcar.nn.data import FEATURE_PRESETS, Normalisation, split_windows
-    from simcar.nn.spec import NetSpec
-    from simcar.nn.train import TORCH_THREADS, FitSettings, fit_ensemble, fit_members_one_by_one, train_model
+    from simcar.learn.nn.data import FEATURE_PRESETS, Normalisation, split_windows
+    from simcar.learn.nn.spec import NetSpec
+    from simcar.learn.nn.train import TORCH_THREADS, FitSettings, fit_ensemble, fit_members_one_by_one, train_model
     torch.set_num_threads(TORCH_THREADS)
     logs, source = _logs(n_rows_total)
     t0 = time.perf_counter()

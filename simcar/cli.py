@@ -121,7 +121,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="compare over dead time x speed x seed x track, retraining per dead time",
                        description="For each dead time: collect, train, choose kp by the gain rule on the RFS "
-                                   "tracks (simcar/tuning.py), then compare on dlc and rfs_uturn over speeds and "
+                                   "tracks (simcar/experiments/tuning.py), then compare on dlc and rfs_uturn over speeds and "
                                    "seeds. Writes sweep.json, sweep.md and a heat map.")
     p.add_argument("--workers", type=int, default=2, metavar="K", help="parallel processes (default 2)")
     p.add_argument("--out", default="runs/sweep", metavar="DIR", help="output folder (default runs/sweep)")
@@ -157,15 +157,15 @@ def _build_parser() -> argparse.ArgumentParser:
 
 # sub-command -> (module, function); each function takes the parsed args and returns an exit status
 HANDLERS = {
-    "collect": ("simcar.collect", "main"),
-    "drive": ("simcar.drive", "main"),
-    "analyze": ("simcar.analysis", "main"),
-    "train": ("simcar.nn.train", "main"),
-    "evaluate": ("simcar.nn.evaluate", "main"),
-    "compare": ("simcar.compare", "main_compare"),
-    "sweep": ("simcar.sweep", "main"),
-    "render": ("simcar.render", "main"),
-    "demo": ("simcar.demo", "main"),
+    "collect": ("simcar.experiments.collect", "main"),
+    "drive": ("simcar.experiments.drive", "main"),
+    "analyze": ("simcar.learn.analysis", "main"),
+    "train": ("simcar.learn.nn.train", "main"),
+    "evaluate": ("simcar.learn.nn.evaluate", "main"),
+    "compare": ("simcar.experiments.compare", "main_compare"),
+    "sweep": ("simcar.experiments.sweep", "main"),
+    "render": ("simcar.render.replay", "main"),
+    "demo": ("simcar.experiments.demo", "main"),
 }
 PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "render", "demo")
 

@@ -16,15 +16,16 @@ import numpy as np
 import pybullet as p
 
 from simcar import __version__
-from simcar.actuator import SteeringActuator
+from simcar.plant.steering_actuator import SteeringActuator
 from simcar.config import SimConfig
-from simcar.control import DbwSteering, PreviewTracker, SpeedController, clamp
-from simcar.faults import fault_records
+from simcar.control.drive_by_wire import DbwSteering, SpeedController, clamp
+from simcar.control.tracker import PreviewTracker
+from simcar.plant.faults import fault_records
 from simcar.logs import EXTRA_COLUMNS, PREVIEW_TIME_S, REQUIRED_COLUMNS
 from simcar.metrics import tracking_metrics
-from simcar.tracks import Track
-from simcar.vehicle import Vehicle, steering_wheel_torque_nm
-from simcar.world import build_world
+from simcar.plant.tracks import Track
+from simcar.plant.vehicle import Vehicle, steering_wheel_torque_nm
+from simcar.plant.road import build_world
 
 COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + EXTRA_COLUMNS
 _COL = {name: i for i, name in enumerate(COLUMNS)}
@@ -81,7 +82,7 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
              actuator_wrapper: Callable[[SteeringActuator], Any] | None = None) -> RunResult:
     """Drive `track` once with config `cfg`; returns the log and metrics. Deterministic in cfg.run.seed.
 
-    `actuator_wrapper` (e.g. `simcar.faults.actuator_wrapper`) wraps the actuator before the run;
+    `actuator_wrapper` (e.g. `simcar.plant.faults.actuator_wrapper`) wraps the actuator before the run;
     injected faults are listed in `meta["faults"]`.
     """
     period = cfg.control.control_period_s

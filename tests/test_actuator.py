@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from simcar.actuator import SteeringActuator
+from simcar.plant.steering_actuator import SteeringActuator
 from simcar.config import ActuatorParams
 
 T = 0.05
@@ -168,5 +168,5 @@ def test_step_returns_python_floats():
 
 
 def test_imports_neither_pybullet_nor_torch():
-    code = "import sys, simcar.actuator; sys.exit(bool({'pybullet', 'torch'} & set(sys.modules)))"
+    code = "import sys, simcar.plant.steering_actuator; sys.exit(bool({'pybullet', 'torch'} & set(sys.modules)))"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0

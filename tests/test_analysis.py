@@ -4,10 +4,10 @@ import json
 import numpy as np
 import pytest
 
-from simcar.analysis import delay_analysis, delay_sweep, feature_ranking, pca_table, steering_rmse
+from simcar.learn.analysis import delay_analysis, delay_sweep, feature_ranking, pca_table, steering_rmse
 from simcar.cli import main
 from simcar.logs import Log
-from simcar.nn.synthetic import synth_columns, synth_logs, synth_meta, write_synth_logs
+from simcar.learn.nn.synthetic import synth_columns, synth_logs, synth_meta, write_synth_logs
 
 
 def _log(cols, period=0.05):
@@ -47,7 +47,7 @@ def test_straight_and_curve_rmse_split_on_command_magnitude():
 def test_pca_matches_numpy_covariance_eigenvalues():
     logs = synth_logs(n_logs=2, n_rows=400)
     raw, std = pca_table(logs), pca_table(logs, standardise=True)
-    from simcar.analysis import PCA_FEATURES
+    from simcar.learn.analysis import PCA_FEATURES
     x = np.concatenate([np.stack([lg.columns[f] for f in PCA_FEATURES], 1) for lg in logs])
     expected = np.sort(np.linalg.eigvalsh(np.cov(x.T)))[::-1]
     got = np.array([r["eigenvalue"] for r in raw["rows"]])

@@ -6,10 +6,10 @@ import pytest
 
 from simcar.cli import main
 from simcar.config import SimConfig
-from simcar.loop_compensators import KnownDelayCompensator
+from simcar.control.compensators import KnownDelayCompensator
 from simcar.logs import read_log, read_meta
 from simcar.sim import simulate
-from simcar.tracks import load_track
+from simcar.plant.tracks import load_track
 
 
 def test_compensated_dlc_run_completes_and_logs_compensation_and_prediction(tmp_path, capsys):
@@ -70,8 +70,8 @@ def test_compare_writes_four_logs_table_json_and_figures(tmp_path, capsys):
 
 
 def test_report_html_embeds_images_and_tables(tmp_path):
-    from simcar.plotting import new_figure, save_figure
-    from simcar.report import write_report
+    from simcar.figures import new_figure, save_figure
+    from simcar.experiments.report import write_report
 
     save_figure(new_figure(2, 2), tmp_path / "fig.png")
     md = "# Title\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n![Fig](fig.png)\n\ntext with `code` and **bold**\n"

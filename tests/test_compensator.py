@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from simcar.compensator import FeedforwardCompensator
+from simcar.control.feedforward import FeedforwardCompensator
 from simcar.config import CompensatorParams
 from simcar.errors import SimcarError
 
@@ -148,5 +148,5 @@ def test_default_params_are_usable():
 
 
 def test_imports_neither_pybullet_nor_torch():
-    code = "import sys, simcar.compensator; sys.exit(bool({'pybullet', 'torch'} & set(sys.modules)))"
+    code = "import sys, simcar.control.feedforward; sys.exit(bool({'pybullet', 'torch'} & set(sys.modules)))"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0

@@ -4,8 +4,9 @@ import math
 import pytest
 
 from simcar.config import ControlParams, VehicleParams
-from simcar.control import DbwSteering, PreviewTracker, SpeedController, clamp
-from simcar.tracks import load_track
+from simcar.control.drive_by_wire import DbwSteering, SpeedController, clamp
+from simcar.control.tracker import PreviewTracker
+from simcar.plant.tracks import load_track
 
 VEH = VehicleParams()
 CTL = ControlParams()

@@ -7,11 +7,11 @@ import pytest
 
 from simcar.cli import main
 from simcar.logs import write_log
-from simcar.nn.artifact import save_artifact
-from simcar.nn.data import log_block_bounds
-from simcar.nn.evaluate import evaluate_model
-from simcar.nn.synthetic import synth_columns, synth_logs, synth_meta, write_synth_logs
-from simcar.nn.train import train_model
+from simcar.learn.nn.artifact import save_artifact
+from simcar.learn.nn.data import log_block_bounds
+from simcar.learn.nn.evaluate import evaluate_model
+from simcar.learn.nn.synthetic import synth_columns, synth_logs, synth_meta, write_synth_logs
+from simcar.learn.nn.train import train_model
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +19,7 @@ def setup(tmp_path_factory):
     root = tmp_path_factory.mktemp("ev")
     paths = write_synth_logs(root / "logs", n_logs=2, n_rows=500)
     unseen = write_log(root / "unseen.parquet", synth_columns(500, seed=42), synth_meta(seed=42))
-    from simcar.logset import load_logs
+    from simcar.learn.training_logs import load_logs
     logs = load_logs(paths, ["steering_wheel_angle_cmd_nominal", "steering_wheel_angle", "vx", "yaw_rate_des"])
     art = train_model(logs, "narx", ensemble=2, max_epochs=3, horizon=4)
     model = save_artifact(art, root / "model")
@@ -41,7 +41,7 @@ def test_evaluate_json_scores_test_blocks_of_seen_logs_and_unseen_logs_whole(set
 
 def test_scores_on_training_logs_equal_the_models_own_test_metrics(setup):
     root, paths, unseen, art, model = setup
-    from simcar.logset import load_logs
+    from simcar.learn.training_logs import load_logs
     logs = load_logs(paths, art.features + ("steering_wheel_angle_cmd_nominal", "steering_wheel_angle"))
     result = evaluate_model(art, logs)
     mine = {k: v for k, v in result["one_step"]["all"].items()}

@@ -11,15 +11,15 @@ import math
 import numpy as np
 import pytest
 
-from simcar.actuator import SteeringActuator
+from simcar.plant.steering_actuator import SteeringActuator
 from simcar.config import ActuatorParams, SimConfig
-from simcar.faults import (DelaySpike, DroppedCommands, FaultyActuator, FaultyPredictor, ModelSwap, PredictorBias,
+from simcar.plant.faults import (DelaySpike, DroppedCommands, FaultyActuator, FaultyPredictor, ModelSwap, PredictorBias,
                            PredictorError, PredictorNaN, StuckSteering, actuator_wrapper)
 from simcar.logs import read_meta, write_log
-from simcar.loop_compensators import LearnedCompensator
-from simcar.nn.infer import load_predictor
+from simcar.control.compensators import LearnedCompensator
+from simcar.learn.nn.infer import load_predictor
 from simcar.sim import simulate
-from simcar.tracks import load_track
+from simcar.plant.tracks import load_track
 
 from tiny import SHORT_DLC_TOML, tiny_collection, train_tiny, write_track
 

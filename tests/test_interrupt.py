@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from simcar.nn.artifact import load_artifact
+from simcar.learn.nn.artifact import load_artifact
 from subproc import interrupt, run_simcar, start_simcar
 from tiny import SHORT_TRACK_TOML, write_track
 
@@ -112,7 +112,7 @@ def test_train_interrupted_keeps_the_old_model_and_creates_no_new_one(tmp_path, 
 
 
 def test_render_interrupted_leaves_no_partial_video(tmp_path, tiny_collection):
-    if importlib.util.find_spec("simcar.render") is None:
+    if importlib.util.find_spec("simcar.render.replay") is None:
         pytest.skip("simcar render is not available yet")
     log = tiny_collection / "rfs_uturn_00.parquet"
     proc = start_simcar("render", log, "-o", "v.mp4", "--size", "320x180", cwd=tmp_path)
@@ -125,7 +125,7 @@ def test_render_interrupted_leaves_no_partial_video(tmp_path, tiny_collection):
 
 
 def test_sweep_interrupted_keeps_only_finished_files(tmp_path):
-    if importlib.util.find_spec("simcar.sweep") is None:
+    if importlib.util.find_spec("simcar.experiments.sweep") is None:
         pytest.skip("simcar sweep is not available yet (the lead is writing it)")
     proc = start_simcar("sweep", "--dead-times", "0.1", "0.2", "--speeds", "20", "--seeds", "1", "--tracks", "dlc",
                         "--workers", "1", "--out", "sw", cwd=tmp_path)

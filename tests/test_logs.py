@@ -13,7 +13,7 @@ from simcar.errors import SimcarError
 from simcar.logs import (EXTRA_COLUMNS, METADATA_KEY, REQUIRED_COLUMNS, check_finite, find_logs, read_log,
                          read_meta, write_log)
 from simcar.sim import COLUMNS, simulate
-from simcar.tracks import load_track
+from simcar.plant.tracks import load_track
 
 ISSUE_COLUMNS = (
     "t, x, y, z, yaw, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz, ax, ay, az, steering_wheel_angle_cmd_nominal, "

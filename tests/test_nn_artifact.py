@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from simcar.errors import SimcarError
-from simcar.nn.artifact import check_compatible, load_artifact, save_artifact
-from simcar.nn.data import whole_windows
-from simcar.nn.infer import predict_windows
-from simcar.nn.synthetic import synth_logs
-from simcar.nn.train import train_model
+from simcar.learn.nn.artifact import check_compatible, load_artifact, save_artifact
+from simcar.learn.nn.data import whole_windows
+from simcar.learn.nn.infer import predict_windows
+from simcar.learn.nn.synthetic import synth_logs
+from simcar.learn.nn.train import train_model
 
 LOGS = synth_logs(n_logs=2, n_rows=400)
 

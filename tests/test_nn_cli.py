@@ -8,8 +8,8 @@ import pytest
 
 from simcar.cli import main
 from simcar.logs import write_log
-from simcar.nn.data import FEATURE_PRESETS
-from simcar.nn.synthetic import synth_columns, synth_meta, write_synth_logs
+from simcar.learn.nn.data import FEATURE_PRESETS
+from simcar.learn.nn.synthetic import synth_columns, synth_meta, write_synth_logs
 
 TINY = ["--ensemble", "2", "--epochs", "2", "--horizon", "0.2"]
 

@@ -4,7 +4,7 @@ import pytest
 
 from simcar.errors import SimcarError
 from simcar.logs import Log
-from simcar.nn.data import (FEATURE_PRESETS, Normalisation, block_bounds, horizon_ticks, log_windows,
+from simcar.learn.nn.data import (FEATURE_PRESETS, Normalisation, block_bounds, horizon_ticks, log_windows,
                             prefix_per_log, resolve_features, split_windows)
 
 
@@ -83,7 +83,7 @@ from hypothesis import strategies as st
 @given(n_rows=st.integers(120, 600), taps=st.integers(1, 12), error_taps=st.sampled_from([0, 3]),
        horizon=st.integers(1, 8), case=st.sampled_from(["all", "straight", "curve"]))
 def test_any_split_has_exact_shift_and_disjoint_blocks(n_rows, taps, error_taps, horizon, case):
-    from simcar.nn.data import min_rows
+    from simcar.learn.nn.data import min_rows
     assume(n_rows >= min_rows(max(taps, error_taps), horizon))   # shorter logs are refused (tested above)
     log = _ramp_log(n_rows)
     log.columns["steering_wheel_angle_cmd_nominal"] = np.where(np.arange(n_rows) % 50 < 20, 1.0, 0.0)

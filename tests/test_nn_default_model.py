@@ -6,13 +6,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from simcar.nn.artifact import load_artifact
-from simcar.nn.data import FEATURE_PRESETS
-from simcar.nn.infer import load_predictor
-from simcar.nn.synthetic import synth_columns
+from simcar.learn.nn.artifact import load_artifact
+from simcar.learn.nn.data import FEATURE_PRESETS
+from simcar.learn.nn.infer import load_predictor
+from simcar.learn.nn.synthetic import synth_columns
+from simcar.resources import default_model_dir
 
 ROOT = Path(__file__).resolve().parents[1]
-MODEL = ROOT / "models" / "tdnn"
+MODEL = default_model_dir()
 COLLECT = ROOT / "data" / "collect"
 pytestmark = pytest.mark.skipif(not (MODEL / "model.json").exists(), reason="models/tdnn not committed yet")
 
@@ -33,8 +34,8 @@ def test_default_model_loads_and_matches_its_json():
 
 
 def test_default_model_reproduces_its_test_metrics_on_its_training_logs():
-    from simcar.logset import load_logs, log_fingerprint, logs_fingerprint
-    from simcar.nn.evaluate import evaluate_model
+    from simcar.learn.training_logs import load_logs, log_fingerprint, logs_fingerprint
+    from simcar.learn.nn.evaluate import evaluate_model
     art = load_artifact(MODEL)
     if not COLLECT.exists():
         pytest.skip("data/collect not present")

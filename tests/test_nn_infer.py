@@ -7,11 +7,11 @@ import time
 import numpy as np
 import pytest
 
-from simcar.nn.artifact import save_artifact
-from simcar.nn.data import whole_windows
-from simcar.nn.infer import OnlinePredictor, forward_standardised, load_predictor, predict_windows
-from simcar.nn.synthetic import synth_columns, synth_logs
-from simcar.nn.train import train_model
+from simcar.learn.nn.artifact import save_artifact
+from simcar.learn.nn.data import whole_windows
+from simcar.learn.nn.infer import OnlinePredictor, forward_standardised, load_predictor, predict_windows
+from simcar.learn.nn.synthetic import synth_columns, synth_logs
+from simcar.learn.nn.train import train_model
 
 LOGS = synth_logs(n_logs=2, n_rows=400)
 
@@ -23,7 +23,7 @@ def art(request):
 
 def test_numpy_forward_equals_torch(art):
     import torch
-    from simcar.nn.nets import forward, prepare
+    from simcar.learn.nn.nets import forward, prepare
     w = whole_windows(LOGS, art.features, art.spec.taps, art.spec.error_taps, 4)
     x, e = art.normalisation.inputs(w)
     with torch.no_grad():
@@ -46,7 +46,7 @@ def test_online_predictor_equals_batch_prediction(art, tmp_path):
 
 
 def test_infer_does_not_import_torch():
-    code = "import sys, simcar.nn.infer; sys.exit('torch' in sys.modules)"
+    code = "import sys, simcar.learn.nn.infer; sys.exit('torch' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 

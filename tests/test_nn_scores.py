@@ -4,7 +4,7 @@ import pytest
 from scipy import stats
 
 from simcar.metrics import cc, ce, fit_percent, rmse
-from simcar.nn.scoring import scores
+from simcar.learn.nn.scoring import scores
 
 
 @pytest.fixture

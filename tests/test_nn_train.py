@@ -3,10 +3,10 @@ members trained one by one; the same seed gives the same weights."""
 import numpy as np
 import pytest
 
-from simcar.nn.data import FEATURE_PRESETS, Normalisation, split_windows
-from simcar.nn.spec import NetSpec
-from simcar.nn.synthetic import synth_logs
-from simcar.nn.train import FitSettings, fit_ensemble, fit_members_one_by_one, train_model
+from simcar.learn.nn.data import FEATURE_PRESETS, Normalisation, split_windows
+from simcar.learn.nn.spec import NetSpec
+from simcar.learn.nn.synthetic import synth_logs
+from simcar.learn.nn.train import FitSettings, fit_ensemble, fit_members_one_by_one, train_model
 
 LOGS = synth_logs(n_logs=2, n_rows=500)
 FEATS = FEATURE_PRESETS["default"]

@@ -7,10 +7,10 @@ import pybullet as p
 import pytest
 
 from simcar.config import SimConfig
-from simcar.control import SpeedController
+from simcar.control.drive_by_wire import SpeedController
 from simcar.sim import COLUMNS, open_world, simulate
-from simcar.tracks import load_track
-from simcar.vehicle import ackermann_angles
+from simcar.plant.tracks import load_track
+from simcar.plant.vehicle import ackermann_angles
 
 CFG = SimConfig()
 L = CFG.vehicle.wheelbase_m

@@ -13,7 +13,7 @@ import pytest
 
 from simcar.config import SimConfig
 from simcar.sim import simulate
-from simcar.tracks import load_track
+from simcar.plant.tracks import load_track
 
 GRID = [(track, dead_time, speed) for track in ("dlc", "rfs_uturn") for dead_time in (0.1, 0.3)
         for speed in (20.0, 40.0)]

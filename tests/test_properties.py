@@ -5,8 +5,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from simcar.actuator import SteeringActuator
-from simcar.compensator import FeedforwardCompensator
+from simcar.plant.steering_actuator import SteeringActuator
+from simcar.control.feedforward import FeedforwardCompensator
 from simcar.config import ActuatorParams, CompensatorParams
 
 T = 0.05
@@ -129,7 +129,7 @@ class _Scripted:
                 min_size=1, max_size=80))
 def test_learned_compensator_gives_zero_for_every_bad_prediction_and_counts_it(ticks):
     from simcar.config import SimConfig
-    from simcar.loop_compensators import LearnedCompensator
+    from simcar.control.compensators import LearnedCompensator
 
     cfg = SimConfig()
     comp = LearnedCompensator(_Scripted([e for e, _, _ in ticks]), cfg)

@@ -13,15 +13,15 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-import simcar.scene
+import simcar.render.replay_scene
 from simcar import cli
-from simcar.camera import TOP_FOV_DEG, rig, tile_projections
-from simcar.hud import chart_height_px
+from simcar.render.camera import TOP_FOV_DEG, rig, tile_projections
+from simcar.render.hud import chart_height_px
 from simcar.logs import REQUIRED_COLUMNS, write_log
 from simcar.errors import SimcarError
-from simcar.render import REPLAY_COLUMNS, parse_size, render_logs
-from simcar.scene import ReplayScene
-from simcar.tracks import load_track
+from simcar.render.replay import REPLAY_COLUMNS, parse_size, render_logs
+from simcar.render.replay_scene import ReplayScene
+from simcar.plant.tracks import load_track
 
 W, H = 320, 180
 FPS = 20
@@ -158,7 +158,7 @@ def test_tiny_renderer_path(logs, tmp_path):
 
 
 def test_without_egl_falls_back_with_one_warning_line(logs, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(simcar.scene, "_probe_result", (False, "no EGL display"))
+    monkeypatch.setattr(simcar.render.replay_scene, "_probe_result", (False, "no EGL display"))
     result = render_logs([logs["a"]], tmp_path / "fallback.mp4", size=(W, H), fps=FPS, progress=False)
     err = capsys.readouterr().err.strip().splitlines()
     assert result["renderer"] == "tiny"
@@ -283,8 +283,8 @@ def test_chase_camera_follows_without_lag_and_damps_the_weave():
 
 
 def test_painting_the_sky_instead_of_rendering_it_loses_nothing():
-    from simcar.camera import horizon_row, view_matrix
-    from simcar.scene import CLEAR_RGB
+    from simcar.render.camera import horizon_row, view_matrix
+    from simcar.render.replay_scene import CLEAR_RGB
 
     track = load_track("dlc")
     xyz = np.column_stack([track.xyz[200:260:10, 0], track.xyz[200:260:10, 1], np.full(6, 0.33)])

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from simcar.errors import SimcarError
-from simcar.tracks import SPACING_M, builtin_names, dlc_lateral_m, load_track
+from simcar.plant.tracks import SPACING_M, builtin_names, dlc_lateral_m, load_track
 
 
 def write(tmp_path, name, text):
@@ -32,7 +32,7 @@ def test_builtins_exist_and_load():
 
 
 def falcone_y(x):
-    """DESIGN.md's double-lane-change formula, written out independently of simcar.tracks."""
+    """DESIGN.md's double-lane-change formula, written out independently of simcar.plant.tracks."""
     z1 = 2.4 / 25 * (x - 27.19) - 1.2
     z2 = 2.4 / 21.95 * (x - 56.46) - 1.2
     return 4.05 / 2 * (1 + math.tanh(z1)) - 5.7 / 2 * (1 + math.tanh(z2))

@@ -1,12 +1,12 @@
 """Tiny inputs for the hardening tests: a three-run collection and a 2-member TDNN (a few seconds)."""
 from pathlib import Path
 
-from simcar.collect import collect
+from simcar.experiments.collect import collect
 from simcar.config import SimConfig
-from simcar.logset import load_logs
-from simcar.nn.artifact import save_artifact
-from simcar.nn.data import ERROR_COLUMNS, resolve_features
-from simcar.nn.train import train_model
+from simcar.learn.training_logs import load_logs
+from simcar.learn.nn.artifact import save_artifact
+from simcar.learn.nn.data import ERROR_COLUMNS, resolve_features
+from simcar.learn.nn.train import train_model
 
 TINY_TRACKS = ("rfs_straight", "rfs_uturn", "rfs_slope")
 TINY_MODEL = {"arch": "tdnn", "ensemble": 2, "max_epochs": 30, "horizon": 4, "seed": 0}

@@ -15,10 +15,10 @@ import itertools
 
 import numpy as np
 
-from simcar.collect import DEFAULT_RUNS_PER_TRACK, DEFAULT_TRACKS, SPEED_SCALES
+from simcar.experiments.collect import DEFAULT_RUNS_PER_TRACK, DEFAULT_TRACKS, SPEED_SCALES
 from simcar.config import SimConfig
 from simcar.sim import simulate
-from simcar.tracks import load_track
+from simcar.plant.tracks import load_track
 
 LOOKAHEAD_MIN_M = (3.0, 4.0, 5.0, 6.0)
 LOOKAHEAD_TIME_S = (0.5, 0.6, 0.7, 0.8, 1.0, 1.2)

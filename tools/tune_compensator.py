@@ -1,12 +1,12 @@
-"""Runs the compensator gain rule of `simcar/tuning.py` over the full grid for the
+"""Runs the compensator gain rule of `simcar/experiments/tuning.py` over the full grid for the
 default config and model; its choice is frozen in config.py.
 Run: `.venv/bin/python tools/tune_compensator.py [MODEL_DIR]`.
 """
 import sys
 
 from simcar.config import SimConfig
-from simcar.drive import DEFAULT_MODEL
-from simcar.tuning import gain_scores
+from simcar.experiments.drive import DEFAULT_MODEL
+from simcar.experiments.tuning import gain_scores
 
 KP = (0.25, 0.5, 0.75, 1.0, 1.25)
 KI = (0.0, 0.5, 2.0)

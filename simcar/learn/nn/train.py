@@ -20,12 +20,12 @@ import numpy as np
 
 from simcar.errors import SimcarError
 from simcar.logs import Log
-from simcar.logset import common_period_s, load_logs, log_fingerprint, logs_fingerprint
-from simcar.nn.artifact import ModelArtifact, save_artifact
-from simcar.nn.data import (ERROR_COLUMNS, SPLIT_FRACTIONS, Normalisation, Windows, horizon_ticks,
+from simcar.learn.training_logs import common_period_s, load_logs, log_fingerprint, logs_fingerprint
+from simcar.learn.nn.artifact import ModelArtifact, save_artifact
+from simcar.learn.nn.data import (ERROR_COLUMNS, SPLIT_FRACTIONS, Normalisation, Windows, horizon_ticks,
                             prefix_per_log, resolve_features, split_windows)
-from simcar.nn.scoring import case_score_lines, free_run_scores, strip_arrays, test_spans, window_scores
-from simcar.nn.spec import NetSpec
+from simcar.learn.nn.scoring import case_score_lines, free_run_scores, strip_arrays, test_spans, window_scores
+from simcar.learn.nn.spec import NetSpec
 
 LEARNING_RATE = 0.001
 BATCH_SIZE = 64
@@ -55,7 +55,7 @@ class FitSettings:
 def _tensors(spec: NetSpec, norm: Normalisation, w: Windows) -> tuple[Any, Any]:
     """Prepared network inputs and standardised targets of a block, as torch tensors."""
     import torch
-    from simcar.nn.nets import DTYPES, prepare
+    from simcar.learn.nn.nets import DTYPES, prepare
     x, e = norm.inputs(w)
     dtype = DTYPES[spec.arch]
     return (prepare(spec, torch.as_tensor(x, dtype=dtype), torch.as_tensor(e, dtype=dtype)).contiguous(),
@@ -67,7 +67,7 @@ def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Window
     """Train len(seeds) members at once; returns their best-validation weights (E, ...) and a history."""
     import torch
     from tqdm import tqdm
-    from simcar.nn.nets import forward, init_ensemble
+    from simcar.learn.nn.nets import forward, init_ensemble
     torch.use_deterministic_algorithms(True)
     torch.set_num_threads(TORCH_THREADS)
     generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
@@ -133,7 +133,7 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
     feats = resolve_features(features)
     spec = NetSpec.make(arch, len(feats), taps)
     if horizon is None:
-        from simcar.analysis import default_horizon_ticks
+        from simcar.learn.analysis import default_horizon_ticks
         horizon = default_horizon_ticks(logs)
     period = common_period_s(logs)
     settings = FitSettings(max_epochs or MAX_EPOCHS[arch], PATIENCE[arch] if patience == -1 else patience)

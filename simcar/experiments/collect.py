@@ -22,8 +22,8 @@ from tqdm import tqdm
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import atomic_write_text, write_log
-from simcar.runspec import config_from_args
-from simcar.tracks import load_track
+from simcar.experiments.run_options import config_from_args
+from simcar.plant.tracks import load_track
 
 DEFAULT_TRACKS = ("rfs_straight", "rfs_uturn", "rfs_slope")
 DEFAULT_RUNS_PER_TRACK = 4

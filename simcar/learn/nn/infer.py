@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from simcar.logs import Log
-from simcar.nn.artifact import ModelArtifact, load_artifact
-from simcar.nn.data import MEASURED, NOMINAL, Windows, steering_error
-from simcar.nn.spec import LSTM_HIDDEN
+from simcar.learn.nn.artifact import ModelArtifact, load_artifact
+from simcar.learn.nn.data import MEASURED, NOMINAL, Windows, steering_error
+from simcar.learn.nn.spec import LSTM_HIDDEN
 
 
 def _sigmoid(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:

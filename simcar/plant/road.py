@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-from simcar.tracks import Track
+from simcar.plant.tracks import Track
 
 GRASS_RGBA = (0.33, 0.50, 0.27, 1.0)
 ASPHALT_RGBA = (0.26, 0.26, 0.28, 1.0)

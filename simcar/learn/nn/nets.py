@@ -4,7 +4,7 @@ axis E, and one forward pass runs all members with batched matmuls.
 TDNN: tapped inputs -> tanh 8 -> tanh 6 -> linear. BP: the same MLP on the
 current inputs. NARX: the same MLP on tapped inputs plus past errors (series-
 parallel, i.e. trained open loop on measured errors). LSTM: 150 units over the
-tap window, linear output from the last hidden state. Layouts: `simcar.nn.spec`.
+tap window, linear output from the last hidden state. Layouts: `simcar.learn.nn.spec`.
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import math
 
 import torch
 
-from simcar.nn.spec import LSTM_HIDDEN, NetSpec
+from simcar.learn.nn.spec import LSTM_HIDDEN, NetSpec
 
 DTYPES: dict[str, torch.dtype] = {"tdnn": torch.float64, "bp": torch.float64, "narx": torch.float64,
                                    "lstm": torch.float32}

@@ -25,13 +25,13 @@ from typing import Any, Sequence
 import numpy as np
 from tqdm import tqdm
 
-from simcar.camera import CAMERAS, Shots, rig, view_matrix
+from simcar.render.camera import CAMERAS, Shots, rig, view_matrix
 from simcar.errors import SimcarError
-from simcar.hud import Hud, HudCar, StripChart, chart_height_px
+from simcar.render.hud import Hud, HudCar, StripChart, chart_height_px
 from simcar.logs import REQUIRED_COLUMNS, Log, check_finite, read_log
-from simcar.scene import ReplayScene, egl_status
-from simcar.tracks import Track, load_track
-from simcar.video import H264Writer
+from simcar.render.replay_scene import ReplayScene, egl_status
+from simcar.plant.tracks import Track, load_track
+from simcar.render.video_writer import H264Writer
 
 LAYOUTS = ("side-by-side", "overlay")
 RENDERER_CHOICES = ("auto", "egl", "tiny")

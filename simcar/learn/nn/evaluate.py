@@ -21,10 +21,10 @@ import numpy as np
 
 from simcar.errors import SimcarError
 from simcar.logs import Log, atomic_write_text
-from simcar.logset import common_period_s, load_logs, log_fingerprint
-from simcar.nn.artifact import ModelArtifact, check_compatible, load_artifact
-from simcar.nn.data import ERROR_COLUMNS, FEATURE_PRESETS, Windows, log_windows
-from simcar.nn.scoring import case_score_lines, free_run_scores, strip_arrays, test_spans, window_scores
+from simcar.learn.training_logs import common_period_s, load_logs, log_fingerprint
+from simcar.learn.nn.artifact import ModelArtifact, check_compatible, load_artifact
+from simcar.learn.nn.data import ERROR_COLUMNS, FEATURE_PRESETS, Windows, log_windows
+from simcar.learn.nn.scoring import case_score_lines, free_run_scores, strip_arrays, test_spans, window_scores
 
 TABLE2_CASES: tuple[str, ...] = ("straight", "curve")
 TABLE2_SIZES: tuple[int, ...] = (5989, 425)
@@ -78,7 +78,7 @@ def model_json(art: ModelArtifact, result: dict[str, Any]) -> dict[str, Any]:
 
 def _plot_predictions(panels: list[tuple[str, np.ndarray, np.ndarray]], path: Path, title: str) -> None:
     """Fig 8: measured and predicted e(t + tau) over the scored samples, one panel per network."""
-    from simcar.plotting import new_figure, save_figure
+    from simcar.figures import new_figure, save_figure
     fig = new_figure(10, 2.2 * len(panels) + 0.6)
     axes = fig.subplots(len(panels), 1, squeeze=False)[:, 0]
     for ax, (label, y, y_hat) in zip(axes, panels):
@@ -93,7 +93,7 @@ def _plot_predictions(panels: list[tuple[str, np.ndarray, np.ndarray]], path: Pa
 
 def _plot_scatter(panels: list[tuple[str, np.ndarray, np.ndarray]], path: Path, title: str) -> None:
     """Fig 9: predicted against measured, one panel per network."""
-    from simcar.plotting import new_figure, save_figure
+    from simcar.figures import new_figure, save_figure
     fig = new_figure(3.2 * len(panels), 3.6)
     axes = fig.subplots(1, len(panels), squeeze=False)[0]
     for ax, (label, y, y_hat) in zip(axes, panels):
@@ -118,8 +118,8 @@ def _table2_networks(logs: list[Log]) -> list[tuple[str, str]]:
 def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | None = None,
            out_dir: str | Path | None = None, progress: bool = False) -> dict[str, Any]:
     """Train and score every Table II cell; with `out_dir`, write table2.md/json and Figs 8-9."""
-    from simcar.analysis import default_horizon_ticks
-    from simcar.nn.train import train_model
+    from simcar.learn.analysis import default_horizon_ticks
+    from simcar.learn.nn.train import train_model
     horizon = default_horizon_ticks(logs)
     rows, panels = [], []
     t_start = time.perf_counter()
@@ -159,7 +159,7 @@ def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | Non
 
 
 def _case_predictions(art: ModelArtifact, logs: list[Log], case: str) -> tuple[np.ndarray, np.ndarray]:
-    from simcar.nn.data import split_windows
+    from simcar.learn.nn.data import split_windows
     test = split_windows(logs, art.features, art.spec.taps, art.spec.error_taps, art.horizon_ticks, case)["test"]
     scored = window_scores(art, test)
     return scored["y"], scored["y_hat"]

@@ -23,8 +23,8 @@ from safetensors.numpy import save as save_safetensors
 
 from simcar import __version__
 from simcar.errors import SimcarError
-from simcar.nn.data import FEATURE_COLUMNS, Normalisation
-from simcar.nn.spec import ARCHS, NetSpec
+from simcar.learn.nn.data import FEATURE_COLUMNS, Normalisation
+from simcar.learn.nn.spec import ARCHS, NetSpec
 
 FORMAT_VERSION = 1
 WEIGHTS_FILE = "weights.safetensors"

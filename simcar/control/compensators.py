@@ -15,15 +15,15 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from simcar.compensator import FeedforwardCompensator
+from simcar.control.feedforward import FeedforwardCompensator
 from simcar.config import SimConfig
-from simcar.control import DbwSteering, PreviewTracker
-from simcar.nn.data import MEASURED, NOMINAL
-from simcar.tracks import Track
+from simcar.control.drive_by_wire import DbwSteering
+from simcar.control.tracker import PreviewTracker
+from simcar.plant.tracks import Track
 
 
 class LearnedCompensator:
-    """Predictor (e.g. `simcar.nn.infer.OnlinePredictor`) + eq. (5) stage, behind two guards.
+    """Predictor (e.g. `simcar.learn.nn.infer.OnlinePredictor`) + eq. (5) stage, behind two guards.
 
     - A model fault (the predictor raises) or a NaN, inf or out-of-range prediction gives zero
       compensation for that tick and is counted.
@@ -62,7 +62,7 @@ class LearnedCompensator:
         """Fold in the residual of the prediction made `horizon` ticks ago; True while tripped."""
         if len(self._sent) == self.horizon_ticks:
             e_old, u_old = self._sent[0]
-            residual = e_old - (row[NOMINAL] - row[MEASURED] + u_old)
+            residual = e_old - (row["steering_wheel_angle_cmd_nominal"] - row["steering_wheel_angle"] + u_old)
             if math.isfinite(residual):
                 keep = self._residual_keep
                 self.residual_rms_rad = math.sqrt(keep * self.residual_rms_rad ** 2 + (1 - keep) * residual ** 2)

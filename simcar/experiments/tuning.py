@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from simcar.collect import DEFAULT_TRACKS
+from simcar.experiments.collect import DEFAULT_TRACKS
 from simcar.config import SimConfig
-from simcar.tracks import load_track
+from simcar.plant.tracks import load_track
 
 TUNING_SPEED_SCALES = (1.0, 1.2)
 
@@ -25,7 +25,7 @@ TUNING_SPEED_SCALES = (1.0, 1.2)
 def gain_scores(model_dir: str | Path, cfg: SimConfig, kp: tuple[float, ...], ki: tuple[float, ...],
                 kd: tuple[float, ...]) -> list[tuple[float, float, float, float]]:
     """(score, kp, ki, kd) for every grid point; 2.0 means no change against the baseline."""
-    from simcar.drive import build_learned
+    from simcar.experiments.drive import build_learned
     from simcar.sim import simulate
 
     cases = [(load_track(n), sc) for n in DEFAULT_TRACKS for sc in TUNING_SPEED_SCALES]

@@ -18,19 +18,14 @@ import numpy as np
 import pybullet as p
 
 from simcar.config import VehicleParams
+from simcar.resources import urdf_file
 
-URDF_PATH = Path(__file__).resolve().parent.parent / "urdf" / "mkz.urdf"
-_PACKAGED_URDF = Path(__file__).resolve().parent / "data" / "mkz.urdf"
 GRAVITY_M_S2 = 9.81
 MAX_ROAD_WHEEL_ANGLE_RAD = 0.7
 TRACTION_SLIP = 0.08
 """Traction control: longitudinal slip the drive may reach before it stops adding torque."""
 TRACTION_MARGIN_M_S = 0.5
 """Traction control: extra wheel speed allowed at a standstill (m/s at the rim)."""
-
-
-def urdf_path() -> Path:
-    return URDF_PATH if URDF_PATH.is_file() else _PACKAGED_URDF
 
 
 @dataclass
@@ -83,7 +78,7 @@ class Vehicle:
         self.params = params
         orn = p.getQuaternionFromEuler([0.0, -start_pitch_rad, start_yaw_rad])
         base = np.asarray(start_xyz, float) + [0.0, 0.0, params.wheel_radius_m + 0.003]
-        self.body = p.loadURDF(str(urdf_path()), base.tolist(), orn, physicsClientId=client,
+        self.body = p.loadURDF(str(urdf_file()), base.tolist(), orn, physicsClientId=client,
                                flags=p.URDF_USE_INERTIA_FROM_FILE)
         joints = {p.getJointInfo(self.body, j, physicsClientId=client)[1].decode(): j
                   for j in range(p.getNumJoints(self.body, physicsClientId=client))}

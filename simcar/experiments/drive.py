@@ -12,12 +12,12 @@ from typing import Any
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import write_log
-from simcar.runspec import config_from_args, speed_from_kmh
-from simcar.tracks import load_track
+from simcar.experiments.run_options import config_from_args, speed_from_kmh
+from simcar.plant.tracks import load_track
+from simcar.resources import default_model_dir, paper_model_dir
 
-REPO_MODELS = Path(__file__).resolve().parent.parent / "models"
-DEFAULT_MODEL = REPO_MODELS / "tdnn"
-PAPER_MODEL = REPO_MODELS / "tdnn_paper"
+DEFAULT_MODEL = default_model_dir()
+PAPER_MODEL = paper_model_dir()
 MAX_HORIZON_S = 2.0
 
 
@@ -43,7 +43,7 @@ def check_output(path: str | None, force: bool, suffix: str) -> Path | None:
 
 def load_compensator_predictor(model_dir: str | Path, cfg: SimConfig):
     """Load a model for the loop and check it fits the run (SimcarError otherwise)."""
-    from simcar.nn.infer import load_predictor
+    from simcar.learn.nn.infer import load_predictor
     from simcar.sim import COLUMNS
 
     path = Path(model_dir)
@@ -64,7 +64,7 @@ def load_compensator_predictor(model_dir: str | Path, cfg: SimConfig):
 
 
 def build_learned(model_dir: str | Path, cfg: SimConfig):
-    from simcar.loop_compensators import LearnedCompensator
+    from simcar.control.compensators import LearnedCompensator
     return LearnedCompensator(load_compensator_predictor(model_dir, cfg), cfg)
 
 
@@ -96,7 +96,7 @@ def main(args) -> int:
     if out is not None:
         write_log(out, result.columns, result.meta)
     if video is not None:
-        from simcar.render import render_logs
+        from simcar.render.replay import render_logs
         with tempfile.TemporaryDirectory() as tmp:
             replay = out or write_log(Path(tmp) / "run.parquet", result.columns, result.meta)
             render_logs([replay], video, labels=[label], force=args.force)

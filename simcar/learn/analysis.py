@@ -17,9 +17,9 @@ import numpy as np
 
 from simcar.errors import SimcarError
 from simcar.logs import Log, atomic_write_text, finite_or_none
-from simcar.logset import common_period_s, load_logs
+from simcar.learn.training_logs import common_period_s, load_logs
 from simcar.metrics import rms
-from simcar.nn.data import CURVE_THRESHOLD_RAD, FEATURE_PRESETS, NOMINAL, steering_error
+from simcar.learn.nn.data import CURVE_THRESHOLD_RAD, FEATURE_PRESETS, NOMINAL, steering_error
 
 PCA_FEATURES: tuple[str, ...] = (
     "steering_wheel_angle", "vx", "steering_wheel_torque", "turning_radius",
@@ -229,7 +229,7 @@ def fig6_window(logs: list[Log], window_s: tuple[float, float] = FIG6_WINDOW_S) 
 
 # ----------------------------------------------------------------- outputs
 def _plot_fig6(win: dict[str, Any], d: dict[str, Any], path: Path) -> None:
-    from simcar.plotting import new_figure, save_figure
+    from simcar.figures import new_figure, save_figure
     fig = new_figure(9, 4)
     ax = fig.add_subplot()
     ax.plot(win["t"], win["cmd"], label="command (steering_wheel_angle_cmd)")
@@ -244,7 +244,7 @@ def _plot_fig6(win: dict[str, Any], d: dict[str, Any], path: Path) -> None:
 
 
 def _plot_fig7(d: dict[str, Any], path: Path) -> None:
-    from simcar.plotting import new_figure, save_figure
+    from simcar.figures import new_figure, save_figure
     fig = new_figure(7, 4)
     ax = fig.add_subplot()
     ax.plot(d["shifts_s"], d["sweep_rmse"], "o-")

@@ -32,10 +32,10 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-from simcar.camera import horizon_row, tile_projections
-from simcar.tracks import Track
-from simcar.vehicle import urdf_path
-from simcar.world import add_reference_path, build_world
+from simcar.render.camera import horizon_row, tile_projections
+from simcar.plant.tracks import Track
+from simcar.resources import urdf_file
+from simcar.plant.road import add_reference_path, build_world
 
 EGL_TILE_PX = (1024, 768)
 """The eglRenderer plugin's buffer: the largest picture one call renders unstretched."""
@@ -103,7 +103,7 @@ def _quiet_c_output():
 
 def _car_urdf(folder: Path, index: int, paint_rgba, alpha: float) -> Path:
     """A copy of the MKZ URDF with the body paint replaced and every colour at `alpha`."""
-    text = urdf_path().read_text()
+    text = urdf_file().read_text()
     text = re.sub(r'(<material name="paint"><color rgba=")[^"]*"',
                   lambda m: m.group(1) + " ".join(f"{c:.3f}" for c in paint_rgba[:3]) + ' 1"', text)
     text = re.sub(r'<color rgba="([\d.]+) ([\d.]+) ([\d.]+) [\d.]+"',

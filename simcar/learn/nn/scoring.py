@@ -9,9 +9,9 @@ import numpy as np
 
 from simcar.logs import Log, finite_or_none
 from simcar.metrics import prediction_scores
-from simcar.nn.artifact import ModelArtifact
-from simcar.nn.data import CASES, CURVE_THRESHOLD_RAD, NOMINAL, Windows, case_mask, log_block_bounds, steering_error
-from simcar.nn.infer import narx_free_run, predict_windows
+from simcar.learn.nn.artifact import ModelArtifact
+from simcar.learn.nn.data import CASES, CURVE_THRESHOLD_RAD, NOMINAL, Windows, case_mask, log_block_bounds, steering_error
+from simcar.learn.nn.infer import narx_free_run, predict_windows
 
 
 def scores(y: np.ndarray, y_hat: np.ndarray) -> dict[str, Any]:

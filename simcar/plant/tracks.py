@@ -1,6 +1,6 @@
 """Test tracks: centreline, arc length, heading, curvature, speed profile.
 
-A track is a TOML file (the built-ins live in ``tracks/``) or a plain CSV of
+A track is a TOML file (the built-ins live in ``simcar/data/tracks/``) or a plain CSV of
 centreline waypoints with the header ``x,y,z,speed`` (metres, m/s; ``z``
 optional). TOML tracks are built from segments:
 
@@ -45,13 +45,12 @@ from pathlib import Path
 import numpy as np
 
 from simcar.errors import SimcarError
+from simcar.resources import tracks_dir
 
 SPACING_M = 0.25
 GENERATION_SPACING_M = SPACING_M / 8
 """Segments are generated this finely, then resampled to SPACING_M (no chord beat)."""
 CURVATURE_SMOOTHING_M = 1.0
-BUILTIN_DIR = Path(__file__).resolve().parent.parent / "tracks"
-_PACKAGED_DIR = Path(__file__).resolve().parent / "data" / "tracks"
 
 
 def dlc_lateral_m(x_m: np.ndarray | float) -> np.ndarray:
@@ -400,8 +399,7 @@ def _load_csv(path: Path) -> Track:
 
 
 def builtin_names() -> list[str]:
-    folder = BUILTIN_DIR if BUILTIN_DIR.is_dir() else _PACKAGED_DIR
-    return sorted(p.stem for p in folder.glob("*.toml"))
+    return sorted(p.stem for p in tracks_dir().glob("*.toml"))
 
 
 def load_track(name_or_path: str | Path) -> Track:
@@ -409,10 +407,9 @@ def load_track(name_or_path: str | Path) -> Track:
     text = str(name_or_path)
     path = Path(text)
     if not path.suffix:
-        for folder in (BUILTIN_DIR, _PACKAGED_DIR):
-            candidate = folder / f"{text}.toml"
-            if candidate.is_file():
-                return _load_toml(candidate)
+        candidate = tracks_dir() / f"{text}.toml"
+        if candidate.is_file():
+            return _load_toml(candidate)
         raise SimcarError(f"unknown track {text!r}; built-in tracks: {', '.join(builtin_names())}, "
                           "or pass a .toml or .csv file")
     if not path.is_file():

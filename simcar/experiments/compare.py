@@ -19,9 +19,9 @@ from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import atomic_write_text, write_log
 from simcar.metrics import change_percent, gap_closure
-from simcar.plotting import new_figure, save_figure
-from simcar.runspec import config_from_args, speed_from_kmh
-from simcar.tracks import Track, load_track
+from simcar.figures import new_figure, save_figure
+from simcar.experiments.run_options import config_from_args, speed_from_kmh
+from simcar.plant.tracks import Track, load_track
 
 RUNS = ("no_delay", "baseline", "learned", "known_delay")
 LABELS = {"no_delay": "no delay", "baseline": "delayed baseline", "learned": "delayed + learned compensator",
@@ -33,8 +33,8 @@ PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
 def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
                    speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS) -> dict[str, Any]:
     """The runs of one comparison; returns {name: RunResult}."""
-    from simcar.drive import build_learned
-    from simcar.loop_compensators import KnownDelayCompensator
+    from simcar.experiments.drive import build_learned
+    from simcar.control.compensators import KnownDelayCompensator
     from simcar.sim import simulate
 
     learned = build_learned(model_dir, cfg) if "learned" in runs else None   # fail before driving
@@ -138,7 +138,7 @@ def write_comparison(results: dict[str, Any], track: Track, out_dir: Path, title
 
 
 def main_compare(args) -> int:
-    from simcar.drive import DEFAULT_MODEL, check_output
+    from simcar.experiments.drive import DEFAULT_MODEL, check_output
 
     cfg = config_from_args(args.config, args.seed)
     track = load_track(args.track)
@@ -151,7 +151,7 @@ def main_compare(args) -> int:
     title = comparison_title(track, args.speed, cfg)
     summary = write_comparison(results, track, out, title)
     if video is not None:
-        from simcar.render import render_logs
+        from simcar.render.replay import render_logs
         render_logs([out / "baseline.parquet", out / "learned.parquet"], video,
                     labels=[LABELS["baseline"], LABELS["learned"]], ghost_paths=[out / "no_delay.parquet"],
                     force=args.force)

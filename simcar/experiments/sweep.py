@@ -4,7 +4,7 @@ The method is data-driven, so each dead time gets its own data and model:
 collect the RFS set with that actuator, train the default TDNN ensemble on it
 (horizon from the delay analysis of that data), then run the four-way
 comparison in every cell, with kp chosen for that actuator by the gain rule of
-`simcar/tuning.py` (on the RFS tracks). Cells run in parallel processes. Writes
+`simcar/experiments/tuning.py` (on the RFS tracks). Cells run in parallel processes. Writes
 `sweep.json`, `sweep.md` and `sweep_heatmap.png` into DIR.
 """
 from __future__ import annotations
@@ -21,14 +21,14 @@ import numpy as np
 from tqdm import tqdm
 
 from simcar import __version__
-from simcar.collect import DEFAULT_RUNS_PER_TRACK, DEFAULT_TRACKS, collect
-from simcar.compare import METRIC_KEYS, json_clean, run_comparison, summarise
+from simcar.experiments.collect import DEFAULT_RUNS_PER_TRACK, DEFAULT_TRACKS, collect
+from simcar.experiments.compare import METRIC_KEYS, json_clean, run_comparison, summarise
 from simcar.config import SimConfig, load_config
 from simcar.errors import SimcarError
 from simcar.logs import atomic_write_text, find_logs, read_log
-from simcar.plotting import new_figure, save_figure
-from simcar.tracks import load_track
-from simcar.tuning import choose_gains
+from simcar.figures import new_figure, save_figure
+from simcar.plant.tracks import load_track
+from simcar.experiments.tuning import choose_gains
 
 UNSTABLE_STATUSES = ("off_road", "rolled_over", "stalled", "timeout")
 SWEEP_KP = (0.25, 0.5, 0.75)
@@ -37,12 +37,12 @@ SWEEP_KP = (0.25, 0.5, 0.75)
 
 def train_for_dead_time(cfg: SimConfig, work: Path, progress: bool) -> tuple[Path, dict[str, float]]:
     """Collect the RFS set with this actuator, train the default model on it and choose kp
-    for it by the gain rule (simcar/tuning.py); returns the model folder and the gains.
+    for it by the gain rule (simcar/experiments/tuning.py); returns the model folder and the gains.
 
     A finished collection and model in `work` are reused only when they were made with the
     same config, tracks and simcar version (stamp.json)."""
-    from simcar.nn.artifact import save_artifact
-    from simcar.nn.train import train_model
+    from simcar.learn.nn.artifact import save_artifact
+    from simcar.learn.nn.train import train_model
 
     stamp = json.dumps({"config": cfg.to_dict(), "tracks": {t: load_track(t).fingerprint for t in DEFAULT_TRACKS},
                         "simcar": __version__}, sort_keys=True)

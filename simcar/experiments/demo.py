@@ -16,13 +16,13 @@ from pathlib import Path
 from typing import Any
 
 from simcar import __version__
-from simcar.collect import DEFAULT_TRACKS, collect
-from simcar.compare import LABELS, markdown_table, run_comparison, write_comparison
+from simcar.experiments.collect import DEFAULT_TRACKS, collect
+from simcar.experiments.compare import LABELS, markdown_table, run_comparison, write_comparison
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import atomic_write_text, find_logs, read_log
-from simcar.report import write_report
-from simcar.tracks import load_track
+from simcar.experiments.report import write_report
+from simcar.plant.tracks import load_track
 
 
 DEMO_TITLE = "dlc, 30 km/h, dead time 0.2 s"
@@ -45,16 +45,16 @@ class Stages:
 
 
 def _train(logs, features, ensemble, epochs, out: Path):
-    from simcar.nn.artifact import save_artifact
-    from simcar.nn.train import train_model
+    from simcar.learn.nn.artifact import save_artifact
+    from simcar.learn.nn.train import train_model
     art = train_model(logs, "tdnn", features, ensemble=ensemble, max_epochs=epochs, progress=True)
     save_artifact(art, out, force=True)
     return art
 
 
 def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: int = 0) -> dict[str, Any]:
-    from simcar.analysis import analyze, headline, summary_markdown
-    from simcar.nn.evaluate import table2, table2_markdown
+    from simcar.learn.analysis import analyze, headline, summary_markdown
+    from simcar.learn.nn.evaluate import table2, table2_markdown
 
     final = Path(out_dir)
     if final.exists() and not final.is_dir():
@@ -80,7 +80,7 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
     summary = write_comparison(dict(results, learned_paper=paper["learned"]), track, cmp_dir, DEMO_TITLE)
     video_path = None
     if video:
-        from simcar.render import render_logs
+        from simcar.render.replay import render_logs
         video_path = work / "dlc_compare.mp4"
         size = (640, 360) if fast else (1280, 720)
         st.run("render", render_logs, [cmp_dir / "baseline.parquet", cmp_dir / "learned.parquet"], video_path,
