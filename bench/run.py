@@ -191,19 +191,17 @@ def _bare_stepping(track, cfg, n_steps: int) -> dict[str, float]:
     """The same world, car and time step as simulate(), stepped n_steps times with nothing in between."""
     import pybullet as p
 
-    from simcar.sim import open_world
+    from simcar.plant.pybullet_plant import PyBulletPlant
 
     c0 = time.process_time()
     t0 = time.perf_counter()
-    client, _ = open_world(track, cfg, track.speed_at(0.0))
-    try:
+    with PyBulletPlant(track, cfg, track.speed_at(0.0)) as plant:
+        client = plant.client
         t1 = time.perf_counter()
         step = p.stepSimulation
         for _ in range(n_steps):
             step(physicsClientId=client)
         t2 = time.perf_counter()
-    finally:
-        p.disconnect(client)
     t3 = time.perf_counter()
     return {"setup_s": t1 - t0, "step_s": t2 - t1, "total_s": t3 - t0, "cpu_s": time.process_time() - c0}
 

@@ -1,8 +1,9 @@
-"""The one exception type that the command line turns into a one-line error."""
+"""The one exception family for user-facing checks."""
 
 
-class SimcarError(Exception):
+class SimcarError(ValueError):
     """A problem with the user's input: the message says what is wrong and how to fix it.
 
-    The CLI prints it as one line on stderr and exits with status 2.
+    A `ValueError`, so library callers can catch either. The CLI prints it as one line on
+    stderr and exits with status 2.
     """

@@ -83,7 +83,7 @@ def write_log(path: str | Path, columns: dict[str, np.ndarray], meta: dict[str, 
     """Write a log atomically; every required column must be present."""
     missing = [c for c in REQUIRED_COLUMNS if c not in columns]
     if missing:
-        raise ValueError(f"log is missing columns {missing}")
+        raise SimcarError(f"log is missing columns {missing}")
     arrays = {name: pa.array(np.asarray(values, dtype=np.float64)) for name, values in columns.items()}
     table = pa.table(arrays)
     meta = dict(meta, log_format_version=LOG_FORMAT_VERSION)

@@ -3,44 +3,33 @@
 Per control tick: read the sensors, project onto the path, plan (v_d, w_d),
 compute the drive-by-wire nominal steering command, add the compensator's
 output, send it to the delayed actuator, set the steering joints and the
-drive/brake motors, then step the physics `physics_steps_per_tick` times with
-no Python in between.
+drive/brake motors, then step the plant one control period (the PyBullet car:
+`physics_steps_per_tick` physics steps with no Python in between).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol
+from typing import Any, Callable
 
 import numpy as np
-import pybullet as p
 
 from simcar import __version__
-from simcar.plant.steering_actuator import SteeringActuator
 from simcar.config import SimConfig
+from simcar.control.compensators import CommandCompensator
 from simcar.control.drive_by_wire import DbwSteering, SpeedController, clamp
 from simcar.control.tracker import PreviewTracker
-from simcar.plant.faults import fault_records
 from simcar.logs import EXTRA_COLUMNS, PREVIEW_TIME_S, REQUIRED_COLUMNS
 from simcar.metrics import tracking_metrics
+from simcar.plant.faults import fault_records
+from simcar.plant.interface import Plant
+from simcar.plant.pybullet_plant import PyBulletPlant
+from simcar.plant.steering_actuator import SteeringActuator
 from simcar.plant.tracks import Track
-from simcar.plant.vehicle import Vehicle, steering_wheel_torque_nm
-from simcar.plant.road import build_world
+from simcar.plant.vehicle import steering_wheel_torque_nm
 
 COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + EXTRA_COLUMNS
-_COL = {name: i for i, name in enumerate(COLUMNS)}
 STATUSES = ("completed", "off_road", "rolled_over", "stalled", "timeout")
-
-
-class CommandCompensator(Protocol):
-    """What sits between the nominal command and the actuator."""
-
-    name: str
-
-    def reset(self) -> None: ...
-
-    def compensate(self, row: dict[str, float]) -> tuple[float, float]:
-        """(compensation_rad, predicted_error_rad) for this tick; row holds this tick's log values."""
 
 
 @dataclass
@@ -56,43 +45,24 @@ class RunResult:
         return self.meta["status"]
 
 
-def open_world(track: Track, cfg: SimConfig, start_speed_m_s: float) -> tuple[int, Vehicle]:
-    """A new DIRECT client with the track's ground and the car at the start, rolling at the given speed.
-
-    The caller disconnects the client (`p.disconnect(client)`).
-    """
-    client = p.connect(p.DIRECT)
-    try:
-        p.setGravity(0, 0, -9.81, physicsClientId=client)
-        p.setTimeStep(1.0 / cfg.control.physics_hz, physicsClientId=client)
-        p.setPhysicsEngineParameter(enableConeFriction=0, deterministicOverlappingPairs=1,
-                                    physicsClientId=client)
-        build_world(client, track, cfg.vehicle.tyre_friction, visual=False)
-        start_pitch = math.atan(float(track.grade[0]))
-        car = Vehicle(client, cfg.vehicle, track.xyz[0], float(track.heading_rad[0]), start_pitch, start_speed_m_s)
-    except BaseException:
-        p.disconnect(client)
-        raise
-    return client, car
-
-
 def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None = None,
              speed_scale: float = 1.0, compensator: CommandCompensator | None = None, label: str = "baseline",
              extra_meta: dict[str, Any] | None = None,
-             actuator_wrapper: Callable[[SteeringActuator], Any] | None = None) -> RunResult:
+             actuator_wrapper: Callable[[SteeringActuator], Any] | None = None,
+             plant_factory: Callable[[Track, SimConfig, float], Plant] | None = None) -> RunResult:
     """Drive `track` once with config `cfg`; returns the log and metrics. Deterministic in cfg.run.seed.
 
     `actuator_wrapper` (e.g. `simcar.plant.faults.actuator_wrapper`) wraps the actuator before the run;
-    injected faults are listed in `meta["faults"]`.
+    injected faults are listed in `meta["faults"]`. `plant_factory(track, cfg, start_speed_m_s)`
+    builds the car (default: the PyBullet car, `PyBulletPlant`).
     """
     period = cfg.control.control_period_s
-    n_sub = cfg.physics_steps_per_tick
     rng = np.random.default_rng(cfg.run.seed)
     v0 = cfg.run.initial_speed_m_s
     if v0 < 0:
         v0 = speed_override_m_s if speed_override_m_s is not None else speed_scale * track.speed_at(0.0)
-    client, car = open_world(track, cfg, v0)
-    try:
+    make_plant = plant_factory or PyBulletPlant
+    with make_plant(track, cfg, v0) as plant:
         actuator = SteeringActuator(cfg.actuator, period, rng)
         if actuator_wrapper is not None:
             actuator = actuator_wrapper(actuator)
@@ -102,13 +72,10 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
         speed_pi = SpeedController(cfg.control)
         if compensator is not None:
             compensator.reset()
-        rows, status = _loop(track, cfg, car, actuator, planner, dbw, speed_pi, compensator, client, n_sub)
-    finally:
-        p.disconnect(client)
-    data = np.array(rows, dtype=np.float64).reshape(-1, len(COLUMNS))
-    columns = {name: data[:, i].copy() for i, name in enumerate(COLUMNS)}
+        rows, status = _loop(track, cfg, plant, actuator, planner, dbw, speed_pi, compensator)
+    columns = _columns(rows)
     metrics = tracking_metrics(columns["lateral_error"], columns["steering_wheel_angle"], period)
-    duration = float(columns["t"][-1]) if len(data) else 0.0
+    duration = float(columns["t"][-1]) if rows else 0.0
     metrics.update(duration=duration, status=status)
     faults = fault_records(actuator, getattr(compensator, "predictor", None))
     if faults:
@@ -130,26 +97,33 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
     return RunResult(columns, meta, metrics)
 
 
-def _loop(track, cfg, car, actuator, planner, dbw, speed_pi, compensator, client, n_sub):
+def _columns(rows: list[dict[str, float]]) -> dict[str, np.ndarray]:
+    """The log's columns (float64) from the per-tick rows, each built by column name."""
+    if rows and rows[0].keys() != set(COLUMNS):
+        missing, extra = set(COLUMNS) - rows[0].keys(), rows[0].keys() - set(COLUMNS)
+        raise RuntimeError(f"log row does not match COLUMNS: missing {sorted(missing)}, extra {sorted(extra)}")
+    return {name: np.array([row[name] for row in rows], dtype=np.float64) for name in COLUMNS}
+
+
+def _loop(track, cfg, plant, actuator, planner, dbw, speed_pi, compensator):
     period = cfg.control.control_period_s
     run = cfg.run
-    rows: list[list[float]] = []
+    rows: list[dict[str, float]] = []
     s_hint = 0.0
     swa_meas, swa_true = 0.0, 0.0
     prev_swa_true = 0.0
-    state = car.read_state()
+    state = plant.read_state()
     prev_world_v = state.world_velocity_com_m_s
     slow_since = None
     max_ticks = int(run.max_duration_s / period)
     status = "timeout"
-    step = p.stepSimulation
     curvature = track.curvature_1_m.tolist()
     for k in range(max_ticks):
         t = k * period
         x, y, z = state.position_m
         vx, vy, vz = state.velocity_m_s
         wx, wy, wz = state.angular_velocity_rad_s
-        ax, ay, az = car.specific_force_m_s2(state, prev_world_v, period) if k else (0.0, 0.0, 9.81)
+        ax, ay, az = plant.specific_force_m_s2(state, prev_world_v, period) if k else (0.0, 0.0, 9.81)
         s, lat_err, path_heading = track.project(x, y, s_hint)
         s_hint = s
         heading_err = (state.yaw_rad - path_heading + math.pi) % (2 * math.pi) - math.pi
@@ -164,17 +138,28 @@ def _loop(track, cfg, car, actuator, planner, dbw, speed_pi, compensator, client
         throttle, brake = speed_pi.step(plan.v_des_m_s, vx, period)
         s_preview = s + PREVIEW_TIME_S * max(vx, 0.0)
         kappa_preview = curvature[track.index_at(s_preview)] if s_preview < track.length_m else 0.0
-        row = [t, x, y, z, state.yaw_rad, *state.quaternion_xyzw, vx, vy, vz, wx, wy, wz, ax, ay, az,
-               nominal, nominal, swa_meas, torque, fl, fr, rl, rr, turning_radius, plan.v_des_m_s,
-               plan.yaw_rate_des_rad_s, throttle, brake, s, lat_err, heading_err, 0.0, math.nan,
-               swa_true, *state.steer_angle_rad, *state.wheel_angle_rad, state.roll_rad, state.pitch_rad, speed,
-               kappa_preview]
+        qx, qy, qz, qw = state.quaternion_xyzw
+        steer_fl, steer_fr = state.steer_angle_rad
+        spin_fl, spin_fr, spin_rl, spin_rr = state.wheel_angle_rad
+        row = {
+            "t": t, "x": x, "y": y, "z": z, "yaw": state.yaw_rad, "qx": qx, "qy": qy, "qz": qz, "qw": qw,
+            "vx": vx, "vy": vy, "vz": vz, "wx": wx, "wy": wy, "wz": wz, "ax": ax, "ay": ay, "az": az,
+            "steering_wheel_angle_cmd_nominal": nominal, "steering_wheel_angle_cmd": nominal,
+            "steering_wheel_angle": swa_meas, "steering_wheel_torque": torque,
+            "wheel_speed_fl": fl, "wheel_speed_fr": fr, "wheel_speed_rl": rl, "wheel_speed_rr": rr,
+            "turning_radius": turning_radius, "v_des": plan.v_des_m_s, "yaw_rate_des": plan.yaw_rate_des_rad_s,
+            "throttle": throttle, "brake": brake, "s": s, "lateral_error": lat_err, "heading_error": heading_err,
+            "compensation": 0.0, "predicted_error": math.nan, "steering_wheel_angle_true": swa_true,
+            "steer_angle_fl": steer_fl, "steer_angle_fr": steer_fr, "wheel_angle_fl": spin_fl,
+            "wheel_angle_fr": spin_fr, "wheel_angle_rl": spin_rl, "wheel_angle_rr": spin_rr,
+            "roll": state.roll_rad, "pitch": state.pitch_rad, "speed": speed, "path_curvature_preview": kappa_preview,
+        }
         if compensator is not None:
-            u, e_hat = compensator.compensate(dict(zip(COLUMNS, row)))
+            u, e_hat = compensator.compensate(dict(row))
             cmd = clamp(nominal + u, cfg.vehicle.max_swa_rad)
-            row[_COL["steering_wheel_angle_cmd"]] = cmd
-            row[_COL["compensation"]] = cmd - nominal
-            row[_COL["predicted_error"]] = e_hat
+            row["steering_wheel_angle_cmd"] = cmd
+            row["compensation"] = cmd - nominal
+            row["predicted_error"] = e_hat
         else:
             cmd = nominal
         rows.append(row)
@@ -197,10 +182,9 @@ def _loop(track, cfg, car, actuator, planner, dbw, speed_pi, compensator, client
             slow_since = None
         prev_swa_true = swa_true
         swa_true, swa_meas = actuator.step(cmd)
-        car.apply_steering(swa_true, period)
-        car.apply_drive(throttle, brake, vx)
-        for _ in range(n_sub):
-            step(physicsClientId=client)
+        plant.apply_steering(swa_true, period)
+        plant.apply_drive(throttle, brake, vx)
+        plant.step()
         prev_world_v = state.world_velocity_com_m_s
-        state = car.read_state()
+        state = plant.read_state()
     return rows, status

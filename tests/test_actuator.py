@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from simcar.plant.steering_actuator import SteeringActuator
+from simcar.errors import SimcarError
 from simcar.config import ActuatorParams
 
 T = 0.05
@@ -152,7 +153,7 @@ def test_reset_rests_at_the_given_angle():
     act.reset(0.5)
     assert act.rejected_commands == 0
     assert [t for t, _ in run(act, [0.5] * 10)] == pytest.approx([0.5] * 10, abs=1e-12)
-    with pytest.raises(ValueError):
+    with pytest.raises(SimcarError):
         act.reset(math.nan)
 
 

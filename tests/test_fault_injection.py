@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from simcar.plant.steering_actuator import SteeringActuator
+from simcar.errors import SimcarError
 from simcar.config import ActuatorParams, SimConfig
 from simcar.plant.faults import (DelaySpike, DroppedCommands, FaultyActuator, FaultyPredictor, ModelSwap, PredictorBias,
                            PredictorError, PredictorNaN, StuckSteering, actuator_wrapper)
@@ -161,7 +162,7 @@ def test_delay_spike_adds_whole_ticks_of_dead_time_for_a_while():
     act = FaultyActuator(_ideal_actuator(), [DelaySpike(0.25, 0.5, extra_delay_s=0.1)], T)
     out = _steps(act, [0.5 * k for k in range(12)])
     assert out == [0.5 * k for k in (0, 1, 2, 3, 4, 3, 4, 5, 6, 7, 10, 11)]
-    with pytest.raises(ValueError):
+    with pytest.raises(SimcarError):
         FaultyActuator(_ideal_actuator(), [DelaySpike(0.0, 1.0, extra_delay_s=0.07)], T)
 
 
@@ -202,9 +203,9 @@ def test_faulty_predictor_changes_only_its_window_and_keeps_the_model_stepping()
 
 
 def test_a_fault_needs_a_window():
-    with pytest.raises(ValueError):
+    with pytest.raises(SimcarError):
         StuckSteering(2.0, 1.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(SimcarError):
         FaultyActuator(_ideal_actuator(), [PredictorNaN(0.0)], T)
 
 

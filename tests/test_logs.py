@@ -102,7 +102,7 @@ def test_write_is_atomic_and_leaves_no_temporary_file(tmp_path, run):
 def test_write_refuses_missing_columns_and_directories(tmp_path):
     cols = synthetic()
     del cols["brake"]
-    with pytest.raises(ValueError, match="brake"):
+    with pytest.raises(SimcarError, match="brake"):
         write_log(tmp_path / "x.parquet", cols, {})
     with pytest.raises(SimcarError, match="directory"):
         write_log(tmp_path, synthetic(), {})

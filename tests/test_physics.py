@@ -8,7 +8,8 @@ import pytest
 
 from simcar.config import SimConfig
 from simcar.control.drive_by_wire import SpeedController
-from simcar.sim import COLUMNS, open_world, simulate
+from simcar.plant.pybullet_plant import PyBulletPlant
+from simcar.sim import COLUMNS, simulate
 from simcar.plant.tracks import load_track
 from simcar.plant.vehicle import ackermann_angles
 
@@ -24,8 +25,7 @@ def drive_open_loop(delta_rad, v_target_m_s, seconds, v0_m_s, track_name="rfs_st
     """
     track = load_track(track_name)
     period = CFG.control.control_period_s
-    client, car = open_world(track, CFG, v0_m_s)
-    try:
+    with PyBulletPlant(track, CFG, v0_m_s) as car:
         speed_pi = SpeedController(CFG.control)
         rows = []
         for k in range(int(round(seconds / period))):
@@ -35,11 +35,8 @@ def drive_open_loop(delta_rad, v_target_m_s, seconds, v0_m_s, track_name="rfs_st
             throttle, brake = speed_pi.step(v_target_m_s, st.velocity_m_s[0], period)
             car.apply_steering(delta_rad * CFG.vehicle.steering_ratio, period)
             car.apply_drive(throttle, brake, st.velocity_m_s[0])
-            for _ in range(CFG.physics_steps_per_tick):
-                p.stepSimulation(physicsClientId=client)
+            car.step()
         return np.array(rows)
-    finally:
-        p.disconnect(client)
 
 
 def fit_circle(xy):

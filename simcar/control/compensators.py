@@ -14,12 +14,24 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import Protocol
 
 from simcar.control.feedforward import FeedforwardCompensator
 from simcar.config import SimConfig
 from simcar.control.drive_by_wire import DbwSteering
 from simcar.control.tracker import PreviewTracker
 from simcar.plant.tracks import Track
+
+
+class CommandCompensator(Protocol):
+    """What sits between the nominal command and the actuator."""
+
+    name: str
+
+    def reset(self) -> None: ...
+
+    def compensate(self, row: dict[str, float]) -> tuple[float, float]:
+        """(compensation_rad, predicted_error_rad) for this tick; row holds this tick's log values."""
 
 
 class LearnedCompensator:

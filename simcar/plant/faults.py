@@ -36,6 +36,8 @@ from collections import deque
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable, ClassVar, Sequence
 
+from simcar.errors import SimcarError
+
 
 @dataclass(frozen=True)
 class Fault:
@@ -48,7 +50,7 @@ class Fault:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.start_s) and 0 <= self.start_s < self.end_s):
-            raise ValueError(f"{self.kind}: need 0 <= start_s < end_s, got {self.start_s}, {self.end_s}")
+            raise SimcarError(f"{self.kind}: need 0 <= start_s < end_s, got {self.start_s}, {self.end_s}")
 
     def active(self, t_s: float) -> bool:
         return self.start_s <= t_s < self.end_s
@@ -90,7 +92,7 @@ class ModelSwap(Fault):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not (hasattr(self.predictor, "step") and hasattr(self.predictor, "reset")):
-            raise ValueError("model_swap needs a predictor with step(row) and reset()")
+            raise SimcarError("model_swap needs a predictor with step(row) and reset()")
 
 
 @dataclass(frozen=True)
@@ -125,7 +127,7 @@ class InjectedFault(RuntimeError):
 def _ticks(duration_s: float, period_s: float) -> int:
     ticks = duration_s / period_s
     if not (math.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-6):
-        raise ValueError(f"extra delay {duration_s} s must be a whole positive number of {period_s} s ticks")
+        raise SimcarError(f"extra delay {duration_s} s must be a whole positive number of {period_s} s ticks")
     return int(round(ticks))
 
 
@@ -145,7 +147,7 @@ def _record(fault: Fault, count: int) -> dict[str, Any]:
 def _check_target(faults: Sequence[Fault], target: str) -> list[Fault]:
     wrong = [f.kind for f in faults if f.target != target]
     if wrong:
-        raise ValueError(f"faults {wrong} do not act on the {target}")
+        raise SimcarError(f"faults {wrong} do not act on the {target}")
     return list(faults)
 
 

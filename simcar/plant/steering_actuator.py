@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from simcar.config import ActuatorParams
+from simcar.errors import SimcarError
 
 
 class SteeringActuator:
@@ -45,7 +46,7 @@ class SteeringActuator:
 
     def __init__(self, params: ActuatorParams, control_period_s: float, rng: np.random.Generator):
         if not control_period_s > 0 or not math.isfinite(control_period_s):
-            raise ValueError(f"control_period_s must be finite and > 0, got {control_period_s!r}")
+            raise SimcarError(f"control_period_s must be finite and > 0, got {control_period_s!r}")
         self.params = params
         self._rng = rng
         self._ideal = bool(params.ideal)
@@ -75,7 +76,7 @@ class SteeringActuator:
         """
         swa_rad = float(swa_rad)
         if not math.isfinite(swa_rad):
-            raise ValueError(f"reset angle must be finite, got {swa_rad!r}")
+            raise SimcarError(f"reset angle must be finite, got {swa_rad!r}")
         swa_rad = min(max(swa_rad, -self._max_rad), self._max_rad)
         for i in range(self._fifo_len):
             self._fifo[i] = swa_rad

@@ -11,13 +11,13 @@ Python runs per physics step.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pybullet as p
 
 from simcar.config import VehicleParams
+from simcar.plant.interface import VehicleState
 from simcar.resources import urdf_file
 
 GRAVITY_M_S2 = 9.81
@@ -26,24 +26,6 @@ TRACTION_SLIP = 0.08
 """Traction control: longitudinal slip the drive may reach before it stops adding torque."""
 TRACTION_MARGIN_M_S = 0.5
 """Traction control: extra wheel speed allowed at a standstill (m/s at the rim)."""
-
-
-@dataclass
-class VehicleState:
-    """One sensor read-out. Pose at the rear-axle centre; rates in the vehicle frame."""
-
-    position_m: tuple[float, float, float]
-    quaternion_xyzw: tuple[float, float, float, float]
-    rotation: tuple[float, ...]                     # row-major 3x3, world <- vehicle
-    roll_rad: float
-    pitch_rad: float
-    yaw_rad: float
-    velocity_m_s: tuple[float, float, float]        # vx, vy, vz (vehicle frame, rear axle)
-    angular_velocity_rad_s: tuple[float, float, float]   # wx, wy, wz (vehicle frame)
-    world_velocity_com_m_s: tuple[float, float, float]
-    wheel_speed_rad_s: tuple[float, float, float, float]   # fl, fr, rl, rr
-    wheel_angle_rad: tuple[float, float, float, float]     # spin angles fl, fr, rl, rr
-    steer_angle_rad: tuple[float, float]                   # road-wheel angles fl, fr
 
 
 def ackermann_angles(delta_rad: float, wheelbase_m: float, track_m: float) -> tuple[float, float]:

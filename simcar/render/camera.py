@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from simcar.errors import SimcarError
+
 CAMERAS = ("chase", "top", "orbit")
 FAR_M = 400.0
 NEAR_M = 2.0
@@ -74,7 +76,7 @@ def rig(camera: str, xyz_m: np.ndarray, yaw_rad: np.ndarray, speed_m_s: np.ndarr
         around = np.column_stack([np.cos(angle), np.sin(angle), np.zeros_like(angle)])
         eye = pos + ORBIT_RADIUS_M * around + ORBIT_UP_M * up_z
         return Shots(eye, pos + 0.7 * up_z, up_z, ORBIT_FOV_DEG)
-    raise ValueError(f"unknown camera {camera!r}; choose one of {', '.join(CAMERAS)}")
+    raise SimcarError(f"unknown camera {camera!r}; choose one of {', '.join(CAMERAS)}")
 
 
 def view_matrix(eye_m: np.ndarray, target_m: np.ndarray, up: np.ndarray) -> list[float]:

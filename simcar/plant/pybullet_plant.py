@@ -1,0 +1,58 @@
+"""The PyBullet car on a track's road, in a physics client of its own that closes itself."""
+from __future__ import annotations
+
+import math
+
+import pybullet as p
+
+from simcar.config import SimConfig
+from simcar.plant.road import build_world
+from simcar.plant.tracks import Track
+from simcar.plant.vehicle import Vehicle
+
+
+class PyBulletPlant:
+    """The MKZ on `track` at its start, rolling at `start_speed_m_s`; a `Plant`.
+
+    `step` runs `cfg.physics_steps_per_tick` physics steps (240 Hz by default) with no
+    Python between them. Use as a context manager, or call `close`.
+    """
+
+    def __init__(self, track: Track, cfg: SimConfig, start_speed_m_s: float, *, mode: int = p.DIRECT) -> None:
+        self.client = p.connect(mode)
+        try:
+            c = self.client
+            p.setGravity(0, 0, -9.81, physicsClientId=c)
+            p.setTimeStep(1.0 / cfg.control.physics_hz, physicsClientId=c)
+            p.setPhysicsEngineParameter(enableConeFriction=0, deterministicOverlappingPairs=1, physicsClientId=c)
+            build_world(c, track, cfg.vehicle.tyre_friction, visual=False)
+            start_pitch_rad = math.atan(float(track.grade[0]))
+            self.vehicle = Vehicle(c, cfg.vehicle, track.xyz[0], float(track.heading_rad[0]), start_pitch_rad,
+                                   start_speed_m_s)
+        except BaseException:
+            p.disconnect(self.client)
+            raise
+        self._steps_per_tick = cfg.physics_steps_per_tick
+        car = self.vehicle
+        self.read_state = car.read_state
+        self.specific_force_m_s2 = car.specific_force_m_s2
+        self.apply_steering = car.apply_steering
+        self.apply_drive = car.apply_drive
+        self._open = True
+
+    def step(self) -> None:
+        """One control period of physics."""
+        step, c = p.stepSimulation, self.client
+        for _ in range(self._steps_per_tick):
+            step(physicsClientId=c)
+
+    def close(self) -> None:
+        if self._open:
+            self._open = False
+            p.disconnect(self.client)
+
+    def __enter__(self) -> "PyBulletPlant":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
