@@ -24,19 +24,52 @@ def run(act, cmds):
     return [act.step(c) for c in cmds]
 
 
-@pytest.mark.parametrize("dead_time_s, n", [(0.1, 2), (0.2, 4), (0.3, 6)])
-def test_dead_time_is_exact_on_a_step(dead_time_s, n):
-    act = make(dead_time_s=dead_time_s)
-    k0 = 3
-    cmds = [0.0] * k0 + [1.0] * (n + 3)
-    true = [t for t, _ in run(act, cmds)]
-    first = true.index(1.0)
-    assert first == k0 + n - 1
-    assert all(v == 0.0 for v in true[:first])
-    # sensors read the value returned by the previous call: exactly n ticks after the command
-    sensed = [0.0] + true
-    assert sensed.index(1.0) - k0 == n
-    assert act.dead_time_s == pytest.approx(dead_time_s)
+def outputs(params, period_s, cmds):
+    act = SteeringActuator(params, period_s, np.random.default_rng(0))
+    return np.array([act.step(c)[0] for c in cmds])
+
+
+def step_and_sine(period_s, n_ticks=120):
+    t = np.arange(n_ticks) * period_s
+    step = np.where(t >= 0.5, 1.0, 0.0)
+    sine = 2.0 * np.sin(2 * np.pi * 0.7 * t)
+    return {"step": step, "sine": sine}
+
+
+@pytest.mark.parametrize("period_s", [0.05, 0.02])
+@pytest.mark.parametrize("dead_time_s", [0.05, 0.1, 0.2, 0.3])
+@pytest.mark.parametrize("signal", ["step", "sine"])
+def test_delayed_output_is_the_ideal_output_shifted_by_the_dead_time(period_s, dead_time_s, signal):
+    """Rate limit, lag, backlash, disturbance and noise off: the delayed actuator returns, call for
+    call, what the ideal actuator returned exactly dead_time_s earlier (and rest before that)."""
+    cmds = step_and_sine(period_s)[signal]
+    n = round(dead_time_s / period_s)
+    ideal = outputs(ActuatorParams(ideal=True), period_s, cmds)
+    delayed = outputs(ActuatorParams(dead_time_s=dead_time_s, **CLEAN), period_s, cmds)
+    np.testing.assert_array_equal(delayed[n:], ideal[:-n])
+    np.testing.assert_array_equal(delayed[:n], 0.0)
+    assert ideal[np.argmax(cmds != 0)] == cmds[np.argmax(cmds != 0)]   # the ideal one acts at once
+
+
+@pytest.mark.parametrize("dead_time_s", [0.05, 0.1, 0.2, 0.3])
+def test_dead_time_shifts_a_rate_limited_lagged_actuator_exactly(dead_time_s):
+    """With rate limit, lag and backlash on, the dead time still only shifts the response."""
+    cmds = step_and_sine(T)["sine"] + step_and_sine(T)["step"]
+    shaped = dict(CLEAN, rate_limit_rad_s=3.0, lag_tau_s=0.08, backlash_rad=0.02)
+    n = round(dead_time_s / T)
+    base = outputs(ActuatorParams(dead_time_s=0.0, **shaped), T, cmds)
+    delayed = outputs(ActuatorParams(dead_time_s=dead_time_s, **shaped), T, cmds)
+    np.testing.assert_allclose(delayed[n:], base[:-n], rtol=0, atol=1e-12)
+
+
+def test_a_dead_time_between_ticks_shifts_by_whole_substeps():
+    """0.0625 s at T = 0.05 s, 4 substeps: 5 substeps; a step shows 1.25 periods late at the substep."""
+    act = make(dead_time_s=0.0625, rate_limit_rad_s=1.0 / (T / 4))   # one unit per substep: a ramp
+    out = [act.step(c)[0] for c in [0.0, 1.0, 1.0, 1.0, 1.0]]
+    # the step enters at the start of period 1 and comes out 5 substeps later, in period 2's 2nd substep
+    assert out[:2] == [0.0, 0.0]
+    assert out[2] == pytest.approx(1.0)
+    assert act.dead_time_s == pytest.approx(0.0625)
 
 
 def test_zero_dead_time_shows_the_step_at_once():

@@ -9,13 +9,14 @@ Ornstein-Uhlenbeck disturbance (exact, per period) = true angle (clipped to the
 limit again); measured angle = true angle + white noise (not clipped: a sensor
 does not know the end stop).
 
-Timing: the dynamics over a substep [t_j, t_j + dt) are driven by the command
-sampled at the substep's end, u(t_j + dt - dead_time), with u the command held
-over each period (for a dead time of zero, the command of this period). With no
-lag and no rate limit the angle returned for time (k+1)T is therefore exactly
-u((k+1)T - dead_time): a step commanded at tick k is returned by the call at
-tick k + n - 1 and read by the sensors at tick k + n, n = dead_time / T. With a
-lag the response starts rising up to one substep before t + dead_time.
+Timing, defined against the ideal actuator: the dynamics over a substep
+[t_j, t_j + dt) are driven by the command held at t_j - dead_time (for a dead
+time of zero, the command of this period). The delayed actuator's output is
+therefore the zero-dead-time actuator's output shifted by exactly `dead_time_s`
+(rounded to the substep dt = T / substeps), whatever the rate limit, lag and
+backlash. With those off, the angle returned by the call at tick k is the
+command of tick k - n, n = dead_time / T, where the ideal actuator returns the
+command of tick k: a step commanded at tick k is returned n calls later.
 
 Commands beyond the angle limit are saturated on entry (the actuator's own
 target limit, which also keeps the state finite for any finite command); a
@@ -55,8 +56,8 @@ class SteeringActuator:
         dt_s = control_period_s / self._substeps
         self._dead_substeps = int(round(params.dead_time_s / dt_s))
         self._dead_time_s = self._dead_substeps * dt_s
-        # end-of-substep sampling: a dead time of D substeps reads the command pushed D - 1 substeps ago
-        self._fifo_len = max(self._dead_substeps - 1, 0)
+        # a dead time of D substeps reads the command pushed D substeps ago
+        self._fifo_len = self._dead_substeps
         self._fifo = [0.0] * self._fifo_len
         self._max_step_rad = float(params.rate_limit_rad_s) * dt_s
         self._lag_keep = math.exp(-dt_s / params.lag_tau_s) if params.lag_tau_s > 0 else 0.0
