@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from simcar.errors import SimcarError
-from simcar.plant.tracks import SPACING_M, builtin_names, dlc_lateral_m, load_track
+from simcar.plant.track_segments import dlc_lateral_m
+from simcar.plant.tracks import SPACING_M, builtin_names, load_track
 
 
 def write(tmp_path, name, text):

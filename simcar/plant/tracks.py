@@ -45,20 +45,12 @@ from pathlib import Path
 import numpy as np
 
 from simcar.errors import SimcarError
+from simcar.plant.track_segments import segments_to_points
 from simcar.resources import tracks_dir
 
 SPACING_M = 0.25
-GENERATION_SPACING_M = SPACING_M / 8
-"""Segments are generated this finely, then resampled to SPACING_M (no chord beat)."""
 CURVATURE_SMOOTHING_M = 1.0
-
-
-def dlc_lateral_m(x_m: np.ndarray | float) -> np.ndarray:
-    """The double-lane-change reference y(x) of Falcone et al. 2007 (DESIGN.md)."""
-    x = np.asarray(x_m, dtype=float)
-    z1 = 2.4 / 25.0 * (x - 27.19) - 1.2
-    z2 = 2.4 / 21.95 * (x - 56.46) - 1.2
-    return 4.05 / 2.0 * (1 + np.tanh(z1)) - 5.7 / 2.0 * (1 + np.tanh(z2))
+TRACK_ROLES = ("training", "evaluation", "custom")
 
 
 @dataclass(frozen=True)
@@ -72,6 +64,9 @@ class Track:
     cones_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     source: str = ""
     fingerprint: str = ""
+    role: str = "custom"
+    """`training` (the RFS roads: collection, tuning), `evaluation` (never used by a rule or
+    for learning) or `custom` (a user's file)."""
 
     def __post_init__(self) -> None:
         d = np.diff(self.xyz[:, :2], axis=0)
@@ -210,79 +205,6 @@ def limit_speed_for_curvature(curvature_1_m: np.ndarray, speed: np.ndarray, max_
     return v
 
 
-def _segments_to_points(segments: list[dict], start_heading: float, default_speed: float,
-                        where: str) -> tuple[np.ndarray, np.ndarray]:
-    x, y, z, h = 0.0, 0.0, 0.0, start_heading
-    pts = [(x, y, z)]
-    speeds = [default_speed]
-    for i, seg in enumerate(segments):
-        kind = seg.get("kind")
-        v = float(seg.get("speed_kmh", default_speed * 3.6)) / 3.6
-        grade = float(seg.get("grade", 0.0))
-        if kind == "straight":
-            length = _positive(seg, "length_m", where, i)
-            n = max(1, int(math.ceil(length / GENERATION_SPACING_M)))
-            for k in range(1, n + 1):
-                u = length * k / n
-                pts.append((x + u * math.cos(h), y + u * math.sin(h), z + grade * u))
-                speeds.append(v)
-            x, y, z = pts[-1]
-        elif kind == "arc":
-            radius = _positive(seg, "radius_m", where, i)
-            angle = math.radians(float(seg.get("angle_deg", 0.0)))
-            if angle == 0:
-                raise SimcarError(f"{where}: segment {i + 1} (arc) needs a non-zero angle_deg")
-            transition = float(seg.get("transition_m", 0.0))
-            kappa_max = math.copysign(1.0 / radius, angle)
-            constant = abs(angle) * radius - transition
-            if transition < 0 or constant < 0:
-                raise SimcarError(f"{where}: segment {i + 1} (arc) transition_m must be between 0 and "
-                                  f"{abs(angle) * radius:.1f} m (the arc's length)")
-            # curvature ramps linearly over a clothoid of transition_m at each end, constant in
-            # between; the ramps add transition_m to the length and keep the turn angle
-            length = constant + 2 * transition
-            n = max(2, int(math.ceil(length / GENERATION_SPACING_M)))
-            ds = length / n
-            for k in range(1, n + 1):
-                u = (k - 0.5) * ds
-                ramp = min(1.0, u / transition, (length - u) / transition) if transition > 0 else 1.0
-                h += kappa_max * ramp * ds
-                x, y = x + ds * math.cos(h), y + ds * math.sin(h)
-                z += grade * ds
-                pts.append((x, y, z))
-                speeds.append(v)
-        elif kind == "dlc":
-            length = _positive(seg, "length_m", where, i)
-            # the formula's own offset at x = 0 (1.6 mm) is kept, so the path is y(x) exactly
-            xs = np.arange(GENERATION_SPACING_M, length + 1e-9, GENERATION_SPACING_M)
-            ys = dlc_lateral_m(xs)
-            c, s_ = math.cos(h), math.sin(h)
-            y0 = float(dlc_lateral_m(0.0))
-            pts[-1] = (x - s_ * y0, y + c * y0, z)
-            for xi, yi in zip(xs, ys):
-                pts.append((x + c * xi - s_ * yi, y + s_ * xi + c * yi, z))
-                speeds.append(v)
-            x, y, z = pts[-1]
-            end = np.array(pts[-1]) - np.array(pts[-2])
-            h = math.atan2(end[1], end[0])
-        else:
-            raise SimcarError(f"{where}: segment {i + 1} has unknown kind {kind!r}; use straight, arc or dlc")
-    pts_arr = np.array(pts, dtype=float)
-    # smooth the height profile over ~12 m so grade changes are vertical curves, not kinks
-    if np.ptp(pts_arr[:, 2]) > 0:
-        k = int(12.0 / GENERATION_SPACING_M)
-        zpad = np.concatenate([np.full(k, pts_arr[0, 2]), pts_arr[:, 2], np.full(k, pts_arr[-1, 2])])
-        pts_arr[:, 2] = np.convolve(zpad, np.ones(k) / k, mode="same")[k:-k]
-    return pts_arr, np.array(speeds)
-
-
-def _positive(seg: dict, key: str, where: str, i: int) -> float:
-    value = seg.get(key)
-    if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise SimcarError(f"{where}: segment {i + 1} needs a positive number {key}, got {value!r}")
-    return float(value)
-
-
 def _check_points(points: np.ndarray, speed: np.ndarray, where: str) -> None:
     if len(points) < 3:
         raise SimcarError(f"{where}: a track needs at least 3 centreline points, got {len(points)}")
@@ -360,7 +282,7 @@ def _load_toml(path: Path) -> Track:
     speed_kmh = meta.get("speed_kmh", 30.0)
     if not isinstance(speed_kmh, (int, float)) or speed_kmh <= 0:
         raise SimcarError(f"{where}: [track] speed_kmh must be a positive number, got {speed_kmh!r}")
-    pts, speed = _segments_to_points(segments, math.radians(float(meta.get("start_heading_deg", 0.0))),
+    pts, speed = segments_to_points(segments, math.radians(float(meta.get("start_heading_deg", 0.0))),
                                      float(speed_kmh) / 3.6, where)
     _check_points(pts, speed, where)
     xyz, v = _resample(pts, speed)
@@ -369,8 +291,11 @@ def _load_toml(path: Path) -> Track:
     width = float(meta.get("road_width_m", 7.4))
     if width <= 2.0:
         raise SimcarError(f"{where}: road_width_m must be more than 2 m, got {width}")
+    role = meta.get("role", "custom")
+    if role not in TRACK_ROLES:
+        raise SimcarError(f"{where}: [track] role must be one of {', '.join(TRACK_ROLES)}, got {role!r}")
     track = Track(str(meta.get("name", path.stem)), xyz, v, width, source=str(path),
-                  fingerprint=_fingerprint(xyz, v, width))
+                  fingerprint=_fingerprint(xyz, v, width), role=role)
     cones = _cones(data.get("cones", []), track, where)
     object.__setattr__(track, "cones_xy", cones)
     return track
@@ -400,6 +325,11 @@ def _load_csv(path: Path) -> Track:
 
 def builtin_names() -> list[str]:
     return sorted(p.stem for p in tracks_dir().glob("*.toml"))
+
+
+def builtin_names_by_role(role: str) -> list[str]:
+    """Built-in tracks of one role (`training` or `evaluation`)."""
+    return [name for name in builtin_names() if load_track(name).role == role]
 
 
 def load_track(name_or_path: str | Path) -> Track:
