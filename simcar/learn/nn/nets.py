@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import math
 
-import torch
 
 from simcar.learn.nn.spec import LSTM_HIDDEN, NetSpec
+from simcar.learn.nn.torch_import import import_torch
+
+torch = import_torch()
 
 DTYPES: dict[str, torch.dtype] = {"tdnn": torch.float64, "bp": torch.float64, "narx": torch.float64,
                                    "lstm": torch.float32}

@@ -54,8 +54,7 @@ class FitSettings:
 
 def _tensors(spec: NetSpec, norm: Normalisation, w: Windows) -> tuple[Any, Any]:
     """Prepared network inputs and standardised targets of a block, as torch tensors."""
-    import torch
-    from simcar.learn.nn.nets import DTYPES, prepare
+    from simcar.learn.nn.nets import DTYPES, prepare, torch
     x, e = norm.inputs(w)
     dtype = DTYPES[spec.arch]
     return (prepare(spec, torch.as_tensor(x, dtype=dtype), torch.as_tensor(e, dtype=dtype)).contiguous(),
@@ -65,9 +64,8 @@ def _tensors(spec: NetSpec, norm: Normalisation, w: Windows) -> tuple[Any, Any]:
 def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Windows, seeds: list[int],
                  settings: FitSettings, progress: bool = False) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Train len(seeds) members at once; returns their best-validation weights (E, ...) and a history."""
-    import torch
     from tqdm import tqdm
-    from simcar.learn.nn.nets import forward, init_ensemble
+    from simcar.learn.nn.nets import forward, init_ensemble, torch
     torch.use_deterministic_algorithms(True)
     torch.set_num_threads(TORCH_THREADS)
     generators = [torch.Generator().manual_seed(int(s)) for s in seeds]

@@ -1,0 +1,72 @@
+"""The table `make bench` prints."""
+from __future__ import annotations
+
+from typing import Any
+
+from common import COLLECT_RATIO_TARGET, RATIO_TARGET, RTF_TARGET, SECTIONS
+
+
+def _fmt(v: Any, unit: str = "") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "NO"
+    if isinstance(v, float):
+        return f"{v:.4g}{unit}"
+    return f"{v}{unit}"
+
+
+def table(results: dict[str, Any]) -> str:
+    rows: list[tuple[str, str, str]] = []
+    s = results.get("simulation", {})
+    if "simulate_rtf" in s:
+        rows += [("simulation", f"simulate({s['track']}) real-time factor, 1 core", _fmt(s["simulate_rtf"], "x")),
+                 ("", "bare stepSimulation real-time factor (steps only)", _fmt(s["bare_rtf"], "x")),
+                 ("", "bare, with connect/world/car set-up", _fmt(s["bare_rtf_with_setup"], "x")),
+                 ("", f"simulate / bare wall time (target <= {RATIO_TARGET})",
+                  f"{_fmt(s['ratio_to_bare'])} ({_fmt(s['meets_ratio_target'])})"),
+                 ("", "control loop / bare stepping (set-up excluded)", _fmt(s["loop_ratio_to_bare"])),
+                 ("", "simulate / bare CPU time (less sensitive to load)", _fmt(s["cpu_ratio_to_bare"])),
+                 ("", f"RTF >= {RTF_TARGET:.0f}x", _fmt(s["meets_rtf_target"])),
+                 ("", "Python per control tick", _fmt(s["python_us_per_tick"], " us")),
+                 ("", "simulate / its own stepSimulation calls", _fmt(s["ratio_to_own_stepping"])),
+                 ("", "Python per control tick, measured outside stepping", _fmt(s["python_us_per_tick_measured"], " us"))]
+        cli = s.get("cli", {})
+        if "wall_s" in cli:
+            rows.append(("", "`simcar drive --track dlc` wall (process start incl.)", _fmt(cli["wall_s"], " s")))
+    c = results.get("collect", {})
+    if "throughput_ratio" in c:
+        rows += [("collect", "--workers 1", f"{_fmt(c['workers_1']['samples_per_s'])} samples/s, "
+                                            f"{_fmt(c['workers_1']['runs_per_s'])} runs/s"),
+                 ("", "--workers 2", f"{_fmt(c['workers_2']['samples_per_s'])} samples/s, "
+                                     f"{_fmt(c['workers_2']['runs_per_s'])} runs/s"),
+                 ("", f"ratio (target >= {COLLECT_RATIO_TARGET})",
+                  f"{_fmt(c['throughput_ratio'])} ({_fmt(c['meets_target'])})")]
+    t = results.get("training", {})
+    if "vectorised_s" in t:
+        rows += [("training", f"{t.get('members')}-member ensemble, {t.get('fixed_epochs')} epochs, vectorised",
+                  _fmt(t["vectorised_s"], " s")),
+                 ("", "looped over members", _fmt(t["loop_s"], " s")),
+                 ("", "loop / vectorised", _fmt(t.get("loop_over_vectorised"), "x"))]
+    pr = results.get("predictor", {})
+    if "numpy_median_us" in pr:
+        rows += [("predictor", "NumPy per tick (median)", _fmt(pr["numpy_median_us"], " us")),
+                 ("", "torch per tick (median)", _fmt(pr["torch_median_us"], " us")),
+                 ("", "torch / NumPy", _fmt(pr.get("torch_over_numpy"), "x"))]
+    r = results.get("rendering", {})
+    if "tiny_fps_1280x720" in r:
+        rows += [("rendering", "EGL fps, 1280x720", _fmt(r.get("egl_fps_1280x720"))),
+                 ("", "TinyRenderer fps, 1280x720", _fmt(r.get("tiny_fps_1280x720")))]
+        if "dlc_compare_seconds" in r:
+            rows.append(("", "DLC comparison video (2 panels, 24 s)", _fmt(r["dlc_compare_seconds"], " s")))
+    d = results.get("demo", {})
+    if "stages_s" in d:
+        for i, (stage, sec) in enumerate(d["stages_s"].items()):
+            rows.append(("demo" if i == 0 else "", stage, _fmt(float(sec), " s")))
+        rows.append(("", "total" + (" (--fast)" if d.get("fast") else ""), _fmt(float(d["total_s"]), " s")))
+    for name in SECTIONS:
+        sec = results.get(name, {})
+        if "skipped" in sec or "error" in sec:
+            rows.append((name, "skipped" if "skipped" in sec else "ERROR", sec.get("skipped") or sec.get("error")))
+    w = [max(len(r[i]) for r in rows) for i in range(2)] if rows else [0, 0]
+    return "\n".join(f"{a:<{w[0]}}  {b:<{w[1]}}  {c}" for a, b, c in rows)
