@@ -107,9 +107,12 @@ def _build_parser() -> argparse.ArgumentParser:
                    "(default 100, LSTM 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first member for --table2 (default 0)")
 
-    p = sub.add_parser("compare", help="no-delay vs delayed vs learned vs known-delay compensator",
-                       description="The same scenario and noise seed four ways; writes the four logs, "
-                                   "compare.md, compare.json and the paper's Figs 11-12.")
+    p = sub.add_parser("compare", help="no delay vs delayed vs retuned tracker vs learned vs known-delay compensator",
+                       description="The same scenario five ways (no delay; delayed baseline; delayed with the "
+                                   "tracker retuned for the delay; delayed + learned compensator; delayed + "
+                                   "known-delay compensator) over several noise seeds; writes every log, "
+                                   "compare.md and compare.json (medians over the seeds with min-max) and the "
+                                   "paper's Figs 11-12.")
     p.add_argument("--track", default="dlc", help="track (default dlc)")
     p.add_argument("--speed", type=float, metavar="KMH", help="constant target speed instead of the track's")
     p.add_argument("--model", metavar="DIR", help="model directory (default: the committed one)")
@@ -117,7 +120,10 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video", metavar="FILE.mp4", help="render baseline vs learned side by side")
     p.add_argument("--force", action="store_true", help="overwrite --video if it exists")
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")
-    _common_run_args(p)
+    p.add_argument("--config", metavar="FILE.toml", help="TOML file overriding default parameters "
+                   "(tables [vehicle] [actuator] [control] [compensator] [run])")
+    p.add_argument("--seeds", default="0-4", metavar="SEEDS",
+                   help="noise seeds, a range 0-4 or a list 0,3,7; figures are medians over them (default 0-4)")
 
     p = sub.add_parser("sweep", help="compare over dead time x speed x seed x track, retraining per dead time",
                        description="For each dead time: collect, train, choose kp by the gain rule on the RFS "

@@ -20,11 +20,11 @@ from simcar.control.compensators import CommandCompensator
 from simcar.control.drive_by_wire import DbwSteering, SpeedController, clamp
 from simcar.control.tracker import PreviewTracker
 from simcar.logs import EXTRA_COLUMNS, PREVIEW_TIME_S, REQUIRED_COLUMNS
-from simcar.metrics import tracking_metrics
+from simcar.metrics import steering_oscillation, tracking_metrics
 from simcar.plant.faults import fault_records
 from simcar.plant.interface import Plant
 from simcar.plant.pybullet_plant import PyBulletPlant
-from simcar.plant.steering_actuator import SteeringActuator
+from simcar.plant.steering_actuator import SteeringActuator, oscillation_floor_rad_s
 from simcar.plant.tracks import Track
 from simcar.plant.vehicle import steering_wheel_torque_nm
 
@@ -75,6 +75,8 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
         rows, status = _loop(track, cfg, plant, actuator, planner, dbw, speed_pi, compensator)
     columns = _columns(rows)
     metrics = tracking_metrics(columns["lateral_error"], columns["steering_wheel_angle"], period)
+    metrics["steering_oscillation_true"] = steering_oscillation(columns["steering_wheel_angle_true"], period)
+    metrics["oscillation_floor"] = oscillation_floor_rad_s(cfg.actuator, period)
     duration = float(columns["t"][-1]) if rows else 0.0
     metrics.update(duration=duration, status=status)
     faults = fault_records(actuator, getattr(compensator, "predictor", None))

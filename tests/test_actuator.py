@@ -204,3 +204,13 @@ def test_step_returns_python_floats():
 def test_imports_neither_pybullet_nor_torch():
     code = "import sys, simcar.plant.steering_actuator; sys.exit(bool({'pybullet', 'torch'} & set(sys.modules)))"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_oscillation_floor_is_what_disturbance_and_noise_alone_give():
+    from simcar.plant.steering_actuator import oscillation_floor_rad_s
+    params = ActuatorParams()
+    act = SteeringActuator(params, T, np.random.default_rng(3))
+    measured = np.array([act.step(0.0)[1] for _ in range(40000)])
+    rate_rms = float(np.sqrt(np.mean((np.diff(measured) / T) ** 2)))
+    assert rate_rms == pytest.approx(oscillation_floor_rad_s(params, T), rel=0.03)
+    assert oscillation_floor_rad_s(ActuatorParams(ideal=True), T) == 0.0

@@ -46,27 +46,39 @@ def test_known_delay_compensator_does_nothing_without_delay_and_helps_with_it():
     assert known < 0.5 * base
 
 
-def test_compare_writes_four_logs_table_json_and_figures(tmp_path, capsys):
+def test_compare_writes_five_runs_over_seeds_with_medians(tmp_path, capsys):
     out = tmp_path / "cmp"
-    assert main(["compare", "--track", "dlc", "--out", str(out), "--json"]) == 0
-    summary = json.loads(capsys.readouterr().out)
-    for name in ("no_delay", "baseline", "learned", "known_delay"):
+    assert main(["compare", "--track", "dlc", "--out", str(out), "--seeds", "0-2", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["scenario"]["seeds"] == [0, 1, 2]
+    for name in ("no_delay", "baseline", "retuned", "learned", "known_delay"):
         assert read_meta(out / f"{name}.parquet")["compare_run"] == name
-        assert {"max_abs_lateral_error", "rms_lateral_error", "steering_oscillation", "duration",
-                "status"} <= set(summary[name])
-    assert json.loads((out / "compare.json").read_text()) == summary
+        for seed in (0, 1, 2):
+            assert read_meta(out / "seeds" / str(seed) / f"{name}.parquet")["seed"] == seed
+    assert json.loads((out / "compare.json").read_text()) == data
     table = (out / "compare.md").read_text()
-    assert "delayed + learned compensator" in table and "-44.4" in table
+    assert "tracker retuned for the delay" in table and "medians over seeds 0-2" in table
     assert (out / "fig11_path.png").stat().st_size > 10_000 and (out / "fig12_steering.png").stat().st_size > 10_000
-    base, learned = summary["baseline"], summary["learned"]
-    expected = 100 * (learned["max_abs_lateral_error"] - base["max_abs_lateral_error"]) / base["max_abs_lateral_error"]
-    assert learned["change_percent"]["max_abs_lateral_error"] == pytest.approx(expected)
-    gap = (base["max_abs_lateral_error"] - learned["max_abs_lateral_error"]) / (
-        base["max_abs_lateral_error"] - summary["no_delay"]["max_abs_lateral_error"])
-    assert learned["gap_closure"]["max_abs_lateral_error"] == pytest.approx(gap)
-    # the paper's premise, as this simulation shows it: delay hurts tracking and steadiness
-    assert base["max_abs_lateral_error"] > summary["no_delay"]["max_abs_lateral_error"]
-    assert base["steering_oscillation"] > summary["no_delay"]["steering_oscillation"]
+    per_seed, med = data["per_seed"], data["median"]
+    for seed, s in per_seed.items():
+        base, learned = s["baseline"], s["learned"]
+        expected = 100 * (learned["max_abs_lateral_error"] - base["max_abs_lateral_error"]) / base["max_abs_lateral_error"]
+        assert learned["change_percent"]["max_abs_lateral_error"] == pytest.approx(expected)
+        gap = (base["max_abs_lateral_error"] - learned["max_abs_lateral_error"]) / (
+            base["max_abs_lateral_error"] - s["no_delay"]["max_abs_lateral_error"])
+        assert learned["gap_closure_percent"]["max_abs_lateral_error"] == pytest.approx(100 * gap)
+    # the headline is the median over seeds, with the spread beside it
+    values = [per_seed[s]["learned"]["max_abs_lateral_error"] for s in per_seed]
+    assert med["learned"]["max_abs_lateral_error"] == {"median": pytest.approx(float(np.median(values))),
+                                                       "min": pytest.approx(min(values)),
+                                                       "max": pytest.approx(max(values))}
+    # the seeds differ (noise), so the spread is real
+    assert med["baseline"]["max_abs_lateral_error"]["min"] < med["baseline"]["max_abs_lateral_error"]["max"]
+    # the paper's premise: delay hurts tracking and steadiness, and the floor is below the delayed run
+    assert med["baseline"]["max_abs_lateral_error"]["median"] > med["no_delay"]["max_abs_lateral_error"]["median"]
+    assert med["baseline"]["steering_oscillation"]["median"] > med["no_delay"]["steering_oscillation"]["median"]
+    assert 0 < med["baseline"]["oscillation_floor"]["median"] < med["baseline"]["steering_oscillation"]["median"]
+    assert med["no_delay"]["oscillation_floor"]["median"] == 0
 
 
 def test_report_html_embeds_images_and_tables(tmp_path):

@@ -15,7 +15,7 @@ KD = (0.0, 0.02, 0.05)
 
 def main() -> None:
     model = sys.argv[1] if len(sys.argv) > 1 else DEFAULT_MODEL
-    scores = gain_scores(model, SimConfig(), KP, KI, KD)
+    scores = gain_scores(model, SimConfig(), KP, KI, KD, workers=2)
     for score, kp, ki, kd in sorted(scores):
         print(f"kp {kp:4.2f} ki {ki:4.2f} kd {kd:4.2f}: score {score:.3f} (2.0 = no change)")
     score, kp, ki, kd = min(scores)

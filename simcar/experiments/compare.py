@@ -1,9 +1,15 @@
-"""`simcar compare`: one scenario and noise seed, four ways.
+"""`simcar compare`: one scenario, five ways, over several noise seeds.
 
-no_delay (ideal actuator), baseline (delayed, no compensation), learned (delayed,
-the paper's TDNN + eq. (5) compensator) and known_delay (delayed, a model-based
-compensator told the true dead time). Writes the four logs, compare.md,
-compare.json and the paper's Fig 11 (path) and Fig 12 (steering-wheel angle).
+- no_delay: the ideal actuator with the baseline tracker (the strong no-delay reference);
+- baseline: the delayed actuator, same tracker, no compensation;
+- retuned: the delayed actuator with the tracker retuned for the delay by the same rule
+  (the cheap fix a practitioner tries first), no compensation;
+- learned: the delayed actuator, baseline tracker, the paper's TDNN + eq. (5) compensator;
+- known_delay: the delayed actuator, baseline tracker, a model-based compensator told the
+  true dead time.
+Headline figures are medians over the seeds with their min-max spread. Writes every run's
+log (`<run>.parquet` for the first seed, `seeds/<seed>/<run>.parquet` for all), compare.md,
+compare.json and the paper's Fig 11 (path) and Fig 12 (steering-wheel angle) for the first seed.
 """
 from __future__ import annotations
 
@@ -20,27 +26,46 @@ from simcar.errors import SimcarError
 from simcar.logs import atomic_write_text, write_log
 from simcar.metrics import change_percent, gap_closure
 from simcar.figures import new_figure, save_figure
-from simcar.experiments.run_options import config_from_args, speed_from_kmh
+from simcar.experiments.run_options import config_from_args, parse_seeds, speed_from_kmh
 from simcar.plant.tracks import Track, load_track
 
-RUNS = ("no_delay", "baseline", "learned", "known_delay")
-LABELS = {"no_delay": "no delay", "baseline": "delayed baseline", "learned": "delayed + learned compensator",
-          "known_delay": "delayed + known-delay compensator"}
+RUNS = ("no_delay", "baseline", "retuned", "learned", "known_delay")
+LABELS = {"no_delay": "no delay", "baseline": "delayed baseline",
+          "retuned": "delayed, tracker retuned for the delay", "learned": "delayed + learned compensator",
+          "known_delay": "delayed + known-delay compensator",
+          "learned_paper": "delayed + learned, paper-faithful (swa, torque, vx)"}
 METRIC_KEYS = ("max_abs_lateral_error", "rms_lateral_error", "steering_oscillation")
+REPORTED_KEYS = METRIC_KEYS + ("steering_oscillation_true", "oscillation_floor")
 PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
 
 
+def resolve_retuned(cfg: SimConfig, workers: int = 2) -> dict[str, float]:
+    """The tracker retuned for cfg's actuator: from the stored table, else by running the rule now."""
+    from simcar.experiments.tuning import choose_tracker, retuned_tracker_params
+    params = retuned_tracker_params(cfg)
+    if params is None:
+        print(f"simcar: no stored retuned tracker for dead time {cfg.actuator.dead_time_s:g} s on this plant; "
+              "running the tracker rule on the RFS tracks now (about a minute)", file=sys.stderr, flush=True)
+        params = choose_tracker(cfg, workers)["params"]
+    return params
+
+
 def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
-                   speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS) -> dict[str, Any]:
-    """The runs of one comparison; returns {name: RunResult}."""
+                   speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
+                   retuned_params: dict[str, float] | None = None) -> dict[str, Any]:
+    """The runs of one comparison at cfg's seed; returns {name: RunResult}."""
     from simcar.experiments.drive import build_learned
     from simcar.control.compensators import KnownDelayCompensator
     from simcar.sim import simulate
 
     learned = build_learned(model_dir, cfg) if "learned" in runs else None   # fail before driving
+    if "retuned" in runs and retuned_params is None:
+        retuned_params = resolve_retuned(cfg)
     results = {}
     for name in runs:
         run_cfg = cfg.replace("actuator", ideal=True) if name == "no_delay" else cfg
+        if name == "retuned":
+            run_cfg = cfg.replace("control", **retuned_params)
         comp = {"learned": learned,
                 "known_delay": KnownDelayCompensator(track, cfg, speed_override_m_s, speed_scale)
                 if name == "known_delay" else None}.get(name)
@@ -53,8 +78,16 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
     return results
 
 
+def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[int],
+              speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS) -> dict[int, dict[str, Any]]:
+    """run_comparison at each noise seed; {seed: {name: RunResult}}."""
+    retuned = resolve_retuned(cfg) if "retuned" in runs else None
+    return {seed: run_comparison(track, cfg.replace("run", seed=seed), model_dir, speed_override_m_s,
+                                 runs=runs, retuned_params=retuned) for seed in seeds}
+
+
 def summarise(results: dict[str, Any]) -> dict[str, Any]:
-    """compare.json: each run's metrics, plus changes against the baseline and gap closure."""
+    """One seed: each run's metrics, plus changes against the baseline and gap closure against no delay."""
     out: dict[str, Any] = {name: dict(r.metrics) for name, r in results.items()}
     base, ideal = out.get("baseline"), out.get("no_delay")
     for name in out:
@@ -63,37 +96,76 @@ def summarise(results: dict[str, Any]) -> dict[str, Any]:
         m = out[name]
         m["change_percent"] = {k: change_percent(base[k], m[k]) for k in METRIC_KEYS}
         if ideal is not None:
-            m["gap_closure"] = {k: gap_closure(base[k], m[k], ideal[k]) for k in METRIC_KEYS}
+            m["gap_closure_percent"] = {k: 100.0 * gap_closure(base[k], m[k], ideal[k]) for k in METRIC_KEYS}
     return out
 
 
-def _pct(x: float | None) -> str:
-    return "n/a" if x is None or not math.isfinite(x) else f"{x:+.1f} %"
+def _stats(values: list[float]) -> dict[str, float]:
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    if not v.size:
+        return {"median": math.nan, "min": math.nan, "max": math.nan}
+    return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
 
 
-def markdown_table(summary: dict[str, Any], title: str) -> str:
-    lines = [f"### {title}", "",
+def aggregate(per_seed: dict[int, dict[str, Any]]) -> dict[str, Any]:
+    """Per run: the median and min-max over seeds of every metric, change and gap closure."""
+    out: dict[str, Any] = {}
+    names = [n for n in next(iter(per_seed.values()))]
+    for name in names:
+        rows = [s[name] for s in per_seed.values()]
+        agg: dict[str, Any] = {k: _stats([r.get(k) for r in rows]) for k in REPORTED_KEYS}
+        for group in ("change_percent", "gap_closure_percent"):
+            if group in rows[0]:
+                agg[group] = {k: _stats([r[group][k] for r in rows]) for k in METRIC_KEYS}
+        agg["completed"] = sum(r["status"] == "completed" for r in rows)
+        agg["runs"] = len(rows)
+        agg["statuses"] = sorted({r["status"] for r in rows})
+        out[name] = agg
+    return out
+
+
+def _cell(stat: dict[str, float], fmt: str = "{:.3f}", unit: str = "") -> str:
+    if not math.isfinite(stat["median"]):
+        return "n/a"
+    if stat["min"] == stat["max"]:
+        return fmt.format(stat["median"]) + unit
+    return f"{fmt.format(stat['median'])}{unit} [{fmt.format(stat['min'])}, {fmt.format(stat['max'])}]"
+
+
+def markdown_table(medians: dict[str, Any], title: str, seeds: list[int]) -> str:
+    """compare.md: medians over the seeds with [min, max], percentages against the baseline."""
+    seed_text = f"seed {seeds[0]}" if len(seeds) == 1 else f"medians over seeds {seeds[0]}-{seeds[-1]} [min, max]"
+    lines = [f"### {title} ({seed_text})", "",
              "| run | max \\|lateral error\\| (m) | RMS lateral error (m) | steering oscillation (rad/s) | "
-             "max error vs baseline | oscillation vs baseline | gap closure (max error) | status |",
-             "|---|---|---|---|---|---|---|---|"]
-    for name in RUNS:
-        if name not in summary:
+             "true-angle oscillation (rad/s) | max error vs baseline | oscillation vs baseline | "
+             "gap closure, max error | completed |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    pct = "{:+.1f}"
+    for name in list(RUNS) + ["learned_paper"]:
+        if name not in medians:
             continue
-        m = summary[name]
-        ch = m.get("change_percent", {})
-        gc = m.get("gap_closure", {}).get("max_abs_lateral_error")
-        lines.append(f"| {LABELS[name]} | {m['max_abs_lateral_error']:.3f} | {m['rms_lateral_error']:.3f} | "
-                     f"{m['steering_oscillation']:.3f} | {_pct(ch.get('max_abs_lateral_error'))} | "
-                     f"{_pct(ch.get('steering_oscillation'))} | "
-                     f"{'n/a' if gc is None or not math.isfinite(gc) else f'{100 * gc:.0f} %'} | {m['status']} |")
-    lines += ["", f"Paper (section V): max path-tracking error {PAPER['max_abs_lateral_error']} %, "
+        m = medians[name]
+        ch, gc = m.get("change_percent", {}), m.get("gap_closure_percent", {})
+        lines.append(
+            f"| {LABELS[name]} | {_cell(m['max_abs_lateral_error'])} | {_cell(m['rms_lateral_error'])} | "
+            f"{_cell(m['steering_oscillation'])} | {_cell(m['steering_oscillation_true'])} | "
+            f"{_cell(ch['max_abs_lateral_error'], pct, ' %') if ch else ''} | "
+            f"{_cell(ch['steering_oscillation'], pct, ' %') if ch else ''} | "
+            f"{_cell(gc['max_abs_lateral_error'], '{:.0f}', ' %') if gc else ''} | {m['completed']}/{m['runs']} |")
+    floor = medians.get("baseline", {}).get("oscillation_floor", {}).get("median", math.nan)
+    lines += ["", f"Oscillation floor: the actuator's disturbance and sensor noise alone give {floor:.3f} rad/s of "
+              "measured steering rate, which no controller can remove (the no-delay run has none). Gap closure "
+              "is (baseline - run) / (baseline - no delay): 100 % closes the whole gap the delay opened, above "
+              "100 % beats the no-delay tracker.", "",
+              f"Paper (section V), against its baseline: max path-tracking error {PAPER['max_abs_lateral_error']} %, "
               f"steering oscillation {PAPER['steering_oscillation']} %.", ""]
     return "\n".join(lines)
 
 
 def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> list[Path]:
     """Fig 11 (path and lateral error) and Fig 12 (steering-wheel angle)."""
-    colours = {"no_delay": "0.4", "baseline": "tab:red", "learned": "tab:blue", "known_delay": "tab:green"}
+    colours = {"no_delay": "0.4", "baseline": "tab:red", "retuned": "tab:orange", "learned": "tab:blue",
+               "known_delay": "tab:green"}
     fig = new_figure(9, 6)
     ax1, ax2 = fig.subplots(2, 1)
     ax1.plot(track.xyz[:, 0], track.xyz[:, 1], "k--", lw=1, label="reference")
@@ -119,48 +191,62 @@ def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> lis
 
 def comparison_title(track: Track, speed_kmh: float | None, cfg: SimConfig) -> str:
     speed = f"{speed_kmh:g} km/h" if speed_kmh else "track speed"
-    return f"{track.name}, {speed}, dead time {cfg.actuator.dead_time_s:g} s, seed {cfg.run.seed}"
+    return f"{track.name}, {speed}, dead time {cfg.actuator.dead_time_s:g} s"
 
 
-def write_comparison(results: dict[str, Any], track: Track, out_dir: Path, title: str) -> dict[str, Any]:
-    """Write every run's log, compare.json and compare.md (the RUNS rows) and Figs 11-12; returns the summary."""
+def write_comparison(per_seed: dict[int, dict[str, Any]], track: Track, out_dir: Path, title: str,
+                     scenario: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every run's log, compare.json and compare.md (medians over seeds) and Figs 11-12 (first seed);
+    returns compare.json's content."""
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise SimcarError(f"cannot create {out_dir} ({exc.strerror}); choose a writable --out") from None
-    for name, r in results.items():
-        write_log(out_dir / f"{name}.parquet", r.columns, r.meta)
-    summary = summarise(results)
-    atomic_write_text(out_dir / "compare.json", json.dumps(json_clean(summary), indent=1))
-    atomic_write_text(out_dir / "compare.md", markdown_table(summary, title))
-    plot_comparison({name: results[name] for name in RUNS if name in results}, track, out_dir)
-    return summary
+    seeds = list(per_seed)
+    for seed, results in per_seed.items():
+        for name, r in results.items():
+            write_log(out_dir / "seeds" / str(seed) / f"{name}.parquet", r.columns, r.meta)
+            if seed == seeds[0]:
+                write_log(out_dir / f"{name}.parquet", r.columns, r.meta)
+    summaries = {seed: summarise(results) for seed, results in per_seed.items()}
+    medians = aggregate(summaries)
+    data = {"scenario": dict(scenario or {}, title=title, seeds=seeds), "median": medians,
+            "per_seed": {str(s): v for s, v in summaries.items()}}
+    atomic_write_text(out_dir / "compare.json", json.dumps(json_clean(data), indent=1))
+    atomic_write_text(out_dir / "compare.md", markdown_table(medians, title, seeds))
+    first = per_seed[seeds[0]]
+    plot_comparison({name: first[name] for name in RUNS if name in first}, track, out_dir)
+    return data
 
 
 def main_compare(args) -> int:
     from simcar.experiments.drive import DEFAULT_MODEL, check_output
 
-    cfg = config_from_args(args.config, args.seed)
+    seeds = parse_seeds(args.seeds)
+    cfg = config_from_args(args.config, seeds[0])
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)
     video = check_output(args.video, args.force, ".mp4")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SimcarError(f"--out {out} is a file; give a folder")
-    results = run_comparison(track, cfg, args.model or DEFAULT_MODEL, speed)
+    model = args.model or DEFAULT_MODEL
+    per_seed = run_seeds(track, cfg, model, seeds, speed)
     title = comparison_title(track, args.speed, cfg)
-    summary = write_comparison(results, track, out, title)
+    scenario = {"track": track.name, "speed_kmh": args.speed, "dead_time_s": cfg.actuator.dead_time_s,
+                "model": str(model)}
+    data = write_comparison(per_seed, track, out, title, scenario)
     if video is not None:
         from simcar.render.replay import render_logs
         render_logs([out / "baseline.parquet", out / "learned.parquet"], video,
                     labels=[LABELS["baseline"], LABELS["learned"]], ghost_paths=[out / "no_delay.parquet"],
                     force=args.force)
     if args.json:
-        print(json.dumps(json_clean(summary)))
+        print(json.dumps(json_clean(data)))
     else:
-        print(markdown_table(summary, title))
-        print(f"wrote {out}/{{no_delay,baseline,learned,known_delay}}.parquet, compare.md, compare.json, "
-              "fig11_path.png, fig12_steering.png", file=sys.stderr)
+        print(markdown_table(data["median"], title, seeds))
+        print(f"wrote {out}/{{{','.join(RUNS)}}}.parquet (seed {seeds[0]}), seeds/<seed>/, compare.md, "
+              "compare.json, fig11_path.png, fig12_steering.png", file=sys.stderr)
     return 0
 
 

@@ -17,7 +17,7 @@ from typing import Any
 
 from simcar import __version__
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
-from simcar.experiments.compare import LABELS, markdown_table, run_comparison, write_comparison
+from simcar.experiments.compare import LABELS, markdown_table, run_seeds, write_comparison
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import atomic_write_text, find_logs, read_log
@@ -26,6 +26,8 @@ from simcar.plant.tracks import load_track
 
 
 DEMO_TITLE = "dlc, 30 km/h, dead time 0.2 s"
+DEMO_SEEDS = [0, 1, 2, 3, 4]
+"""The headline is the median over these noise seeds."""
 """The demo's comparison: the built-in DLC at its own 30 km/h with the default 0.2 s dead time."""
 
 
@@ -74,10 +76,13 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
     st.run("train_paper", _train, logs, ("paper",), ensemble, epochs, work / "model_paper")
     t2 = None if fast else st.run("table2", table2, logs, ensemble=10, out_dir=work / "table2")
     track = load_track("dlc")
-    results = st.run("compare", run_comparison, track, cfg, work / "model")
-    paper = st.run("compare_paper", run_comparison, track, cfg, work / "model_paper", runs=("learned",))
+    per_seed = st.run("compare", run_seeds, track, cfg, work / "model", DEMO_SEEDS)
+    paper = st.run("compare_paper", run_seeds, track, cfg, work / "model_paper", DEMO_SEEDS, runs=("learned",))
     cmp_dir = work / "compare"
-    summary = write_comparison(dict(results, learned_paper=paper["learned"]), track, cmp_dir, DEMO_TITLE)
+    for seed, results in per_seed.items():
+        results["learned_paper"] = paper[seed]["learned"]
+    summary = write_comparison(per_seed, track, cmp_dir, DEMO_TITLE,
+                               {"track": "dlc", "speed_kmh": None, "dead_time_s": cfg.actuator.dead_time_s})
     video_path = None
     if video:
         from simcar.render.replay import render_logs
@@ -103,18 +108,21 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
 
 
 def _report_markdown(analysis, summary, t2, seconds, cfg, fast, has_video, analysis_md, table2_md, head) -> str:
-    paper_row = summary["learned_paper"]
-    ch = paper_row.get("change_percent", {})
+    medians = summary["median"]
+    paper_row = medians["learned_paper"]
+    ch = {k: v["median"] for k, v in paper_row.get("change_percent", {}).items()}
     lines = ["# simcar: reproduction report", "",
              f"simcar {__version__}, Python {platform.python_version()}, {platform.machine()}; "
              f"{'reduced (--fast) run' if fast else 'full run'}; seed {cfg.run.seed}; total "
              f"{sum(seconds.values()):.0f} s. Rerun with `simcar demo{' --fast' if fast else ''}`.", "",
              "## DLC comparison (paper section IV.B, Figs 11-12)", "",
-             markdown_table(summary, DEMO_TITLE),
-             f"Paper-faithful variant (features steering-wheel angle, torque, vx; TDNN 8-6; eq. (5)): max error "
-             f"{paper_row['max_abs_lateral_error']:.3f} m ({ch.get('max_abs_lateral_error', float('nan')):+.1f} %), "
-             f"oscillation {paper_row['steering_oscillation']:.3f} rad/s "
-             f"({ch.get('steering_oscillation', float('nan')):+.1f} %), status {paper_row['status']}.", "",
+             markdown_table(medians, DEMO_TITLE, DEMO_SEEDS),
+             f"Paper-faithful variant (features steering-wheel angle, torque, vx; TDNN 8-6; eq. (5)), medians: "
+             f"max error {paper_row['max_abs_lateral_error']['median']:.3f} m "
+             f"({ch.get('max_abs_lateral_error', float('nan')):+.1f} %), oscillation "
+             f"{paper_row['steering_oscillation']['median']:.3f} rad/s "
+             f"({ch.get('steering_oscillation', float('nan')):+.1f} %), completed {paper_row['completed']}/"
+             f"{paper_row['runs']}.", "",
              "![Fig 11](compare/fig11_path.png)", "", "![Fig 12](compare/fig12_steering.png)", ""]
     if has_video:
         lines += ["Video: [dlc_compare.mp4](dlc_compare.mp4) (delayed baseline and learned compensator, side by side).",
@@ -146,6 +154,6 @@ def main(args) -> int:
     except KeyboardInterrupt:
         print(f"simcar demo: interrupted; the previous {args.out} (if any) is untouched", file=sys.stderr)
         return 130
-    print(markdown_table(result["summary"], DEMO_TITLE))
+    print(markdown_table(result["summary"]["median"], DEMO_TITLE, DEMO_SEEDS))
     print(f"report: {result['out']}/report.md and report.html", file=sys.stderr)
     return 0

@@ -1,50 +1,143 @@
-"""The stated rule that chooses the compensator's eq. (5) gains.
+"""The stated rules that tune every reference, on the RFS training tracks only.
 
-Closed loop on the RFS training tracks only (the DLC is validation, as in the
-paper), with the delayed actuator and the given model: over a grid of gains,
-take those that minimise the mean over the runs of
-`max|e_y| / max|e_y|_baseline + oscillation / oscillation_baseline` (the paper's
-two headline metrics, each relative to the uncompensated run); a run that does
-not complete scores infinity. `tools/tune_compensator.py` ran it over the full
-grid for the default config; `simcar sweep` reruns it over kp for each dead time.
+One score for every rule: over the tuning cases (each training track, at speed
+scales 0.9 and 1.1 and noise seeds 1000 and 1001, none of which the training
+collection uses), the mean of `max|e_y| / max|e_y|_ref + oscillation / oscillation_ref`
+(the paper's two headline metrics, each relative to a reference run of the same
+case on the same actuator); a run that does not complete scores infinity, so 2.0
+means "as good as the reference". No evaluation track (`role = "evaluation"`:
+the DLC, the lane change, the slalom, the crest road) is ever driven by a rule.
+
+- Tracker rule: over TRACKER_GRID (curvature preview, feedback lookahead time and
+  minimum), the setting with the lowest score, the reference of each case being the
+  median over the grid's completed runs of that case. Run on the ideal actuator it gives
+  the baseline tracker (frozen in config.py); run on the delayed actuator it gives
+  "the tracker retuned for the delay", the cheap fix (stored per dead time in
+  simcar/data/tuning/trackers.json by tools/tune_tracker.py).
+- Gain rule: over a grid of eq. (5) gains, the lowest score with the learned
+  compensator in the loop, the reference being the uncompensated run.
 """
 from __future__ import annotations
 
 import itertools
+import json
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from simcar.experiments.collect import DEFAULT_TRACKS
 from simcar.config import SimConfig
-from simcar.plant.tracks import load_track
+from simcar.errors import SimcarError
+from simcar.plant.tracks import builtin_names_by_role, load_track
+from simcar.resources import data_dir
 
-TUNING_SPEED_SCALES = (1.0, 1.2)
+TUNING_SPEED_SCALES = (0.9, 1.1)
+"""Speed scales of the tuning runs; the training collection never uses them."""
+TUNING_SEEDS = (1000, 1001)
+"""Noise seeds of the tuning runs; the training collection's seeds are below 1000."""
+TRACKER_GRID: dict[str, tuple[float, ...]] = {
+    "curvature_preview_s": (0.0, 0.1, 0.2, 0.3, 0.4),
+    "lookahead_time_s": (0.5, 0.7, 1.0),
+    "lookahead_min_m": (3.0, 5.0),
+}
+"""What a practitioner tunes in this tracker: the curvature feedforward's preview time and the
+feedback lookahead Ld = max(lookahead_min_m, lookahead_time_s * v), which sets both feedback gains
+(2 / Ld^2 on lateral error, 2 / Ld on heading error)."""
+TRACKERS_FILE = "tuning/trackers.json"
+
+
+def tuning_cases() -> list[tuple[str, float, int]]:
+    """(training track, speed scale, seed) of every tuning run."""
+    return [(name, scale, seed) for name in builtin_names_by_role("training")
+            for scale in TUNING_SPEED_SCALES for seed in TUNING_SEEDS]
+
+
+def _run_case(args: tuple[SimConfig, str, float, int, Any]) -> dict[str, Any]:
+    from simcar.sim import simulate
+    cfg, track_name, scale, seed, model_dir = args
+    run_cfg = cfg.replace("run", seed=seed)
+    comp = None
+    if model_dir is not None:
+        from simcar.experiments.drive import build_learned
+        comp = build_learned(model_dir, run_cfg)
+    return simulate(load_track(track_name), run_cfg, speed_scale=scale, compensator=comp).metrics
+
+
+def _case_metrics(cfgs: list[SimConfig], model_dir: str | Path | None, workers: int) -> list[list[dict]]:
+    """Metrics of every tuning case for each config (in order), run over `workers` processes."""
+    cases = tuning_cases()
+    jobs = [(cfg, t, sc, seed, model_dir) for cfg in cfgs for t, sc, seed in cases]
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            flat = list(pool.map(_run_case, jobs, chunksize=4))
+    else:
+        flat = [_run_case(j) for j in jobs]
+    n = len(cases)
+    return [flat[i * n:(i + 1) * n] for i in range(len(cfgs))]
+
+
+def relative_score(runs: list[dict], references: list[dict]) -> float:
+    """Mean of max|e| / max|e|_ref + osc / osc_ref over the cases; inf if any run did not complete."""
+    scores = []
+    for m, ref in zip(runs, references):
+        if m["status"] != "completed":
+            return float("inf")
+        scores.append(m["max_abs_lateral_error"] / ref["max_abs_lateral_error"]
+                      + m["steering_oscillation"] / ref["steering_oscillation"])
+    return float(np.mean(scores))
+
+
+def tracker_scores(cfg: SimConfig, workers: int = 1) -> list[tuple[float, dict[str, float]]]:
+    """(score, tracker params) for every TRACKER_GRID point on cfg's actuator; 2.0 = a median setting."""
+    grid = [dict(zip(TRACKER_GRID, values)) for values in itertools.product(*TRACKER_GRID.values())]
+    metrics = _case_metrics([cfg.replace("control", **g) for g in grid], None, workers)
+    reference = []
+    for case in range(len(tuning_cases())):
+        done = [m[case] for m in metrics if m[case]["status"] == "completed"]
+        if not done:
+            raise SimcarError(f"no tracker setting of the grid completes tuning run {tuning_cases()[case]} with "
+                              "this actuator; the tracker rule needs settings that stay on the road")
+        reference.append({k: float(np.median([d[k] for d in done]))
+                          for k in ("max_abs_lateral_error", "steering_oscillation")})
+    return [(relative_score(m, reference), g) for m, g in zip(metrics, grid)]
+
+
+def choose_tracker(cfg: SimConfig, workers: int = 1) -> dict[str, Any]:
+    """The tracker rule's choice on cfg's actuator: {params, score}."""
+    score, params = min(tracker_scores(cfg, workers), key=lambda sp: (sp[0], sorted(sp[1].items())))
+    return {"params": params, "score": score}
+
+
+def retuned_tracker_params(cfg: SimConfig) -> dict[str, float] | None:
+    """The tracker retuned for cfg's dead time, from simcar/data/tuning/trackers.json; None when
+    the table has no entry for it (tools/tune_tracker.py adds one)."""
+    path = data_dir() / TRACKERS_FILE
+    if not path.exists():
+        return None
+    table = json.loads(path.read_text())
+    if table.get("plant") != plant_key(cfg):
+        return None
+    return table.get("retuned", {}).get(f"{cfg.actuator.dead_time_s:g}", {}).get("params")
+
+
+def plant_key(cfg: SimConfig) -> dict[str, Any]:
+    """What the stored tuning depends on besides the dead time: the vehicle and the rest of the actuator."""
+    actuator = {k: v for k, v in cfg.to_dict()["actuator"].items() if k not in ("dead_time_s", "ideal")}
+    return {"vehicle": cfg.to_dict()["vehicle"], "actuator": actuator}
 
 
 def gain_scores(model_dir: str | Path, cfg: SimConfig, kp: tuple[float, ...], ki: tuple[float, ...],
-                kd: tuple[float, ...]) -> list[tuple[float, float, float, float]]:
-    """(score, kp, ki, kd) for every grid point; 2.0 means no change against the baseline."""
-    from simcar.experiments.drive import build_learned
-    from simcar.sim import simulate
-
-    cases = [(load_track(n), sc) for n in DEFAULT_TRACKS for sc in TUNING_SPEED_SCALES]
-    baseline = [simulate(t, cfg, speed_scale=sc).metrics for t, sc in cases]
-    out = []
-    for p, i, d in itertools.product(kp, ki, kd):
-        run_cfg = cfg.replace("compensator", kp=p, ki=i, kd=d)
-        scores = []
-        for (t, sc), b in zip(cases, baseline):
-            m = simulate(t, run_cfg, speed_scale=sc, compensator=build_learned(model_dir, run_cfg)).metrics
-            scores.append(np.inf if m["status"] != "completed" else
-                          m["max_abs_lateral_error"] / b["max_abs_lateral_error"]
-                          + m["steering_oscillation"] / b["steering_oscillation"])
-        out.append((float(np.mean(scores)), p, i, d))
-    return out
+                kd: tuple[float, ...], workers: int = 1) -> list[tuple[float, float, float, float]]:
+    """(score, kp, ki, kd) for every grid point; 2.0 means no change against the uncompensated run."""
+    grid = list(itertools.product(kp, ki, kd))
+    baseline = _case_metrics([cfg], None, workers)[0]
+    runs = _case_metrics([cfg.replace("compensator", kp=p, ki=i, kd=d) for p, i, d in grid], model_dir, workers)
+    return [(relative_score(m, baseline), p, i, d) for m, (p, i, d) in zip(runs, grid)]
 
 
 def choose_gains(model_dir: str | Path, cfg: SimConfig, kp: tuple[float, ...], ki: tuple[float, ...],
-                 kd: tuple[float, ...]) -> dict[str, float]:
+                 kd: tuple[float, ...], workers: int = 1) -> dict[str, float]:
     """The grid point with the lowest score, as {kp, ki, kd, score}."""
-    score, p, i, d = min(gain_scores(model_dir, cfg, kp, ki, kd))
+    score, p, i, d = min(gain_scores(model_dir, cfg, kp, ki, kd, workers))
     return {"kp": p, "ki": i, "kd": d, "score": score}

@@ -156,3 +156,16 @@ class SteeringActuator:
     def effective_delay_s(self) -> float:
         """Low-frequency delay: dead time plus lag time constant (s); 0 when ideal."""
         return 0.0 if self._ideal else self._dead_time_s + float(self.params.lag_tau_s)
+
+
+def oscillation_floor_rad_s(params: ActuatorParams, control_period_s: float) -> float:
+    """RMS steering-wheel rate (rad/s) that the disturbance and measurement noise alone give at the
+    sensor, sampled every `control_period_s`: the part of the paper's oscillation figure that no
+    controller can change. For the discrete OU disturbance d (std s_d, keep a = exp(-T / tau)) and
+    white noise (std s_n): Var(d_k - d_k-1) = 2 s_d^2 (1 - a), Var(n_k - n_k-1) = 2 s_n^2. 0 when ideal.
+    """
+    if params.ideal:
+        return 0.0
+    keep = math.exp(-control_period_s / params.disturbance_corr_time_s)
+    var = 2.0 * params.disturbance_std_rad ** 2 * (1.0 - keep) + 2.0 * params.measurement_noise_std_rad ** 2
+    return math.sqrt(var) / control_period_s

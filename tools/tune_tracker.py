@@ -1,0 +1,44 @@
+"""Runs the tracker rule of `simcar/experiments/tuning.py`: on the ideal actuator (the baseline
+tracker, then frozen by hand in config.py's ControlParams) and on the delayed actuator at each
+dead time the sweep studies (the tracker retuned for the delay). Writes
+simcar/data/tuning/trackers.json, which `simcar compare` and `simcar sweep` read.
+Run: `.venv/bin/python tools/tune_tracker.py [--workers 2] [--config F.toml]`.
+"""
+import argparse
+import json
+import time
+
+from simcar.config import load_config
+from simcar.experiments.tuning import (TRACKER_GRID, TRACKERS_FILE, TUNING_SEEDS,
+                                       TUNING_SPEED_SCALES, choose_tracker, plant_key, tuning_cases)
+from simcar.logs import atomic_write_text
+from simcar.resources import data_dir
+
+DEAD_TIMES_S = (0.1, 0.2, 0.3)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--config", default=None)
+    args = parser.parse_args()
+    cfg = load_config(args.config)
+    t0 = time.perf_counter()
+    ideal = choose_tracker(cfg.replace("actuator", ideal=True), args.workers)
+    print(f"ideal actuator: {ideal}", flush=True)
+    retuned = {}
+    for dead in DEAD_TIMES_S:
+        retuned[f"{dead:g}"] = choose_tracker(cfg.replace("actuator", dead_time_s=dead), args.workers)
+        print(f"dead time {dead:g} s: {retuned[f'{dead:g}']}", flush=True)
+    table = {"rule": "simcar.experiments.tuning (tracker rule)", "grid": TRACKER_GRID,
+             "speed_scales": TUNING_SPEED_SCALES, "seeds": TUNING_SEEDS,
+             "cases": [list(c) for c in tuning_cases()], "plant": plant_key(cfg), "ideal": ideal,
+             "retuned": retuned, "wall_s": round(time.perf_counter() - t0, 1)}
+    path = data_dir() / TRACKERS_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps(table, indent=1) + "\n")
+    print(f"wrote {path} ({table['wall_s']} s)")
+
+
+if __name__ == "__main__":
+    main()
