@@ -16,10 +16,10 @@ $(STAMP): pyproject.toml constraints.txt
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/simcar demo
+	$(BIN)/simcar demo --force
 
 demo-fast: $(STAMP)
-	$(BIN)/simcar demo --fast
+	$(BIN)/simcar demo --fast --force
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

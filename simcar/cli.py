@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 from simcar import __version__
@@ -18,11 +19,72 @@ EPILOG = "Paper: Wang, Shi, Zou, Xin, Chan, 'A Data Driven Method of Feedforward
          "for Autonomous Vehicle Control'. Each sub-command has its own --help."
 
 
+EXIT_CODES = ("exit codes: 0 done; 1 a run did not complete (off road, rolled over, stalled, timeout); "
+              "2 bad input (one line on stderr); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM): "
+              "finished outputs are kept, the unfinished one is discarded")
+
+EXAMPLES = {
+    "collect": "simcar collect --out data/collect --workers 2 --dead-time 0.25",
+    "drive": "simcar drive --track dlc --compensate --dead-time 0.3 --speed 40 --json",
+    "analyze": "simcar analyze data/collect --out runs/analyze",
+    "train": "simcar train data/collect --out models/tdnn_0.3 --force",
+    "evaluate": "simcar evaluate simcar/data/models/tdnn data/collect",
+    "compare": "simcar compare --track dlc --speed 30 --dead-time 0.2 --out runs/compare --force",
+    "sweep": "simcar sweep --dead-times 0.1 0.2 0.3 --speeds 30 --seeds 1 --tracks dlc",
+    "render": "simcar render runs/compare/baseline.parquet runs/compare/learned.parquet --out cmp.mp4 "
+              "--labels baseline,learned --size 960x540",
+    "demo": "simcar demo --fast --out runs/demo",
+    "config": "simcar config --show --config my.toml > effective.toml",
+}
+"""One example per sub-command, shown at the end of its --help."""
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Help that shows each option's default (when it has a real one and the help does not say it)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if action.default in (None, False, argparse.SUPPRESS) or "default" in text or not action.option_strings:
+            return text
+        default = " ".join(map(str, action.default)) if isinstance(action.default, list) else action.default
+        return f"{text} (default {default})".lstrip()
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, except that a usage error is one line on stderr (exit 2) like every simcar error."""
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message}; see `{self.prog} --help`\n")
+
+
+def _add_out_force(p: argparse.ArgumentParser, default: str | None, metavar: str, what: str) -> None:
+    """The output convention of every command: --out (default shown) and --force to replace it."""
+    p.add_argument("--out", default=default, metavar=metavar, help=what)
+    p.add_argument("--force", action="store_true", help="replace outputs that already exist (refused otherwise)")
+
+
+def _add_actuator_args(p: argparse.ArgumentParser) -> None:
+    """--dead-time, --lag, --rate-limit: override [actuator] of the config (see run_options.ACTUATOR_FLAGS)."""
+    p.add_argument("--dead-time", type=float, metavar="S",
+                   help="actuator dead time in seconds, 0 to 1 (default: [actuator] dead_time_s, 0.2)")
+    p.add_argument("--lag", type=float, metavar="S",
+                   help="actuator first-order lag time constant in seconds, 0 to 1 (default: [actuator] lag_tau_s, 0)")
+    p.add_argument("--rate-limit", type=float, metavar="RAD_S",
+                   help="steering-wheel rate limit in rad/s, above 0 up to 100 "
+                        "(default: [actuator] rate_limit_rad_s, 7)")
+
+
+def _add_strict(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--strict", action="store_true",
+                   help="refuse a model trained on another actuator or tracker (default: warn in one line)")
+
+
+def _finish(sub: argparse._SubParsersAction) -> None:
+    """Every sub-command's --help: defaults shown, an example and the exit codes at the end."""
+    for name, p in sub.choices.items():
+        p.formatter_class = _Formatter
+        example = f"example:\n  {EXAMPLES[name]}\n\n" if name in EXAMPLES else ""
+        p.epilog = f"{example}{EXIT_CODES}"
 
 
 def _common_run_args(p: argparse.ArgumentParser) -> None:
@@ -31,9 +93,18 @@ def _common_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of every random stream (default 0)")
 
 
+_TERMINATED = []
+
+
+def _on_sigterm(signum, frame) -> None:
+    """SIGTERM unwinds like Ctrl-C (temporary outputs are discarded); main() then exits 143."""
+    _TERMINATED.append(signum)
+    raise KeyboardInterrupt
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
-        prog="simcar", epilog=EPILOG,
+        prog="simcar", epilog=f"{EPILOG}\n\n{EXIT_CODES}", formatter_class=_Formatter,
         description="Delayed steering, path tracking and a learned feedforward compensator on a simulated "
                     "Lincoln MKZ (PyBullet).")
     parser.add_argument("--version", action="version", version=f"simcar {__version__}")
@@ -46,11 +117,11 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="track names or files (default: rfs_straight rfs_uturn rfs_slope)")
     p.add_argument("--runs", type=int, default=None, metavar="N",
                    help="runs per track, each at another speed and seed (default 4)")
-    p.add_argument("--out", default="data/collect", metavar="DIR", help="output folder (default data/collect)")
+    _add_out_force(p, "data/collect", "DIR", "output folder")
     p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes (default 1)")
     p.add_argument("--no-delay", action="store_true", help="collect with the ideal actuator")
     p.add_argument("--resume", action="store_true", help="keep complete runs already in DIR and do the rest")
-    p.add_argument("--force", action="store_true", help="replace a DIR that already holds a collection")
+    _add_actuator_args(p)
     _common_run_args(p)
 
     p = sub.add_parser("drive", help="one run on one track; prints tracking metrics",
@@ -66,10 +137,12 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", metavar="DIR", help="model directory for --compensate (default: the committed one)")
     p.add_argument("--paper", action="store_true",
                    help="paper-faithful compensator: the paper's features (swa, torque, vx) and model")
-    p.add_argument("--out", metavar="FILE.parquet", help="write the run's log here")
-    p.add_argument("--force", action="store_true", help="overwrite --out / --video if they exist")
+    _add_out_force(p, None, "FILE.parquet", "write the run's log here (default: no log)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--video", metavar="FILE.mp4", help="render the run to an MP4 after driving")
+    p.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT of the --video, even numbers")
+    _add_actuator_args(p)
+    _add_strict(p)
     _common_run_args(p)
 
     p = sub.add_parser("analyze", help="the paper's Table I (PCA), Fig 6 (RMSE) and Fig 7 (delay)",
@@ -113,10 +186,11 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--track", default="dlc", help="track (default dlc)")
     p.add_argument("--speed", type=float, metavar="KMH", help="constant target speed instead of the track's")
     p.add_argument("--model", metavar="DIR", help="model directory (default: the committed one)")
-    p.add_argument("--out", default="runs/compare", metavar="DIR", help="output folder (default runs/compare)")
+    _add_out_force(p, "runs/compare", "DIR", "output folder")
     p.add_argument("--video", metavar="FILE.mp4", help="render baseline vs learned side by side")
-    p.add_argument("--force", action="store_true", help="overwrite --video if it exists")
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")
+    _add_actuator_args(p)
+    _add_strict(p)
     _common_run_args(p)
 
     p = sub.add_parser("sweep", help="compare over dead time x speed x seed x track, retraining per dead time",
@@ -127,22 +201,28 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="runs/sweep", metavar="DIR", help="output folder (default runs/sweep)")
     p.add_argument("--dead-times", nargs="+", type=float, metavar="S",
                    default=[0.10, 0.15, 0.20, 0.25, 0.30], help="dead times in seconds")
-    p.add_argument("--speeds", nargs="+", type=float, metavar="KMH", default=[20.0, 30.0, 40.0])
+    p.add_argument("--speeds", nargs="+", type=float, metavar="KMH", default=[20.0, 30.0, 40.0],
+                   help="target speeds in km/h")
     p.add_argument("--seeds", type=int, default=3, metavar="N", help="noise seeds per cell (default 3)")
-    p.add_argument("--tracks", nargs="+", default=["dlc", "rfs_uturn"], metavar="TRACK")
+    p.add_argument("--tracks", nargs="+", default=["dlc", "rfs_uturn"], metavar="TRACK",
+                   help="tracks of the comparisons")
     p.add_argument("--config", metavar="FILE.toml", help="TOML overrides")
 
     p = sub.add_parser("render", help="render logs to a browser-playable MP4 (headless EGL)",
                        description="Rebuild the scene from each log's metadata and replay the logged poses; "
                                    "H.264 MP4 through imageio-ffmpeg.")
-    p.add_argument("logs", nargs="+", metavar="LOG")
-    p.add_argument("-o", "--output", required=True, metavar="FILE.mp4")
-    p.add_argument("--layout", default="side-by-side", help="side-by-side | overlay")
-    p.add_argument("--camera", default="chase", help="chase | top | orbit")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="logs written by drive, compare or collect")
+    p.add_argument("-o", "--out", "--output", dest="out", required=True, metavar="FILE.mp4",
+                   help="the video to write")
+    p.add_argument("--force", action="store_true", help="replace outputs that already exist (refused otherwise)")
+    p.add_argument("--layout", default="side-by-side", choices=("side-by-side", "overlay"),
+                   help="one panel per log, or all cars in one scene")
+    p.add_argument("--camera", default="chase", choices=("chase", "top", "orbit"), help="camera rig")
     p.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT of each panel, even numbers")
-    p.add_argument("--fps", type=int, default=20)
-    p.add_argument("--labels", help="comma-separated labels, one per log")
-    p.add_argument("--force", action="store_true", help="overwrite the output if it exists")
+    p.add_argument("--fps", type=int, default=20, help="frames per second, 1 to 120")
+    p.add_argument("--labels", help="comma-separated labels, one per log (default: each log's label)")
+    p.add_argument("--track", metavar="FILE", help="the track file the logs were driven on (default: the "
+                   "track stored in each log)")
     p.add_argument("--renderer", default="auto", choices=("auto", "egl", "tiny"),
                    help="auto: EGL (llvmpipe or GPU), else the TinyRenderer with a warning (default auto)")
 
@@ -150,8 +230,16 @@ def _build_parser() -> argparse.ArgumentParser:
                        description="Run every stage on built-in defaults into runs/demo/ and write report.md "
                                    "and report.html.")
     p.add_argument("--fast", action="store_true", help="a reduced version in under a minute")
-    p.add_argument("--out", default="runs/demo", metavar="DIR")
+    _add_out_force(p, "runs/demo", "DIR", "output folder (replaced as a whole with --force)")
     p.add_argument("--no-video", action="store_true", help="skip rendering")
+
+    p = sub.add_parser("config", help="print the effective config as TOML",
+                       description="Print every parameter of a run (the defaults of simcar/config.py, overridden "
+                                   "by --config) as a TOML file that --config accepts.")
+    p.add_argument("--show", action="store_true", help="print the effective config as TOML")
+    p.add_argument("--config", metavar="FILE.toml", help="TOML file overriding default parameters")
+    _finish(sub)
+    parser.commands = sub.choices
     return parser
 
 
@@ -166,6 +254,7 @@ HANDLERS = {
     "sweep": ("simcar.experiments.sweep", "main"),
     "render": ("simcar.render.replay", "main"),
     "demo": ("simcar.experiments.demo", "main"),
+    "config": ("simcar.experiments.run_options", "main_config"),
 }
 PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "render", "demo")
 
@@ -184,20 +273,25 @@ def _import_pybullet_quietly() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _build_parser().parse_args(argv)
+    parser = _build_parser()
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:   # name the sub-command's own --help, not simcar's
+        parser.commands[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     module_name, func_name = HANDLERS[args.command]
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         if args.command in PYBULLET_COMMANDS:
             _import_pybullet_quietly()
         handler = getattr(importlib.import_module(module_name), func_name)
-        return int(handler(args) or 0)
+        status = int(handler(args) or 0)
+        return 143 if _TERMINATED and status == 130 else status
     except SimcarError as exc:
         print(f"simcar {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"simcar {args.command}: interrupted; outputs finished before it are kept, the unfinished one "
-              "was discarded (no partial file)", file=sys.stderr)
-        return 130
+        print(f"simcar {args.command}: {'terminated' if _TERMINATED else 'interrupted'}; outputs finished "
+              "before it are kept, the unfinished one was discarded (no partial file)", file=sys.stderr)
+        return 143 if _TERMINATED else 130
 
 
 if __name__ == "__main__":

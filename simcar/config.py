@@ -229,6 +229,23 @@ def load_config(path: str | Path | None) -> SimConfig:
     return from_dict(data)
 
 
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)   # shortest text that reads back as the same float
+    return str(value)
+
+
+def to_toml(cfg: SimConfig) -> str:
+    """The whole config as TOML (one table per section, every key); `load_config` reads it back equal."""
+    lines = []
+    for section, cls in _CLASSES.items():
+        lines += [f"[{section}]", *(f"{f.name} = {_toml_value(getattr(getattr(cfg, section), f.name))}"
+                                    for f in dataclasses.fields(cls)), ""]
+    return "\n".join(lines)
+
+
 def validate(cfg: SimConfig) -> None:
     """Raise SimcarError for impossible parameter values."""
     def positive(section: str, key: str, allow_zero: bool = False) -> None:

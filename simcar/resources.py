@@ -43,3 +43,12 @@ def default_model_dir() -> Path:
 def paper_model_dir() -> Path:
     """The committed paper-faithful model (steering-wheel angle, torque, vx)."""
     return models_dir() / PAPER_MODEL_NAME
+
+
+def display_path(path: str | Path) -> str:
+    """`path` as a user should read it: package data as `simcar/data/...`, anything else as given."""
+    p = Path(path)
+    try:
+        return str(Path("simcar") / p.resolve().relative_to(data_dir().resolve().parent))
+    except ValueError:
+        return str(path)

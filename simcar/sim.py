@@ -84,7 +84,7 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
         metrics["compensator_faults"] = int(compensator.faults)
     meta = {
         "simcar_version": __version__, "track": track.name, "track_source": track.source,
-        "track_fingerprint": track.fingerprint, "seed": cfg.run.seed, "config": cfg.to_dict(),
+        "track_fingerprint": track.fingerprint, "track_file_text": track.source_text, "seed": cfg.run.seed, "config": cfg.to_dict(),
         "control_period_s": period, "status": status, "label": label,
         "speed_override_m_s": speed_override_m_s, "speed_scale": speed_scale,
         "compensator": compensator.name if compensator is not None else None,

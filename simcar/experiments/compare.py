@@ -7,7 +7,6 @@ compare.json and the paper's Fig 11 (path) and Fig 12 (steering-wheel angle).
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 from pathlib import Path
@@ -17,10 +16,12 @@ import numpy as np
 
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
+from simcar.jsonfmt import dumps
 from simcar.logs import atomic_write_text, write_log
 from simcar.metrics import change_percent, gap_closure
 from simcar.figures import new_figure, save_figure
-from simcar.experiments.run_options import config_from_args, speed_from_kmh
+from simcar.experiments.run_options import (actuator_overrides, config_from_args, scenario, scenario_line,
+                                            speed_from_kmh)
 from simcar.plant.tracks import Track, load_track
 
 RUNS = ("no_delay", "baseline", "learned", "known_delay")
@@ -31,13 +32,13 @@ PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
 
 
 def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
-                   speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS) -> dict[str, Any]:
+                   speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS, strict: bool = False) -> dict[str, Any]:
     """The runs of one comparison; returns {name: RunResult}."""
     from simcar.experiments.drive import build_learned
     from simcar.control.compensators import KnownDelayCompensator
     from simcar.sim import simulate
 
-    learned = build_learned(model_dir, cfg) if "learned" in runs else None   # fail before driving
+    learned = build_learned(model_dir, cfg, strict) if "learned" in runs else None   # fail before driving
     results = {}
     for name in runs:
         run_cfg = cfg.replace("actuator", ideal=True) if name == "no_delay" else cfg
@@ -67,6 +68,26 @@ def summarise(results: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def comparable(summary: dict[str, Any], name: str, reference: str = "baseline") -> bool:
+    """A change against `reference` means something only when both runs drove the whole track."""
+    return all(summary.get(n, {}).get("status") == "completed" for n in (name, reference))
+
+
+def compare_document(summary: dict[str, Any], scene: dict[str, Any]) -> dict[str, Any]:
+    """compare.json: the scenario, then each run; changes and gap closure in percent, null where a run
+    involved did not complete."""
+    doc: dict[str, Any] = {"scenario": scene}
+    for name, m in summary.items():
+        m = dict(m)
+        if "change_percent" in m and not comparable(summary, name):
+            m["change_percent"] = {k: None for k in m["change_percent"]}
+        if "gap_closure" in m:
+            ok = comparable(summary, name) and comparable(summary, "no_delay")
+            m["gap_closure_percent"] = {k: (100 * v if ok else None) for k, v in m.pop("gap_closure").items()}
+        doc[name] = m
+    return doc
+
+
 def _pct(x: float | None) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:+.1f} %"
 
@@ -80,12 +101,16 @@ def markdown_table(summary: dict[str, Any], title: str) -> str:
         if name not in summary:
             continue
         m = summary[name]
-        ch = m.get("change_percent", {})
-        gc = m.get("gap_closure", {}).get("max_abs_lateral_error")
+        ch = m.get("change_percent", {}) if comparable(summary, name) else {}
+        gc = m.get("gap_closure", {}).get("max_abs_lateral_error") \
+            if comparable(summary, name) and comparable(summary, "no_delay") else None
         lines.append(f"| {LABELS[name]} | {m['max_abs_lateral_error']:.3f} | {m['rms_lateral_error']:.3f} | "
                      f"{m['steering_oscillation']:.3f} | {_pct(ch.get('max_abs_lateral_error'))} | "
                      f"{_pct(ch.get('steering_oscillation'))} | "
                      f"{'n/a' if gc is None or not math.isfinite(gc) else f'{100 * gc:.0f} %'} | {m['status']} |")
+    if any(m.get("status") != "completed" for m in summary.values()):
+        lines += ["", "n/a: a change needs the run and the baseline (gap closure: and the no-delay run) to "
+                      "complete the track."]
     lines += ["", f"Paper (section V): max path-tracking error {PAPER['max_abs_lateral_error']} %, "
               f"steering oscillation {PAPER['steering_oscillation']} %.", ""]
     return "\n".join(lines)
@@ -122,7 +147,8 @@ def comparison_title(track: Track, speed_kmh: float | None, cfg: SimConfig) -> s
     return f"{track.name}, {speed}, dead time {cfg.actuator.dead_time_s:g} s, seed {cfg.run.seed}"
 
 
-def write_comparison(results: dict[str, Any], track: Track, out_dir: Path, title: str) -> dict[str, Any]:
+def write_comparison(results: dict[str, Any], track: Track, out_dir: Path, title: str,
+                     scene: dict[str, Any] | None = None) -> dict[str, Any]:
     """Write every run's log, compare.json and compare.md (the RUNS rows) and Figs 11-12; returns the summary."""
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -131,7 +157,7 @@ def write_comparison(results: dict[str, Any], track: Track, out_dir: Path, title
     for name, r in results.items():
         write_log(out_dir / f"{name}.parquet", r.columns, r.meta)
     summary = summarise(results)
-    atomic_write_text(out_dir / "compare.json", json.dumps(json_clean(summary), indent=1))
+    atomic_write_text(out_dir / "compare.json", dumps(compare_document(summary, scene or {"title": title}), indent=1))
     atomic_write_text(out_dir / "compare.md", markdown_table(summary, title))
     plot_comparison({name: results[name] for name in RUNS if name in results}, track, out_dir)
     return summary
@@ -140,28 +166,38 @@ def write_comparison(results: dict[str, Any], track: Track, out_dir: Path, title
 def main_compare(args) -> int:
     from simcar.experiments.drive import DEFAULT_MODEL, check_output
 
-    cfg = config_from_args(args.config, args.seed)
+    cfg = config_from_args(args.config, args.seed, actuator=actuator_overrides(args))
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)
     video = check_output(args.video, args.force, ".mp4")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SimcarError(f"--out {out} is a file; give a folder")
-    results = run_comparison(track, cfg, args.model or DEFAULT_MODEL, speed)
+    if (out / "compare.json").exists() and not args.force:
+        raise SimcarError(f"--out {out} already holds a comparison; pass --force to replace it or choose another --out")
+    model = Path(args.model or DEFAULT_MODEL)
+    scene = scenario(track, cfg, args.speed, model.resolve())
+    if not args.json:
+        print(f"simcar compare: {scenario_line(scene)}", file=sys.stderr)
+    results = run_comparison(track, cfg, model, speed, strict=args.strict)
     title = comparison_title(track, args.speed, cfg)
-    summary = write_comparison(results, track, out, title)
+    summary = write_comparison(results, track, out, title, scene)
     if video is not None:
         from simcar.render.replay import render_logs
         render_logs([out / "baseline.parquet", out / "learned.parquet"], video,
                     labels=[LABELS["baseline"], LABELS["learned"]], ghost_paths=[out / "no_delay.parquet"],
                     force=args.force)
     if args.json:
-        print(json.dumps(json_clean(summary)))
+        print(dumps(compare_document(summary, scene)))
     else:
         print(markdown_table(summary, title))
         print(f"wrote {out}/{{no_delay,baseline,learned,known_delay}}.parquet, compare.md, compare.json, "
               "fig11_path.png, fig12_steering.png", file=sys.stderr)
-    return 0
+    failed = [name for name, m in summary.items() if m["status"] != "completed"]
+    if failed:
+        print(f"simcar compare: {len(failed)} of {len(summary)} runs did not complete "
+              f"({', '.join(n + ': ' + summary[n]['status'] for n in failed)})", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def json_clean(obj: Any) -> Any:

@@ -52,13 +52,16 @@ def _train(logs, features, ensemble, epochs, out: Path):
     return art
 
 
-def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: int = 0) -> dict[str, Any]:
+def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: int = 0,
+             force: bool = True) -> dict[str, Any]:
     from simcar.learn.analysis import analyze, headline, summary_markdown
     from simcar.learn.nn.evaluate import table2, table2_markdown
 
     final = Path(out_dir)
     if final.exists() and not final.is_dir():
         raise SimcarError(f"--out {final} is a file; give a folder")
+    if final.exists() and any(final.iterdir()) and not force:
+        raise SimcarError(f"--out {final} exists; pass --force to replace it or choose another --out")
     work = final.parent / f".{final.name}.incomplete"
     if work.exists():
         shutil.rmtree(work)
@@ -142,7 +145,7 @@ def _demote(md: str) -> str:
 
 def main(args) -> int:
     try:
-        result = run_demo(args.out, fast=args.fast, video=not args.no_video)
+        result = run_demo(args.out, fast=args.fast, video=not args.no_video, force=args.force)
     except KeyboardInterrupt:
         print(f"simcar demo: interrupted; the previous {args.out} (if any) is untouched", file=sys.stderr)
         return 130

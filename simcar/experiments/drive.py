@@ -1,8 +1,6 @@
 """`simcar drive`: one run on one track, with or without delay or compensation."""
 from __future__ import annotations
 
-import json
-import math
 import os
 import sys
 import tempfile
@@ -11,10 +9,12 @@ from typing import Any
 
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
+from simcar.jsonfmt import dumps
 from simcar.logs import write_log
-from simcar.experiments.run_options import config_from_args, speed_from_kmh
+from simcar.experiments.run_options import (actuator_overrides, config_from_args, scenario, scenario_line,
+                                            speed_from_kmh)
 from simcar.plant.tracks import load_track
-from simcar.resources import default_model_dir, paper_model_dir
+from simcar.resources import default_model_dir, display_path, paper_model_dir
 
 DEFAULT_MODEL = default_model_dir()
 PAPER_MODEL = paper_model_dir()
@@ -41,8 +41,33 @@ def check_output(path: str | None, force: bool, suffix: str) -> Path | None:
     return out
 
 
-def load_compensator_predictor(model_dir: str | Path, cfg: SimConfig):
-    """Load a model for the loop and check it fits the run (SimcarError otherwise)."""
+_WARNED: set[str] = set()
+
+
+def check_trained_on(predictor, path: Path, cfg: SimConfig, strict: bool = False) -> None:
+    """Warn in one line on stderr (SimcarError with `strict`) when the run's actuator or tracker
+    differs from the one the model was trained on, or when the model does not record it."""
+    from simcar.learn.nn.artifact import training_mismatch
+
+    art, path = predictor.artifact, display_path(path)
+    if not art.trained_on:
+        problem = f"model {path} does not record the actuator it was trained on"
+    else:
+        diffs = training_mismatch(art, cfg.to_dict())
+        if not diffs:
+            return
+        problem = f"model {path} was trained with {'; '.join(diffs)}"
+    if strict:
+        raise SimcarError(f"{problem}; retrain it for this actuator or drop --strict")
+    if problem not in _WARNED:
+        _WARNED.add(problem)
+        print(f"warning: {problem}; pass --strict to refuse", file=sys.stderr)
+
+
+def load_compensator_predictor(model_dir: str | Path, cfg: SimConfig, strict: bool = False, check: bool = True):
+    """Load a model for the loop and check it fits the run (SimcarError otherwise).
+
+    With `check` a model trained on another actuator or tracker warns (refused with `strict`)."""
     from simcar.learn.nn.infer import load_predictor
     from simcar.sim import COLUMNS
 
@@ -60,12 +85,14 @@ def load_compensator_predictor(model_dir: str | Path, cfg: SimConfig):
     if not 1 <= predictor.horizon_ticks <= MAX_HORIZON_S / period:
         raise SimcarError(f"model {path} predicts {predictor.horizon_ticks} ticks ahead; the compensator needs "
                           f"1 to {int(MAX_HORIZON_S / period)} ticks")
+    if check:
+        check_trained_on(predictor, path, cfg, strict)
     return predictor
 
 
-def build_learned(model_dir: str | Path, cfg: SimConfig):
+def build_learned(model_dir: str | Path, cfg: SimConfig, strict: bool = False, check: bool = True):
     from simcar.control.compensators import LearnedCompensator
-    return LearnedCompensator(load_compensator_predictor(model_dir, cfg), cfg)
+    return LearnedCompensator(load_compensator_predictor(model_dir, cfg, strict, check), cfg)
 
 
 def format_metrics(m: dict[str, Any]) -> str:
@@ -75,20 +102,27 @@ def format_metrics(m: dict[str, Any]) -> str:
 
 
 def main(args) -> int:
-    cfg = config_from_args(args.config, args.seed, args.no_delay)
+    if args.model and not args.compensate:
+        raise SimcarError("--model names the compensator's model; add --compensate (or drop --model)")
+    if args.model and args.paper:
+        raise SimcarError("--paper picks the paper-faithful model itself; give either --paper or --model")
+    cfg = config_from_args(args.config, args.seed, args.no_delay, actuator_overrides(args))
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)
     out = check_output(args.out, args.force, ".parquet")
     video = check_output(args.video, args.force, ".mp4")
-    compensator = None
+    compensator, model = None, None
     if args.compensate or args.paper:
-        if args.model and args.paper:
-            raise SimcarError("--paper picks the paper-faithful model itself; give either --paper or --model")
-        model = args.model or (PAPER_MODEL if args.paper else DEFAULT_MODEL)
-        compensator = build_learned(model, cfg)
+        model = Path(args.model) if args.model else (PAPER_MODEL if args.paper else DEFAULT_MODEL)
+        compensator = build_learned(model, cfg, strict=args.strict)
     from simcar.sim import simulate
 
-    label = ("no-delay" if args.no_delay else "delayed") + (" + compensator" if compensator else "")
+    kind = "paper-faithful compensator" if args.paper else "learned compensator" if args.model is None \
+        else f"learned compensator {model.name}"
+    label = ("no-delay" if args.no_delay else "delayed") + (f" + {kind}" if compensator else "")
+    sc = scenario(track, cfg, args.speed, model.resolve() if model else None)
+    if not args.json:
+        print(f"scenario: {scenario_line(sc)}", flush=True)
     result = simulate(track, cfg, speed_override_m_s=speed, compensator=compensator, label=label)
     if compensator is not None:
         result.metrics["compensator_faults"] = compensator.faults
@@ -99,10 +133,10 @@ def main(args) -> int:
         from simcar.render.replay import render_logs
         with tempfile.TemporaryDirectory() as tmp:
             replay = out or write_log(Path(tmp) / "run.parquet", result.columns, result.meta)
-            render_logs([replay], video, labels=[label], force=args.force)
+            render_logs([replay], video, labels=[label], force=args.force, size=args.size)
     m = result.metrics
     if args.json:
-        print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}))
+        print(dumps({**m, "label": label, "scenario": sc}))
     else:
         print(f"{track.name} ({label}): {format_metrics(m)}")
         if out is not None:

@@ -1,16 +1,46 @@
-"""Turning command-line choices into a config: seed, --no-delay, --config, --speed."""
+"""Turning command-line choices into a config: seed, --no-delay, --dead-time/--lag/--rate-limit,
+--config, --speed; and the one-line scenario a run states when it starts."""
 from __future__ import annotations
 
 import math
 
-from simcar.config import SimConfig, load_config
+from simcar.config import SimConfig, load_config, to_toml
 from simcar.errors import SimcarError
 
+ACTUATOR_FLAGS = {
+    # flag: (args attribute, [actuator] key, lowest, highest, lowest allowed)
+    "--dead-time": ("dead_time", "dead_time_s", 0.0, 1.0, True),
+    "--lag": ("lag", "lag_tau_s", 0.0, 1.0, True),
+    "--rate-limit": ("rate_limit", "rate_limit_rad_s", 0.0, 100.0, False),
+}
+"""The actuator flags of drive, compare and collect: each overrides one [actuator] key (s, s, rad/s)."""
 
-def config_from_args(config_path: str | None, seed: int, no_delay: bool = False) -> SimConfig:
+
+def actuator_overrides(args) -> dict[str, float]:
+    """{[actuator] key: value} of the actuator flags given on the command line, range-checked."""
+    out = {}
+    for flag, (attr, key, lo, hi, lo_ok) in ACTUATOR_FLAGS.items():
+        value = getattr(args, attr, None)
+        if value is None:
+            continue
+        if not math.isfinite(value) or value > hi or value < lo or (value == lo and not lo_ok):
+            low = f"{lo:g} <= x" if lo_ok else f"{lo:g} < x"
+            raise SimcarError(f"{flag} {value:g} is out of range; give {low} <= {hi:g} ({key})")
+        out[key] = float(value)
+    return out
+
+
+def config_from_args(config_path: str | None, seed: int, no_delay: bool = False,
+                     actuator: dict[str, float] | None = None) -> SimConfig:
     """The effective config of a run: defaults, then the TOML file, then the flags."""
     cfg = load_config(config_path)
     cfg = cfg.replace("run", seed=int(seed))
+    if actuator:
+        if no_delay:
+            flags = ", ".join(f for f, spec in ACTUATOR_FLAGS.items() if spec[1] in actuator)
+            raise SimcarError(f"--no-delay is the ideal actuator (no dead time, lag or rate limit); drop {flags} "
+                              "or --no-delay")
+        cfg = cfg.replace("actuator", **actuator)
     if no_delay:
         cfg = cfg.replace("actuator", ideal=True)
     return cfg
@@ -23,3 +53,36 @@ def speed_from_kmh(speed_kmh: float | None) -> float | None:
     if not math.isfinite(speed_kmh) or speed_kmh <= 0 or speed_kmh > 150:
         raise SimcarError(f"--speed {speed_kmh} km/h is impossible; give a target between 1 and 150 km/h")
     return speed_kmh / 3.6
+
+
+def scenario(track, cfg: SimConfig, speed_kmh: float | None, model: str | None = None) -> dict:
+    """What a run is: track, target speed, actuator, seed and model (SI units, speed in km/h)."""
+    a = cfg.actuator
+    return {"track": track.name, "track_source": track.source,
+            "speed_kmh": speed_kmh if speed_kmh is not None else "track profile",
+            "track_max_speed_kmh": float(track.speed_m_s.max()) * 3.6,
+            "dead_time_s": 0.0 if a.ideal else a.dead_time_s, "lag_tau_s": 0.0 if a.ideal else a.lag_tau_s,
+            "rate_limit_rad_s": None if a.ideal else a.rate_limit_rad_s, "ideal_actuator": a.ideal,
+            "seed": cfg.run.seed, "model": None if model is None else str(model)}
+
+
+def scenario_line(sc: dict) -> str:
+    """One line stating a scenario and its units (what a run prints when it starts)."""
+    speed = (f"{sc['speed_kmh']:g} km/h" if not isinstance(sc["speed_kmh"], str)
+             else f"the track's profile (up to {sc['track_max_speed_kmh']:.0f} km/h)")
+    csv_note = " (CSV speed column read in m/s)" if str(sc["track_source"]).lower().endswith(".csv") else ""
+    actuator = ("ideal actuator" if sc["ideal_actuator"] else
+                f"dead time {sc['dead_time_s']:g} s, lag {sc['lag_tau_s']:g} s, rate limit "
+                f"{sc['rate_limit_rad_s']:g} rad/s")
+    model = f", model {sc['model']}" if sc["model"] else ", no compensator"
+    return (f"track {sc['track']} ({sc['track_source']}){csv_note}, speed {speed}, {actuator}, seed {sc['seed']}"
+            f"{model}; errors in m, steering oscillation in rad/s")
+
+
+def main_config(args) -> int:
+    """`simcar config --show [--config F]`: the effective config as TOML on stdout."""
+    if not args.show:
+        raise SimcarError("nothing to do; pass --show to print the effective config")
+    source = args.config or "the defaults of simcar/config.py"
+    print(f"# simcar effective config: {source}\n{to_toml(load_config(args.config))}", end="")
+    return 0

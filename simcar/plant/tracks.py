@@ -71,7 +71,10 @@ class Track:
     road_width_m: float = 7.4
     cones_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     source: str = ""
+    """The absolute path of the file the track was read from."""
     fingerprint: str = ""
+    source_text: str = field(default="", repr=False)
+    """The file's content: logs store it so that a run renders where the file is not."""
 
     def __post_init__(self) -> None:
         d = np.diff(self.xyz[:, :2], axis=0)
@@ -347,12 +350,38 @@ def _cones(rows: list[dict], track: Track, where: str) -> np.ndarray:
     return np.array(cones, dtype=float).reshape(-1, 2)
 
 
+TOML_KEYS = {
+    "": {"track", "segment", "cones"},
+    "track": {"name", "road_width_m", "speed_kmh", "start_heading_deg", "max_lateral_accel_m_s2"},
+    "straight": {"kind", "length_m", "grade", "speed_kmh"},
+    "arc": {"kind", "radius_m", "angle_deg", "transition_m", "grade", "speed_kmh"},
+    "dlc": {"kind", "length_m", "speed_kmh"},
+    "cones": {"from_s_m", "to_s_m", "every_m", "offsets_m"},
+}
+"""The keys a track TOML file may use: top level, [track], [[segment]] of each kind, [[cones]]."""
+
+
+def _check_keys(data: dict, where: str) -> None:
+    """Refuse misspelt keys (speed_kph, grade_pct, ...) instead of silently ignoring them."""
+    tables = [("", "the file", data), ("track", "[track]", data.get("track", {}))]
+    tables += [(s.get("kind"), f"[[segment]] {i + 1} ({s.get('kind')})", s)
+               for i, s in enumerate(data.get("segment", [])) if isinstance(s, dict) and s.get("kind") in TOML_KEYS]
+    tables += [("cones", f"[[cones]] {i + 1}", c) for i, c in enumerate(data.get("cones", [])) if isinstance(c, dict)]
+    for kind, name, table in tables:
+        unknown = sorted(set(table) - TOML_KEYS[kind]) if isinstance(table, dict) else []
+        if unknown:
+            raise SimcarError(f"{where}: {name} has unknown key(s) {', '.join(unknown)}; known: "
+                              f"{', '.join(sorted(TOML_KEYS[kind]))}")
+
+
 def _load_toml(path: Path) -> Track:
     where = f"track file {path}"
     try:
-        data = tomllib.loads(path.read_text())
+        text = path.read_text()
+        data = tomllib.loads(text)
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SimcarError(f"{where} is not valid TOML ({exc}); fix the syntax") from None
+    _check_keys(data, where)
     meta = data.get("track", {})
     segments = data.get("segment", [])
     if not segments:
@@ -369,8 +398,8 @@ def _load_toml(path: Path) -> Track:
     width = float(meta.get("road_width_m", 7.4))
     if width <= 2.0:
         raise SimcarError(f"{where}: road_width_m must be more than 2 m, got {width}")
-    track = Track(str(meta.get("name", path.stem)), xyz, v, width, source=str(path),
-                  fingerprint=_fingerprint(xyz, v, width))
+    track = Track(str(meta.get("name", path.stem)), xyz, v, width, source=str(path.resolve()),
+                  fingerprint=_fingerprint(xyz, v, width), source_text=text)
     cones = _cones(data.get("cones", []), track, where)
     object.__setattr__(track, "cones_xy", cones)
     return track
@@ -395,7 +424,8 @@ def _load_csv(path: Path) -> Track:
     pts = pts.reshape(-1, 3)
     _check_points(pts, speed, where)
     xyz, v = _resample(pts, speed)
-    return Track(path.stem, xyz, v, 7.4, source=str(path), fingerprint=_fingerprint(xyz, v, 7.4))
+    return Track(path.stem, xyz, v, 7.4, source=str(path.resolve()), fingerprint=_fingerprint(xyz, v, 7.4),
+                 source_text=path.read_text())
 
 
 def builtin_names() -> list[str]:

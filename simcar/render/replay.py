@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -99,28 +100,54 @@ def _check_output(path: Path, force: bool) -> None:
     while not folder.exists():
         folder = folder.parent
     if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
-        raise SimcarError(f"cannot write to folder {folder}; choose a writable -o")
+        raise SimcarError(f"cannot write to folder {folder}; choose a writable --out")
 
 
-def _track_of(log: Log, cache: dict[str, Track]) -> Track:
-    """Rebuild the log's track from its metadata; refuse a log from another version of the track."""
+def _track_from_text(name: str, text: str) -> Track:
+    """A track rebuilt from the file content a log stores (written to a temporary file of its name)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / Path(name).name
+        path.write_text(text)
+        return load_track(path)
+
+
+def _track_of(log: Log, cache: dict[str, Track], override: Track | None = None) -> Track:
+    """The log's track: `override` (--track), else the file content the log stores, else its source file,
+    else the built-in of its name; the first whose fingerprint matches the log's."""
     meta = log.meta
     name, source, fingerprint = meta.get("track"), meta.get("track_source"), meta.get("track_fingerprint")
     if not (name or source) or not fingerprint:
         raise SimcarError(f"log {log.path} has no track name and fingerprint in its metadata; "
                           "render logs written by simcar drive, compare or collect")
-    key = source if source and Path(source).is_file() else name
-    if key not in cache:
-        cache[key] = load_track(key)
-    track = cache[key]
-    if track.fingerprint != fingerprint:
-        raise SimcarError(f"log {log.path} is from another version of track {name!r} (fingerprint {fingerprint}, "
-                          f"the track now gives {track.fingerprint}); re-run the drive to log this track")
-    return track
+    if override is not None:
+        if override.fingerprint != fingerprint:
+            raise SimcarError(f"--track {override.source} is not the track log {log.path} was driven on "
+                              f"(fingerprint {override.fingerprint}, the log has {fingerprint}); pass that track file")
+        return override
+    if fingerprint not in cache:
+        loaders = []
+        if meta.get("track_file_text"):
+            loaders.append(lambda: _track_from_text(source or f"{name}.toml", meta["track_file_text"]))
+        if source and Path(source).is_file():
+            loaders.append(lambda: load_track(source))
+        if name and not Path(str(name)).suffix:
+            loaders.append(lambda: load_track(name))
+        for load in loaders:
+            try:
+                track = load()
+            except SimcarError:
+                continue
+            if track.fingerprint == fingerprint:
+                cache[fingerprint] = track
+                break
+        else:
+            raise SimcarError(f"log {log.path} was driven on track {name!r} ({source}), which is not found here "
+                              f"or has changed since (fingerprint {fingerprint}); pass the track file with --track FILE")
+    return cache[fingerprint]
 
 
 def _load_runs(log_paths: Sequence[str | Path], labels: Sequence[str] | None,
-               ghost_paths: Sequence[str | Path]) -> tuple[Track, list[Run]]:
+               ghost_paths: Sequence[str | Path], track_override: Track | None = None) -> tuple[Track, list[Run]]:
     if not log_paths:
         raise SimcarError("no logs to render; pass at least one .parquet log")
     if labels is not None and len(labels) != len(log_paths):
@@ -131,7 +158,7 @@ def _load_runs(log_paths: Sequence[str | Path], labels: Sequence[str] | None,
     for k, path in enumerate([*log_paths, *ghost_paths]):
         log = read_log(path, required=REPLAY_COLUMNS)
         check_finite(log, POSE_COLUMNS)
-        this = _track_of(log, cache)
+        this = _track_of(log, cache, track_override)
         if track is not None and this.fingerprint != track.fingerprint:
             raise SimcarError(f"log {path} is on track {this.name!r} and {log_paths[0]} on {track.name!r}; "
                               "render logs of one track together")
@@ -198,7 +225,8 @@ def _resolve_renderer(renderer: str) -> str:
 def render_logs(log_paths: Sequence[str | Path], output_path: str | Path, layout: str = "side-by-side",
                 camera: str = "chase", size: tuple[int, int] | str = (1280, 720), fps: float = 20,
                 labels: Sequence[str] | None = None, ghost_paths: Sequence[str | Path] = (),
-                progress: bool = True, force: bool = False, renderer: str = "auto") -> dict[str, Any]:
+                progress: bool = True, force: bool = False, renderer: str = "auto",
+                track: str | Path | None = None) -> dict[str, Any]:
     """Render logs to an H.264 MP4.
 
     Returns output, frames, seconds (all of it), setup_seconds (before the
@@ -207,7 +235,8 @@ def render_logs(log_paths: Sequence[str | Path], output_path: str | Path, layout
 
     `size` is one panel's (width, height); side by side, the video is as wide
     as all panels together, plus a strip chart below. `renderer` is 'auto'
-    (EGL, else the TinyRenderer with a warning), 'egl' or 'tiny'.
+    (EGL, else the TinyRenderer with a warning), 'egl' or 'tiny'. `track` names the track file the
+    logs were driven on (default: the track each log stores).
     """
     started = time.perf_counter()
     if layout not in LAYOUTS:
@@ -227,7 +256,7 @@ def render_logs(log_paths: Sequence[str | Path], output_path: str | Path, layout
         raise SimcarError(f"unknown renderer {renderer!r}; choose one of {', '.join(RENDERER_CHOICES)}")
     output = Path(output_path)
     _check_output(output, force)
-    track, runs = _load_runs(log_paths, labels, ghost_paths)
+    track, runs = _load_runs(log_paths, labels, ghost_paths, None if track is None else load_track(track))
     main_runs = [r for r in runs if not r.ghost]
     panels = len(main_runs) if layout == "side-by-side" else 1
     frame_w, chart_h = panels * width, chart_height_px(height)
@@ -311,9 +340,9 @@ def _draw_frame(k: int, t_s: float, scene: ReplayScene, runs: list[Run], main_ru
 def main(args) -> int:
     """The `simcar render` sub-command."""
     labels = [s.strip() for s in args.labels.split(",")] if args.labels else None
-    result = render_logs(args.logs, args.output, layout=args.layout, camera=args.camera,
+    result = render_logs(args.logs, args.out, layout=args.layout, camera=args.camera,
                          size=parse_size(args.size), fps=args.fps, labels=labels, force=args.force,
-                         renderer=args.renderer)
+                         renderer=args.renderer, track=args.track)
     print(f"wrote {result['output']}: {result['frames']} frames {result['size'][0]}x{result['size'][1]} "
           f"in {result['seconds']:.1f} s ({result['fps']:.1f} frames/s, {result['renderer']})")
     return 0

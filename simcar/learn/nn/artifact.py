@@ -2,7 +2,8 @@
 
 model.json holds the architecture, features, taps, horizon, sample period,
 normalisation, seeds, a fingerprint of the training logs, metrics, the simcar
-version and the SHA-256 of the weights file. Loading validates all of it
+version, the actuator and tracker config the logs were driven with (`trained_on`)
+and the SHA-256 of the weights file. Loading validates all of it
 (format version, shapes, finite values, the weights hash) and refuses anything
 else with a one-line SimcarError. Saving writes a temporary directory and
 renames it, and never replaces an existing directory unless asked to. NumPy only.
@@ -45,6 +46,9 @@ class ModelArtifact:
     seeds: list[int]
     training: dict[str, Any] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
+    trained_on: dict[str, Any] = field(default_factory=dict)
+    """{"actuator": {...}, "control": {...}}: the config sections of the training logs ({} if unknown);
+    a key whose value differed between the logs is None."""
 
     @property
     def ensemble_size(self) -> int:
@@ -56,7 +60,7 @@ class ModelArtifact:
                 "horizon_s": self.horizon_ticks * self.sample_period_s, "sample_period_s": self.sample_period_s,
                 "ensemble": self.ensemble_size, "seed": self.seeds[0], "seeds": list(self.seeds),
                 "normalisation": self.normalisation.to_dict(), "training": self.training,
-                "metrics": self.metrics, "weights_sha256": weights_sha256}
+                "metrics": self.metrics, "trained_on": self.trained_on, "weights_sha256": weights_sha256}
 
 
 def save_artifact(art: ModelArtifact, out_dir: str | Path, force: bool = False) -> Path:
@@ -121,7 +125,7 @@ def load_artifact(path: str | Path) -> ModelArtifact:
         raise _bad(path, f"has a malformed {META_FILE} ({type(exc).__name__}: {exc})") from None
     _validate(path, spec, features, horizon, period, norm, params, seeds)
     return ModelArtifact(spec, features, horizon, period, norm, params, seeds,
-                         meta.get("training", {}), meta.get("metrics", {}))
+                         meta.get("training", {}), meta.get("metrics", {}), meta.get("trained_on") or {})
 
 
 def _validate(path: Path, spec: NetSpec, features: tuple[str, ...], horizon: int, period: float,
@@ -159,3 +163,38 @@ def check_compatible(art: ModelArtifact, sample_period_s: float | None = None,
         if missing:
             raise SimcarError(f"model needs column(s) {', '.join(missing)} that {where} lack; "
                               "use logs written by this simcar")
+
+
+TRAINED_ON_SECTIONS = ("actuator", "control")
+"""The config sections a model depends on: the plant it learned the error of and the tracker that steered."""
+
+
+def trained_on_from_configs(configs: list[dict[str, Any]]) -> dict[str, Any]:
+    """`trained_on` of a model from its training logs' configs (`SimConfig.to_dict()` each).
+
+    Empty when a log carries no config; a key whose value differs between logs is None (mixed).
+    """
+    if not configs or any(not isinstance(c, dict) or any(s not in c for s in TRAINED_ON_SECTIONS) for c in configs):
+        return {}
+    out: dict[str, Any] = {}
+    for section in TRAINED_ON_SECTIONS:
+        first = configs[0][section]
+        out[section] = {k: (v if all(c[section].get(k) == v for c in configs) else None) for k, v in first.items()}
+    return out
+
+
+def training_mismatch(art: ModelArtifact, run_config: dict[str, Any]) -> list[str]:
+    """'[section] key = trained, this run uses value' for every trained_on key the run differs in."""
+    diffs = []
+    for section in TRAINED_ON_SECTIONS:
+        for key, trained in (art.trained_on.get(section) or {}).items():
+            used = run_config.get(section, {}).get(key)
+            same = (trained == used if not isinstance(trained, float) or not isinstance(used, (int, float))
+                    else abs(trained - used) <= 1e-9 * max(1.0, abs(trained)))
+            if trained is not None and not same:
+                diffs.append(f"[{section}] {key} = {_toml_value(trained)}, this run uses {_toml_value(used)}")
+    return diffs
+
+
+def _toml_value(value: Any) -> str:
+    return str(value).lower() if isinstance(value, bool) else f"{value:g}" if isinstance(value, float) else str(value)

@@ -21,7 +21,7 @@ import numpy as np
 from simcar.errors import SimcarError
 from simcar.logs import Log
 from simcar.learn.training_logs import common_period_s, load_logs, log_fingerprint, logs_fingerprint
-from simcar.learn.nn.artifact import ModelArtifact, save_artifact
+from simcar.learn.nn.artifact import ModelArtifact, save_artifact, trained_on_from_configs
 from simcar.learn.nn.data import (ERROR_COLUMNS, SPLIT_FRACTIONS, Normalisation, Windows, horizon_ticks,
                             prefix_per_log, resolve_features, split_windows)
 from simcar.learn.nn.scoring import case_score_lines, free_run_scores, strip_arrays, test_spans, window_scores
@@ -155,7 +155,8 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
                 "n_train": len(blocks["train"]), "n_val": len(blocks["val"]), "n_test": len(blocks["test"]),
                 "optimizer": "adam", "lr": settings.lr,
                 "max_epochs": settings.max_epochs, "patience": settings.patience, **history}
-    art = ModelArtifact(spec, feats, int(horizon), period, norm, params, seeds, training, {})
+    art = ModelArtifact(spec, feats, int(horizon), period, norm, params, seeds, training, {},
+                        trained_on_from_configs([lg.meta.get("config") for lg in logs]))
     art.metrics = {"val": strip_arrays(window_scores(art, blocks["val"])),
                    "test": strip_arrays(window_scores(art, blocks["test"]))}
     if spec.arch == "narx":

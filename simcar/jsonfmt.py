@@ -1,0 +1,38 @@
+"""JSON for people: printed and written summaries with floats rounded to 6 significant digits.
+
+Logs keep full precision; this is for `--json` output, compare.json and the like, where
+`12.200000000000001` is noise. NaN and inf become null (strict JSON).
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SIGNIFICANT_DIGITS = 6
+
+
+def rounded(obj: Any, digits: int = SIGNIFICANT_DIGITS) -> Any:
+    """The same structure with floats rounded to `digits` significant digits, NaN/inf as None."""
+    if isinstance(obj, dict):
+        return {k: rounded(v, digits) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [rounded(v, digits) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (float, np.floating)):
+        x = float(obj)
+        return float(f"{x:.{digits}g}") if math.isfinite(x) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def dumps(obj: Any, indent: int | None = None) -> str:
+    """Strict JSON of `obj` with rounded floats."""
+    return json.dumps(rounded(obj), indent=indent, allow_nan=False)
