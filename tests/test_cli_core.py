@@ -140,8 +140,11 @@ def test_drive_json_prints_one_object_with_the_keys(work, capsys):
 def test_drive_text_output(work, capsys):
     rc, out, _ = run_cli(capsys, "drive", "--track", "rfs_straight", "--speed", "20")
     assert rc == 0
-    assert out.startswith("rfs_straight (delayed): max |lateral error|")
-    assert "RMS lateral error" in out and "steering oscillation" in out and "completed" in out
+    scenario, result = out.splitlines()
+    assert scenario.startswith("scenario: track rfs_straight (") and "speed 20 km/h, dead time 0.2 s" in scenario
+    assert "seed 0, no compensator; errors in m" in scenario
+    assert result.startswith("rfs_straight (delayed): max |lateral error|")
+    assert "RMS lateral error" in result and "steering oscillation" in result and "completed" in result
 
 
 def test_drive_that_leaves_the_road_keeps_its_log(work, capsys):

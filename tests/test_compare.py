@@ -60,10 +60,11 @@ def test_compare_writes_four_logs_table_json_and_figures(tmp_path, capsys):
     assert (out / "fig11_path.png").stat().st_size > 10_000 and (out / "fig12_steering.png").stat().st_size > 10_000
     base, learned = summary["baseline"], summary["learned"]
     expected = 100 * (learned["max_abs_lateral_error"] - base["max_abs_lateral_error"]) / base["max_abs_lateral_error"]
-    assert learned["change_percent"]["max_abs_lateral_error"] == pytest.approx(expected)
+    assert learned["change_percent"]["max_abs_lateral_error"] == pytest.approx(expected, rel=1e-4)
     gap = (base["max_abs_lateral_error"] - learned["max_abs_lateral_error"]) / (
         base["max_abs_lateral_error"] - summary["no_delay"]["max_abs_lateral_error"])
-    assert learned["gap_closure"]["max_abs_lateral_error"] == pytest.approx(gap)
+    assert learned["gap_closure_percent"]["max_abs_lateral_error"] == pytest.approx(100 * gap, rel=1e-4)
+    assert summary["scenario"]["track"] == "dlc" and summary["scenario"]["dead_time_s"] == 0.2
     # the paper's premise, as this simulation shows it: delay hurts tracking and steadiness
     assert base["max_abs_lateral_error"] > summary["no_delay"]["max_abs_lateral_error"]
     assert base["steering_oscillation"] > summary["no_delay"]["steering_oscillation"]

@@ -220,7 +220,11 @@ def test_bad_input_is_a_one_line_error_and_leaves_no_file(case, logs, tmp_path, 
         out.parent.mkdir()
         out.parent.chmod(0o500)
     try:
-        assert cli.main(["render", *args]) == 2
+        try:
+            rc = cli.main(["render", *args])
+        except SystemExit as exc:   # argparse's own checks (--layout/--camera choices) exit from the parser
+            rc = exc.code
+        assert rc == 2
     finally:
         if out.parent.exists():
             out.parent.chmod(0o700)

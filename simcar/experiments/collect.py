@@ -22,7 +22,7 @@ from tqdm import tqdm
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import atomic_write_text, write_log
-from simcar.experiments.run_options import config_from_args
+from simcar.experiments.run_options import actuator_overrides, config_from_args
 from simcar.plant.tracks import load_track
 
 DEFAULT_TRACKS = ("rfs_straight", "rfs_uturn", "rfs_slope")
@@ -159,7 +159,7 @@ def _remove_temp_files(out: Path) -> None:
 
 
 def main(args) -> int:
-    cfg = config_from_args(args.config, args.seed, args.no_delay)
+    cfg = config_from_args(args.config, args.seed, args.no_delay, actuator_overrides(args))
     tracks = list(args.tracks or DEFAULT_TRACKS)
     runs = args.runs if args.runs is not None else DEFAULT_RUNS_PER_TRACK
     try:

@@ -177,8 +177,6 @@ def main_compare(args) -> int:
         raise SimcarError(f"--out {out} already holds a comparison; pass --force to replace it or choose another --out")
     model = Path(args.model or DEFAULT_MODEL)
     scene = scenario(track, cfg, args.speed, model.resolve())
-    if not args.json:
-        print(f"simcar compare: {scenario_line(scene)}", file=sys.stderr)
     results = run_comparison(track, cfg, model, speed, strict=args.strict)
     title = comparison_title(track, args.speed, cfg)
     summary = write_comparison(results, track, out, title, scene)
@@ -191,6 +189,7 @@ def main_compare(args) -> int:
         print(dumps(compare_document(summary, scene)))
     else:
         print(markdown_table(summary, title))
+        print(f"scenario: {scenario_line(scene)}", file=sys.stderr)
         print(f"wrote {out}/{{no_delay,baseline,learned,known_delay}}.parquet, compare.md, compare.json, "
               "fig11_path.png, fig12_steering.png", file=sys.stderr)
     failed = [name for name, m in summary.items() if m["status"] != "completed"]

@@ -121,8 +121,6 @@ def main(args) -> int:
         else f"learned compensator {model.name}"
     label = ("no-delay" if args.no_delay else "delayed") + (f" + {kind}" if compensator else "")
     sc = scenario(track, cfg, args.speed, model.resolve() if model else None)
-    if not args.json:
-        print(f"scenario: {scenario_line(sc)}", flush=True)
     result = simulate(track, cfg, speed_override_m_s=speed, compensator=compensator, label=label)
     if compensator is not None:
         result.metrics["compensator_faults"] = compensator.faults
@@ -138,6 +136,7 @@ def main(args) -> int:
     if args.json:
         print(dumps({**m, "label": label, "scenario": sc}))
     else:
+        print(f"scenario: {scenario_line(sc)}")
         print(f"{track.name} ({label}): {format_metrics(m)}")
         if out is not None:
             print(f"log: {out}", file=sys.stderr)

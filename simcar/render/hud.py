@@ -39,6 +39,11 @@ class HudCar:
     note: str = ""
 
 
+COMPACT_BELOW_PX = 360
+"""Panels lower than this get the compact HUD (four short lines), so it covers a small corner."""
+COMPACT_LABEL_CHARS = 16
+
+
 def chart_height_px(panel_height_px: int) -> int:
     """Height of the strip chart under panels of the given height (even, at least 48 px)."""
     return max(48, 2 * round(panel_height_px * 0.125))
@@ -54,11 +59,18 @@ class Hud:
         self.bold = ImageFont.truetype(str(FONT_DIR / "DejaVuSansMono-Bold.ttf"), self.size_px)
         self.margin_px = max(4, round(14 * scale))
         self.line_px = round(self.size_px * 1.3)
+        self.compact = panel_height_px < COMPACT_BELOW_PX
 
     def _lines(self, t_s: float, cars: list[HudCar]) -> list[list[tuple[str, tuple[int, int, int], bool]]]:
         """Lines of (text, rgb, bold) pieces: one car gets a block of named values, several get a line each."""
         grey = TEXT_RGB
         time_line = [(f"t        {t_s:6.2f} s", grey, False)]
+        if len(cars) == 1 and self.compact:   # small panels: four short lines, the label cut to fit
+            c = cars[0]
+            return [[((c.note or c.label)[:COMPACT_LABEL_CHARS], c.rgb, True)],
+                    [(f"{t_s:5.1f} s {c.speed_m_s * 3.6:4.0f} km/h", grey, False)],
+                    [(f"swa {math.degrees(c.swa_cmd_rad):+4.0f}/{math.degrees(c.swa_rad):+4.0f} deg", grey, False)],
+                    [(f"e {c.lateral_error_m:+6.3f} m", grey, False)]]
         if len(cars) == 1:
             c = cars[0]
             return [[(c.label + (f"  ({c.note})" if c.note else ""), c.rgb, True)], time_line,

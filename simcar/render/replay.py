@@ -141,8 +141,9 @@ def _track_of(log: Log, cache: dict[str, Track], override: Track | None = None) 
                 cache[fingerprint] = track
                 break
         else:
-            raise SimcarError(f"log {log.path} was driven on track {name!r} ({source}), which is not found here "
-                              f"or has changed since (fingerprint {fingerprint}); pass the track file with --track FILE")
+            raise SimcarError(f"log {log.path} is from another version of track {name!r} ({source}) or one not "
+                              f"found here (fingerprint {fingerprint}); pass the track file it was driven on with "
+                              "--track FILE")
     return cache[fingerprint]
 
 
