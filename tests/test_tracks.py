@@ -32,7 +32,7 @@ def test_builtins_exist_and_load():
 
 
 def falcone_y(x):
-    """DESIGN.md's double-lane-change formula, written out independently of simcar.plant.tracks."""
+    """The double-lane-change formula of Falcone et al. (2007), written out independently of simcar.plant.tracks."""
     z1 = 2.4 / 25 * (x - 27.19) - 1.2
     z2 = 2.4 / 21.95 * (x - 56.46) - 1.2
     return 4.05 / 2 * (1 + math.tanh(z1)) - 5.7 / 2 * (1 + math.tanh(z2))

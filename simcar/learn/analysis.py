@@ -289,7 +289,7 @@ def summary_markdown(result: dict[str, Any]) -> str:
               "nominal command's history and what the planner knows of the path ahead. It carries the "
               "information about the future error (where the command is going over the delay) without the "
               "measured steering angle, which in closed loop would feed the predictor its own compensation "
-              "back through the actuator (DESIGN.md, closed-loop pitfall). `--features paper` trains on the "
+              "back through the actuator (docs/design.md, Pitfalls). `--features paper` trains on the "
               "paper's PCA selection.", "",
               "## Fig 6: command vs measured steering-wheel angle", "",
               "| RMSE (rad) | ours | paper |", "|---|---|---|",

@@ -54,7 +54,7 @@ CURVATURE_SMOOTHING_M = 1.0
 
 
 def dlc_lateral_m(x_m: np.ndarray | float) -> np.ndarray:
-    """The double-lane-change reference y(x) of Falcone et al. 2007 (DESIGN.md)."""
+    """The double-lane-change reference y(x) of Falcone et al. 2007 (docs/design.md lists the references)."""
     x = np.asarray(x_m, dtype=float)
     z1 = 2.4 / 25.0 * (x - 27.19) - 1.2
     z2 = 2.4 / 21.95 * (x - 56.46) - 1.2

@@ -30,7 +30,7 @@ FEATURE_PRESETS: dict[str, tuple[str, ...]] = {
     "default": ("steering_wheel_angle_cmd_nominal", "vx", "yaw_rate_des", "path_curvature_preview"),
 }
 """`paper`: the PCA selection of section II.A. `default`: the nominal command's history,
-which the compensation does not feed back into (DESIGN.md, closed-loop pitfall), and the
+which the compensation does not feed back into (docs/design.md, Pitfalls), and the
 planner's preview of the path curvature ahead (what the paper's preview waypoints give the
 upper layer): together they tell where the nominal command is going over the delay."""
 
