@@ -13,7 +13,6 @@ compare.json and the paper's Fig 11 (path) and Fig 12 (steering-wheel angle) for
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 from pathlib import Path
@@ -26,7 +25,9 @@ from simcar.errors import SimcarError
 from simcar.logs import atomic_write_text, write_log
 from simcar.metrics import change_percent, gap_closure
 from simcar.figures import new_figure, save_figure
-from simcar.experiments.run_options import config_from_args, parse_seeds, speed_from_kmh
+from simcar.experiments.run_options import (actuator_overrides, config_from_args, parse_seeds, scenario,
+                                            scenario_line, speed_from_kmh)
+from simcar.jsonfmt import dumps
 from simcar.plant.tracks import Track, load_track
 
 RUNS = ("no_delay", "baseline", "retuned", "learned", "known_delay")
@@ -52,13 +53,15 @@ def resolve_retuned(cfg: SimConfig, workers: int = 2) -> dict[str, float]:
 
 def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
                    speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
-                   retuned_params: dict[str, float] | None = None) -> dict[str, Any]:
-    """The runs of one comparison at cfg's seed; returns {name: RunResult}."""
+                   retuned_params: dict[str, float] | None = None, strict: bool = False,
+                   check_model: bool = True) -> dict[str, Any]:
+    """The runs of one comparison at cfg's seed; returns {name: RunResult}. `check_model` compares the
+    model's training actuator with cfg's (a warning, or an error with `strict`)."""
     from simcar.experiments.drive import build_learned
     from simcar.control.compensators import KnownDelayCompensator
     from simcar.sim import simulate
 
-    learned = build_learned(model_dir, cfg) if "learned" in runs else None   # fail before driving
+    learned = build_learned(model_dir, cfg, strict, check_model) if "learned" in runs else None   # fail first
     if "retuned" in runs and retuned_params is None:
         retuned_params = resolve_retuned(cfg)
     results = {}
@@ -79,11 +82,16 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
 
 
 def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[int],
-              speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS) -> dict[int, dict[str, Any]]:
-    """run_comparison at each noise seed; {seed: {name: RunResult}}."""
+              speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS,
+              strict: bool = False) -> dict[int, dict[str, Any]]:
+    """run_comparison at each noise seed; {seed: {name: RunResult}}. The model is checked once, first."""
+    from simcar.experiments.drive import build_learned
+    if "learned" in runs:
+        build_learned(model_dir, cfg, strict)
     retuned = resolve_retuned(cfg) if "retuned" in runs else None
     return {seed: run_comparison(track, cfg.replace("run", seed=seed), model_dir, speed_override_m_s,
-                                 runs=runs, retuned_params=retuned) for seed in seeds}
+                                 runs=runs, retuned_params=retuned, strict=strict, check_model=False)
+            for seed in seeds}
 
 
 def summarise(results: dict[str, Any]) -> dict[str, Any]:
@@ -94,9 +102,12 @@ def summarise(results: dict[str, Any]) -> dict[str, Any]:
         if name in ("baseline", "no_delay") or base is None:
             continue
         m = out[name]
-        m["change_percent"] = {k: change_percent(base[k], m[k]) for k in METRIC_KEYS}
+        ok = m["status"] == base["status"] == "completed"   # a change means something only then
+        m["change_percent"] = {k: change_percent(base[k], m[k]) if ok else None for k in METRIC_KEYS}
         if ideal is not None:
-            m["gap_closure_percent"] = {k: 100.0 * gap_closure(base[k], m[k], ideal[k]) for k in METRIC_KEYS}
+            ok = ok and ideal["status"] == "completed"
+            m["gap_closure_percent"] = {k: 100.0 * gap_closure(base[k], m[k], ideal[k]) if ok else None
+                                        for k in METRIC_KEYS}
     return out
 
 
@@ -212,7 +223,7 @@ def write_comparison(per_seed: dict[int, dict[str, Any]], track: Track, out_dir:
     medians = aggregate(summaries)
     data = {"scenario": dict(scenario or {}, title=title, seeds=seeds), "median": medians,
             "per_seed": {str(s): v for s, v in summaries.items()}}
-    atomic_write_text(out_dir / "compare.json", json.dumps(json_clean(data), indent=1))
+    atomic_write_text(out_dir / "compare.json", dumps(data, indent=1))
     atomic_write_text(out_dir / "compare.md", markdown_table(medians, title, seeds))
     first = per_seed[seeds[0]]
     plot_comparison({name: first[name] for name in RUNS if name in first}, track, out_dir)
@@ -220,34 +231,41 @@ def write_comparison(per_seed: dict[int, dict[str, Any]], track: Track, out_dir:
 
 
 def main_compare(args) -> int:
-    from simcar.experiments.drive import DEFAULT_MODEL, check_output
+    from simcar.experiments.drive import DEFAULT_MODEL, build_learned, check_output
 
     seeds = parse_seeds(args.seeds)
-    cfg = config_from_args(args.config, seeds[0])
+    cfg = config_from_args(args.config, seeds[0], actuator=actuator_overrides(args))
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)
     video = check_output(args.video, args.force, ".mp4")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SimcarError(f"--out {out} is a file; give a folder")
-    model = args.model or DEFAULT_MODEL
-    per_seed = run_seeds(track, cfg, model, seeds, speed)
+    if (out / "compare.json").exists() and not args.force:
+        raise SimcarError(f"--out {out} already holds a comparison; pass --force to replace it or choose another --out")
+    model = Path(args.model or DEFAULT_MODEL)
+    scene = scenario(track, cfg, args.speed, model.resolve())
+    build_learned(model, cfg, args.strict)   # a bad model fails here, in one line, before anything runs
+    print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}", file=sys.stderr)
+    per_seed = run_seeds(track, cfg, model, seeds, speed, strict=args.strict)
     title = comparison_title(track, args.speed, cfg)
-    scenario = {"track": track.name, "speed_kmh": args.speed, "dead_time_s": cfg.actuator.dead_time_s,
-                "model": str(model)}
-    data = write_comparison(per_seed, track, out, title, scenario)
+    data = write_comparison(per_seed, track, out, title, scene)
     if video is not None:
         from simcar.render.replay import render_logs
         render_logs([out / "baseline.parquet", out / "learned.parquet"], video,
                     labels=[LABELS["baseline"], LABELS["learned"]], ghost_paths=[out / "no_delay.parquet"],
                     force=args.force)
     if args.json:
-        print(json.dumps(json_clean(data)))
+        print(dumps(data))
     else:
         print(markdown_table(data["median"], title, seeds))
         print(f"wrote {out}/{{{','.join(RUNS)}}}.parquet (seed {seeds[0]}), seeds/<seed>/, compare.md, "
               "compare.json, fig11_path.png, fig12_steering.png", file=sys.stderr)
-    return 0
+    failed = [f"{name} (seed {seed}): {m['status']}" for seed, s in data["per_seed"].items()
+              for name, m in s.items() if m["status"] != "completed"]
+    if failed:
+        print(f"simcar compare: {len(failed)} runs did not complete ({', '.join(failed)})", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def json_clean(obj: Any) -> Any:
