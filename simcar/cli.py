@@ -31,6 +31,12 @@ def _common_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of every random stream (default 0)")
 
 
+def _plugin_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--compensator", metavar="MODULE:CLASS",
+                   help="your own compensator, module:Class or path/to/file.py:Class "
+                        "(interface: simcar/integrations/plugins.py)")
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="simcar", epilog=EPILOG,
@@ -70,6 +76,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite --out / --video if they exist")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--video", metavar="FILE.mp4", help="render the run to an MP4 after driving")
+    _plugin_arg(p)
     _common_run_args(p)
 
     p = sub.add_parser("analyze", help="the paper's Table I (PCA), Fig 6 (RMSE) and Fig 7 (delay)",
@@ -117,6 +124,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video", metavar="FILE.mp4", help="render baseline vs learned side by side")
     p.add_argument("--force", action="store_true", help="overwrite --video if it exists")
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")
+    _plugin_arg(p)
     _common_run_args(p)
 
     p = sub.add_parser("sweep", help="compare over dead time x speed x seed x track, retraining per dead time",
@@ -131,6 +139,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=3, metavar="N", help="noise seeds per cell (default 3)")
     p.add_argument("--tracks", nargs="+", default=["dlc", "rfs_uturn"], metavar="TRACK")
     p.add_argument("--config", metavar="FILE.toml", help="TOML overrides")
+    _plugin_arg(p)
 
     p = sub.add_parser("render", help="render logs to a browser-playable MP4 (headless EGL)",
                        description="Rebuild the scene from each log's metadata and replay the logged poses; "

@@ -28,6 +28,12 @@ from simcar.config import CompensatorParams
 from simcar.errors import SimcarError
 
 
+def limit_authority(previous_rad: float, target_rad: float, max_step_rad: float, max_abs_rad: float) -> float:
+    """`target_rad` moved to from `previous_rad` by at most `max_step_rad`, then clamped to ±`max_abs_rad`."""
+    step = min(max(target_rad - previous_rad, -max_step_rad), max_step_rad)
+    return min(max(previous_rad + step, -max_abs_rad), max_abs_rad)
+
+
 class FeedforwardCompensator:
     """Eq. (5): PI on straight road, PD in curves, bumpless, bounded, guarded.
 
@@ -118,10 +124,7 @@ class FeedforwardCompensator:
         else:
             self._offset_rad *= self._offset_keep
 
-        target = raw + self._offset_rad
-        step = target - self._out_rad
-        step = min(max(step, -self._max_step_rad), self._max_step_rad)
-        out = min(max(self._out_rad + step, -self._max_rad), self._max_rad)
+        out = limit_authority(self._out_rad, raw + self._offset_rad, self._max_step_rad, self._max_rad)
 
         self._law = law
         self.mode = law

@@ -26,29 +26,40 @@ from simcar.plant.tracks import Track, load_track
 RUNS = ("no_delay", "baseline", "learned", "known_delay")
 LABELS = {"no_delay": "no delay", "baseline": "delayed baseline", "learned": "delayed + learned compensator",
           "known_delay": "delayed + known-delay compensator"}
+PLUGIN = "plugin"
+"""The run of a user's plug-in compensator (`--compensator`), beside the references."""
 METRIC_KEYS = ("max_abs_lateral_error", "rms_lateral_error", "steering_oscillation")
 PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
 
 
 def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
-                   speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS) -> dict[str, Any]:
-    """The runs of one comparison; returns {name: RunResult}."""
+                   speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
+                   plugin: str | None = None) -> dict[str, Any]:
+    """The runs of one comparison; returns {name: RunResult}. `plugin` (`module:Class` or
+    `file.py:Class`) adds a delayed run with that compensator under the name PLUGIN."""
     from simcar.experiments.drive import build_learned
     from simcar.control.compensators import KnownDelayCompensator
     from simcar.sim import simulate
 
     learned = build_learned(model_dir, cfg) if "learned" in runs else None   # fail before driving
+    if plugin is not None:
+        from simcar.integrations.plugins import build_compensator
+        user = build_compensator(plugin, cfg, track)
+        runs = tuple(runs) + (PLUGIN,)
     results = {}
     for name in runs:
         run_cfg = cfg.replace("actuator", ideal=True) if name == "no_delay" else cfg
         comp = {"learned": learned,
                 "known_delay": KnownDelayCompensator(track, cfg, speed_override_m_s, speed_scale)
-                if name == "known_delay" else None}.get(name)
+                if name == "known_delay" else None, PLUGIN: user if plugin is not None else None}.get(name)
+        label = f"delayed + {user.name} (plug-in)" if name == PLUGIN else LABELS[name]
         result = simulate(track, run_cfg, speed_override_m_s=speed_override_m_s, speed_scale=speed_scale,
-                          compensator=comp, label=LABELS[name], extra_meta={"compare_run": name})
+                          compensator=comp, label=label, extra_meta={"compare_run": name})
         if comp is not None:
             result.metrics["compensator_faults"] = comp.faults
             result.meta["metrics"] = result.metrics
+        if name == PLUGIN:
+            result.meta["compensator_fault"] = user.fault_summary()
         results[name] = result
     return results
 
@@ -71,18 +82,24 @@ def _pct(x: float | None) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:+.1f} %"
 
 
-def markdown_table(summary: dict[str, Any], title: str) -> str:
+def run_labels(results: dict[str, Any]) -> dict[str, str]:
+    """LABELS, plus the label of a plug-in run taken from its metadata."""
+    return dict(LABELS, **{n: r.meta["label"] for n, r in results.items() if n == PLUGIN})
+
+
+def markdown_table(summary: dict[str, Any], title: str, labels: dict[str, str] | None = None) -> str:
     lines = [f"### {title}", "",
              "| run | max \\|lateral error\\| (m) | RMS lateral error (m) | steering oscillation (rad/s) | "
              "max error vs baseline | oscillation vs baseline | gap closure (max error) | status |",
              "|---|---|---|---|---|---|---|---|"]
-    for name in RUNS:
+    labels = labels or LABELS
+    for name in RUNS + (PLUGIN,):
         if name not in summary:
             continue
         m = summary[name]
         ch = m.get("change_percent", {})
         gc = m.get("gap_closure", {}).get("max_abs_lateral_error")
-        lines.append(f"| {LABELS[name]} | {m['max_abs_lateral_error']:.3f} | {m['rms_lateral_error']:.3f} | "
+        lines.append(f"| {labels[name]} | {m['max_abs_lateral_error']:.3f} | {m['rms_lateral_error']:.3f} | "
                      f"{m['steering_oscillation']:.3f} | {_pct(ch.get('max_abs_lateral_error'))} | "
                      f"{_pct(ch.get('steering_oscillation'))} | "
                      f"{'n/a' if gc is None or not math.isfinite(gc) else f'{100 * gc:.0f} %'} | {m['status']} |")
@@ -93,14 +110,16 @@ def markdown_table(summary: dict[str, Any], title: str) -> str:
 
 def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> list[Path]:
     """Fig 11 (path and lateral error) and Fig 12 (steering-wheel angle)."""
-    colours = {"no_delay": "0.4", "baseline": "tab:red", "learned": "tab:blue", "known_delay": "tab:green"}
+    colours = {"no_delay": "0.4", "baseline": "tab:red", "learned": "tab:blue", "known_delay": "tab:green",
+               PLUGIN: "tab:purple"}
+    labels = run_labels(results)
     fig = new_figure(9, 6)
     ax1, ax2 = fig.subplots(2, 1)
     ax1.plot(track.xyz[:, 0], track.xyz[:, 1], "k--", lw=1, label="reference")
     for name, r in results.items():
         c = r.columns
-        ax1.plot(c["x"], c["y"], color=colours[name], lw=1.2, label=LABELS[name])
-        ax2.plot(c["s"], c["lateral_error"], color=colours[name], lw=1.2, label=LABELS[name])
+        ax1.plot(c["x"], c["y"], color=colours[name], lw=1.2, label=labels[name])
+        ax2.plot(c["s"], c["lateral_error"], color=colours[name], lw=1.2, label=labels[name])
     ax1.set(xlabel="x (m)", ylabel="y (m)", title=f"Fig 11: path tracking on {track.name}")
     ax2.set(xlabel="distance along path (m)", ylabel="lateral error (m)")
     ax1.legend(fontsize=8)
@@ -109,7 +128,7 @@ def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> lis
     fig = new_figure(9, 4)
     ax = fig.subplots()
     for name, r in results.items():
-        ax.plot(r.columns["t"], r.columns["steering_wheel_angle"], color=colours[name], lw=1.2, label=LABELS[name])
+        ax.plot(r.columns["t"], r.columns["steering_wheel_angle"], color=colours[name], lw=1.2, label=labels[name])
     ax.set(xlabel="time (s)", ylabel="steering-wheel angle (rad)", title="Fig 12: steering-wheel angle (measured)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -132,8 +151,8 @@ def write_comparison(results: dict[str, Any], track: Track, out_dir: Path, title
         write_log(out_dir / f"{name}.parquet", r.columns, r.meta)
     summary = summarise(results)
     atomic_write_text(out_dir / "compare.json", json.dumps(json_clean(summary), indent=1))
-    atomic_write_text(out_dir / "compare.md", markdown_table(summary, title))
-    plot_comparison({name: results[name] for name in RUNS if name in results}, track, out_dir)
+    atomic_write_text(out_dir / "compare.md", markdown_table(summary, title, run_labels(results)))
+    plot_comparison({name: results[name] for name in RUNS + (PLUGIN,) if name in results}, track, out_dir)
     return summary
 
 
@@ -147,7 +166,10 @@ def main_compare(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SimcarError(f"--out {out} is a file; give a folder")
-    results = run_comparison(track, cfg, args.model or DEFAULT_MODEL, speed)
+    results = run_comparison(track, cfg, args.model or DEFAULT_MODEL, speed, plugin=args.compensator)
+    if PLUGIN in results:
+        from simcar.experiments.drive import warn_plugin_faults
+        warn_plugin_faults(results[PLUGIN].meta["compensator_fault"], "compare")
     title = comparison_title(track, args.speed, cfg)
     summary = write_comparison(results, track, out, title)
     if video is not None:
@@ -158,8 +180,8 @@ def main_compare(args) -> int:
     if args.json:
         print(json.dumps(json_clean(summary)))
     else:
-        print(markdown_table(summary, title))
-        print(f"wrote {out}/{{no_delay,baseline,learned,known_delay}}.parquet, compare.md, compare.json, "
+        print(markdown_table(summary, title, run_labels(results)))
+        print(f"wrote {out}/{{{','.join(results)}}}.parquet, compare.md, compare.json, "
               "fig11_path.png, fig12_steering.png", file=sys.stderr)
     return 0
 

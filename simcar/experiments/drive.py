@@ -68,6 +68,12 @@ def build_learned(model_dir: str | Path, cfg: SimConfig):
     return LearnedCompensator(load_compensator_predictor(model_dir, cfg), cfg)
 
 
+def warn_plugin_faults(summary: str | None, command: str) -> None:
+    """The plug-in's fault summary (None: no fault) as one warning line on stderr."""
+    if summary:
+        print(f"simcar {command}: warning: {summary}", file=sys.stderr)
+
+
 def format_metrics(m: dict[str, Any]) -> str:
     return (f"max |lateral error| {m['max_abs_lateral_error']:.3f} m, RMS lateral error "
             f"{m['rms_lateral_error']:.3f} m, steering oscillation {m['steering_oscillation']:.3f} rad/s, "
@@ -86,13 +92,21 @@ def main(args) -> int:
             raise SimcarError("--paper picks the paper-faithful model itself; give either --paper or --model")
         model = args.model or (PAPER_MODEL if args.paper else DEFAULT_MODEL)
         compensator = build_learned(model, cfg)
+    if getattr(args, "compensator", None):
+        if compensator is not None:
+            raise SimcarError("--compensator replaces the learned compensator; give it without --compensate/--paper")
+        from simcar.integrations.plugins import build_compensator
+        compensator = build_compensator(args.compensator, cfg, track)
     from simcar.sim import simulate
 
-    label = ("no-delay" if args.no_delay else "delayed") + (" + compensator" if compensator else "")
+    label = ("no-delay" if args.no_delay else "delayed") + (
+        f" + {compensator.name} (plug-in)" if getattr(args, "compensator", None) else
+        " + compensator" if compensator else "")
     result = simulate(track, cfg, speed_override_m_s=speed, compensator=compensator, label=label)
     if compensator is not None:
         result.metrics["compensator_faults"] = compensator.faults
         result.meta["metrics"] = result.metrics
+        warn_plugin_faults(getattr(compensator, "fault_summary", lambda: None)(), "drive")
     if out is not None:
         write_log(out, result.columns, result.meta)
     if video is not None:

@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from simcar import __version__
 from simcar.experiments.collect import DEFAULT_RUNS_PER_TRACK, DEFAULT_TRACKS, collect
-from simcar.experiments.compare import METRIC_KEYS, json_clean, run_comparison, summarise
+from simcar.experiments.compare import METRIC_KEYS, PLUGIN, json_clean, run_comparison, summarise
 from simcar.config import SimConfig, load_config
 from simcar.errors import SimcarError
 from simcar.logs import atomic_write_text, find_logs, read_log
@@ -80,14 +80,19 @@ def run_cell(cell: dict[str, Any], cfg: SimConfig) -> dict[str, Any]:
     run_cfg = (cfg.replace("actuator", dead_time_s=cell["dead_time_s"]).replace("run", seed=cell["seed"])
                .replace("compensator", kp=cell["gains"]["kp"], ki=cell["gains"]["ki"], kd=cell["gains"]["kd"]))
     override, scale = speed_args(cell["track"], cell["speed_kmh"])
-    results = run_comparison(track, run_cfg, cell["model"], override, scale)
+    results = run_comparison(track, run_cfg, cell["model"], override, scale, plugin=cell.get("plugin"))
     return dict(cell, summary=summarise(results))
+
+
+def compensated_runs(cells: list[dict[str, Any]]) -> tuple[str, ...]:
+    """The compensated runs of the cells: learned, known_delay and a --compensator plug-in if given."""
+    return ("learned", "known_delay") + ((PLUGIN,) if cells and PLUGIN in cells[0]["summary"] else ())
 
 
 def aggregate(cells: list[dict[str, Any]]) -> dict[str, Any]:
     """Median and worst case over the cells of the learned and known-delay compensators."""
     out: dict[str, Any] = {"cells": len(cells)}
-    for name in ("learned", "known_delay"):
+    for name in compensated_runs(cells):
         agg: dict[str, Any] = {}
         for key in METRIC_KEYS:
             ch = np.array([c["summary"][name]["change_percent"][key] for c in cells], float)
@@ -112,7 +117,7 @@ def markdown(result: dict[str, Any]) -> str:
              "| compensator | max error change (median / worst) | oscillation change (median / worst) | "
              "gap closure, max error (median / worst) | unstable runs | cells > 5 % worse |",
              "|---|---|---|---|---|---|"]
-    for name in ("learned", "known_delay"):
+    for name in compensated_runs(result["cells"]):
         a = agg[name]
         me, osc, gc = a["max_abs_lateral_error_change_percent"], a["steering_oscillation_change_percent"], \
             a["gap_closure_max_error"]
@@ -164,8 +169,9 @@ def plot_heatmap(result: dict[str, Any], path: Path) -> Path:
 
 
 def sweep(out_dir: str | Path, dead_times: list[float], speeds: list[float], seeds: int, tracks: list[str],
-          cfg: SimConfig, workers: int = 2, progress: bool = True) -> dict[str, Any]:
-    """Run the whole sweep; returns the result written to sweep.json."""
+          cfg: SimConfig, workers: int = 2, progress: bool = True, plugin: str | None = None) -> dict[str, Any]:
+    """Run the whole sweep; returns the result written to sweep.json. `plugin` (module:Class or
+    file.py:Class) adds the user's compensator to every cell."""
     if seeds < 1:
         raise SimcarError(f"--seeds {seeds} must be at least 1")
     if workers < 1:
@@ -178,13 +184,16 @@ def sweep(out_dir: str | Path, dead_times: list[float], speeds: list[float], see
             raise SimcarError(f"speed {v} km/h is impossible; give values between 1 and 150 km/h")
     for t in tracks:
         load_track(t)
+    if plugin is not None:   # fail before collecting and training
+        from simcar.integrations.plugins import build_compensator
+        build_compensator(plugin, cfg, load_track(tracks[0]))
     out = Path(out_dir)
     models, gains = {}, {}
     for d in tqdm(dead_times, desc="collect+train+gains", unit="dead time", disable=not progress, file=sys.stderr):
         models[d], gains[d] = train_for_dead_time(cfg.replace("actuator", dead_time_s=d), out / f"dead_time_{d:g}",
                                                   False)
     cells = [{"track": t, "dead_time_s": d, "speed_kmh": v, "seed": cfg.run.seed + k, "model": str(models[d]),
-              "gains": gains[d]}
+              "gains": gains[d], **({"plugin": plugin} if plugin else {})}
              for t in tracks for d in dead_times for v in speeds for k in range(seeds)]
     done: list[dict[str, Any]] = []
     bar = tqdm(total=len(cells), desc="sweep", unit="cell", disable=not progress, file=sys.stderr)
@@ -216,7 +225,8 @@ def _write(out: Path, cells, dead_times, speeds, seeds, tracks, partial: bool) -
 def main(args) -> int:
     cfg = load_config(args.config)
     try:
-        result = sweep(args.out, args.dead_times, args.speeds, args.seeds, args.tracks, cfg, args.workers)
+        result = sweep(args.out, args.dead_times, args.speeds, args.seeds, args.tracks, cfg, args.workers,
+                       plugin=args.compensator)
     except KeyboardInterrupt:
         kept = ("finished cells kept in sweep.json (partial: true); "
                 if (Path(args.out) / "sweep.json").exists() else "")
