@@ -76,6 +76,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite --out / --video if they exist")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--video", metavar="FILE.mp4", help="render the run to an MP4 after driving")
+    p.add_argument("--mcap", metavar="FILE.mcap", help="also write the run as MCAP for Foxglove (extra 'mcap')")
     _plugin_arg(p)
     _common_run_args(p)
 
@@ -124,6 +125,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video", metavar="FILE.mp4", help="render baseline vs learned side by side")
     p.add_argument("--force", action="store_true", help="overwrite --video if it exists")
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")
+    p.add_argument("--mcap", metavar="FILE.mcap", help="also write every run as MCAP for Foxglove (extra 'mcap')")
     _plugin_arg(p)
     _common_run_args(p)
 
@@ -155,6 +157,14 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--renderer", default="auto", choices=("auto", "egl", "tiny"),
                    help="auto: EGL (llvmpipe or GPU), else the TinyRenderer with a warning (default auto)")
 
+    p = sub.add_parser("export", help="logs to MCAP for Foxglove: poses, paths, cones, every signal",
+                       description="Write logs into one MCAP file: the car's pose as transforms, the driven and "
+                                   "reference paths, the cones and every logged signal, each run under its label.")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="log files or folders of them")
+    p.add_argument("--mcap", required=True, metavar="OUT.mcap")
+    p.add_argument("--labels", help="comma-separated labels, one per log (default: each log's run name)")
+    p.add_argument("--force", action="store_true", help="overwrite OUT.mcap if it exists")
+
     p = sub.add_parser("demo", help="the whole paper end to end: collect, analyze, train, compare, render, report",
                        description="Run every stage on built-in defaults into runs/demo/ and write report.md "
                                    "and report.html.")
@@ -175,8 +185,9 @@ HANDLERS = {
     "sweep": ("simcar.experiments.sweep", "main"),
     "render": ("simcar.render.replay", "main"),
     "demo": ("simcar.experiments.demo", "main"),
+    "export": ("simcar.integrations.mcap_export", "main"),
 }
-PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "render", "demo")
+PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "render", "demo", "export")
 
 
 def _import_pybullet_quietly() -> None:

@@ -163,6 +163,7 @@ def main_compare(args) -> int:
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)
     video = check_output(args.video, args.force, ".mp4")
+    mcap = check_output(args.mcap, args.force, ".mcap")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SimcarError(f"--out {out} is a file; give a folder")
@@ -177,6 +178,9 @@ def main_compare(args) -> int:
         render_logs([out / "baseline.parquet", out / "learned.parquet"], video,
                     labels=[LABELS["baseline"], LABELS["learned"]], ghost_paths=[out / "no_delay.parquet"],
                     force=args.force)
+    if mcap is not None:
+        from simcar.integrations.mcap_export import export_mcap
+        export_mcap([out / f"{name}.parquet" for name in results], mcap, labels=list(results), force=args.force)
     if args.json:
         print(json.dumps(json_clean(summary)))
     else:

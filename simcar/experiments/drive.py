@@ -86,6 +86,7 @@ def main(args) -> int:
     speed = speed_from_kmh(args.speed)
     out = check_output(args.out, args.force, ".parquet")
     video = check_output(args.video, args.force, ".mp4")
+    mcap = check_output(getattr(args, "mcap", None), args.force, ".mcap")
     compensator = None
     if args.compensate or args.paper:
         if args.model and args.paper:
@@ -109,11 +110,15 @@ def main(args) -> int:
         warn_plugin_faults(getattr(compensator, "fault_summary", lambda: None)(), "drive")
     if out is not None:
         write_log(out, result.columns, result.meta)
-    if video is not None:
-        from simcar.render.replay import render_logs
+    if video is not None or mcap is not None:
         with tempfile.TemporaryDirectory() as tmp:
             replay = out or write_log(Path(tmp) / "run.parquet", result.columns, result.meta)
-            render_logs([replay], video, labels=[label], force=args.force)
+            if video is not None:
+                from simcar.render.replay import render_logs
+                render_logs([replay], video, labels=[label], force=args.force)
+            if mcap is not None:
+                from simcar.integrations.mcap_export import export_mcap
+                export_mcap([replay], mcap, force=args.force)
     m = result.metrics
     if args.json:
         print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}))

@@ -102,7 +102,7 @@ def _check_output(path: Path, force: bool) -> None:
         raise SimcarError(f"cannot write to folder {folder}; choose a writable -o")
 
 
-def _track_of(log: Log, cache: dict[str, Track]) -> Track:
+def track_of_log(log: Log, cache: dict[str, Track]) -> Track:
     """Rebuild the log's track from its metadata; refuse a log from another version of the track."""
     meta = log.meta
     name, source, fingerprint = meta.get("track"), meta.get("track_source"), meta.get("track_fingerprint")
@@ -131,7 +131,7 @@ def _load_runs(log_paths: Sequence[str | Path], labels: Sequence[str] | None,
     for k, path in enumerate([*log_paths, *ghost_paths]):
         log = read_log(path, required=REPLAY_COLUMNS)
         check_finite(log, POSE_COLUMNS)
-        this = _track_of(log, cache)
+        this = track_of_log(log, cache)
         if track is not None and this.fingerprint != track.fingerprint:
             raise SimcarError(f"log {path} is on track {this.name!r} and {log_paths[0]} on {track.name!r}; "
                               "render logs of one track together")
