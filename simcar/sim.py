@@ -45,34 +45,176 @@ class RunResult:
         return self.meta["status"]
 
 
+class Simulation:
+    """One run, stepped a control tick at a time: `observe()` then `act(u)`, until `status` is set.
+
+    `observe()` reads the sensors, projects onto the path, plans and returns this tick's log row
+    with the nominal command (before compensation). `act(compensation_rad)` adds the compensation
+    (clamped with the command to the steering range), records the row, judges the end conditions
+    on this tick's state and, if the run goes on, steps the actuator and one control period of
+    physics. Use as a context manager (it holds the plant). `simulate` is this loop.
+    """
+
+    def __init__(self, track: Track, cfg: SimConfig, *, speed_override_m_s: float | None = None,
+                 speed_scale: float = 1.0, actuator_wrapper: Callable[[SteeringActuator], Any] | None = None,
+                 plant_factory: Callable[[Track, SimConfig, float], Plant] | None = None) -> None:
+        self.track, self.cfg = track, cfg
+        self.period_s = period = cfg.control.control_period_s
+        rng = np.random.default_rng(cfg.run.seed)
+        v0 = cfg.run.initial_speed_m_s
+        if v0 < 0:
+            v0 = speed_override_m_s if speed_override_m_s is not None else speed_scale * track.speed_at(0.0)
+        self.plant = (plant_factory or PyBulletPlant)(track, cfg, v0)
+        try:
+            actuator = SteeringActuator(cfg.actuator, period, rng)
+            if actuator_wrapper is not None:
+                actuator = actuator_wrapper(actuator)
+            actuator.reset(0.0)
+            self.actuator = actuator
+            self.planner = PreviewTracker(track, cfg.control, speed_override_m_s, speed_scale)
+            self.dbw = DbwSteering(cfg.vehicle, cfg.control)
+            self.speed_pi = SpeedController(cfg.control)
+        except BaseException:
+            self.plant.close()
+            raise
+        self.rows: list[dict[str, float]] = []
+        self.status: str | None = None
+        self._k = 0
+        self._max_ticks = int(cfg.run.max_duration_s / period)
+        self._s_hint = 0.0
+        self._swa_meas, self._swa_true, self._prev_swa_true = 0.0, 0.0, 0.0
+        self._state = self.plant.read_state()
+        self._prev_world_v = self._state.world_velocity_com_m_s
+        self._slow_since: float | None = None
+        self._curvature = track.curvature_1_m.tolist()
+        self._row: dict[str, float] | None = None
+        if self._max_ticks <= 0:
+            self.status = "timeout"
+
+    def __enter__(self) -> "Simulation":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.plant.close()
+
+    def observe(self) -> dict[str, float]:
+        """This tick's log row, with the nominal command and no compensation yet."""
+        if self.status is not None:
+            raise RuntimeError(f"the run has ended ({self.status})")
+        track, cfg, period, state, k = self.track, self.cfg, self.period_s, self._state, self._k
+        t = k * period
+        x, y, z = state.position_m
+        vx, vy, vz = state.velocity_m_s
+        wx, wy, wz = state.angular_velocity_rad_s
+        ax, ay, az = self.plant.specific_force_m_s2(state, self._prev_world_v, period) if k else (0.0, 0.0, 9.81)
+        s, lat_err, path_heading = track.project(x, y, self._s_hint)
+        self._s_hint = s
+        heading_err = (state.yaw_rad - path_heading + math.pi) % (2 * math.pi) - math.pi
+        speed = math.hypot(vx, vy)
+        plan = self.planner.plan(s, lat_err, heading_err, vx)
+        nominal = self.dbw.nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s, vx, wz)
+        swa_meas, swa_true = self._swa_meas, self._swa_true
+        delta_meas = swa_meas / cfg.vehicle.steering_ratio
+        torque = steering_wheel_torque_nm(cfg.vehicle, delta_meas, vx, vy, wz,
+                                          (swa_true - self._prev_swa_true) / period)
+        fl, fr, rl, rr = state.wheel_speed_rad_s
+        turning_radius = vx / wz if abs(wz) > 1e-3 else math.copysign(1e4, wz or 1.0)
+        throttle, brake = self.speed_pi.step(plan.v_des_m_s, vx, period)
+        s_preview = s + PREVIEW_TIME_S * max(vx, 0.0)
+        kappa_preview = self._curvature[track.index_at(s_preview)] if s_preview < track.length_m else 0.0
+        qx, qy, qz, qw = state.quaternion_xyzw
+        steer_fl, steer_fr = state.steer_angle_rad
+        spin_fl, spin_fr, spin_rl, spin_rr = state.wheel_angle_rad
+        self._row = {
+            "t": t, "x": x, "y": y, "z": z, "yaw": state.yaw_rad, "qx": qx, "qy": qy, "qz": qz, "qw": qw,
+            "vx": vx, "vy": vy, "vz": vz, "wx": wx, "wy": wy, "wz": wz, "ax": ax, "ay": ay, "az": az,
+            "steering_wheel_angle_cmd_nominal": nominal, "steering_wheel_angle_cmd": nominal,
+            "steering_wheel_angle": swa_meas, "steering_wheel_torque": torque,
+            "wheel_speed_fl": fl, "wheel_speed_fr": fr, "wheel_speed_rl": rl, "wheel_speed_rr": rr,
+            "turning_radius": turning_radius, "v_des": plan.v_des_m_s, "yaw_rate_des": plan.yaw_rate_des_rad_s,
+            "throttle": throttle, "brake": brake, "s": s, "lateral_error": lat_err, "heading_error": heading_err,
+            "compensation": 0.0, "predicted_error": math.nan, "steering_wheel_angle_true": swa_true,
+            "steer_angle_fl": steer_fl, "steer_angle_fr": steer_fr, "wheel_angle_fl": spin_fl,
+            "wheel_angle_fr": spin_fr, "wheel_angle_rl": spin_rl, "wheel_angle_rr": spin_rr,
+            "roll": state.roll_rad, "pitch": state.pitch_rad, "speed": speed, "path_curvature_preview": kappa_preview,
+        }
+        return dict(self._row)
+
+    def act(self, compensation_rad: float | None = None, predicted_error_rad: float = math.nan) -> str | None:
+        """Send this tick's command (nominal + compensation; None: the nominal alone) and step; the end status or None."""
+        row, self._row = self._row, None
+        if row is None:
+            raise RuntimeError("act() needs observe() first")
+        cfg, run, period, state = self.cfg, self.cfg.run, self.period_s, self._state
+        nominal = row["steering_wheel_angle_cmd_nominal"]
+        if compensation_rad is not None:
+            cmd = clamp(nominal + compensation_rad, cfg.vehicle.max_swa_rad)
+            row["steering_wheel_angle_cmd"] = cmd
+            row["compensation"] = cmd - nominal
+            row["predicted_error"] = predicted_error_rad
+        else:
+            cmd = nominal
+        self.rows.append(row)
+        t, s, speed = row["t"], row["s"], row["speed"]
+        # end conditions, judged on this tick's state
+        if s >= self.track.length_m - 1.0:
+            self.status = "completed"
+        elif abs(row["lateral_error"]) > run.max_lateral_error_m:
+            self.status = "off_road"
+        elif abs(state.roll_rad) > run.max_roll_pitch_rad or abs(state.pitch_rad) > run.max_roll_pitch_rad:
+            self.status = "rolled_over"
+        elif speed < 0.3 and t > 1.0:
+            self._slow_since = t if self._slow_since is None else self._slow_since
+            if t - self._slow_since > run.stall_time_s:
+                self.status = "stalled"
+        else:
+            self._slow_since = None
+        if self.status is not None:
+            return self.status
+        self._prev_swa_true = self._swa_true
+        self._swa_true, self._swa_meas = self.actuator.step(cmd)
+        plant = self.plant
+        plant.apply_steering(self._swa_true, period)
+        plant.apply_drive(row["throttle"], row["brake"], row["vx"])
+        plant.step()
+        self._prev_world_v = state.world_velocity_com_m_s
+        self._state = plant.read_state()
+        self._k += 1
+        if self._k >= self._max_ticks:
+            self.status = "timeout"
+        return self.status
+
+
 def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None = None,
              speed_scale: float = 1.0, compensator: CommandCompensator | None = None, label: str = "baseline",
              extra_meta: dict[str, Any] | None = None,
              actuator_wrapper: Callable[[SteeringActuator], Any] | None = None,
-             plant_factory: Callable[[Track, SimConfig, float], Plant] | None = None) -> RunResult:
+             plant_factory: Callable[[Track, SimConfig, float], Plant] | None = None,
+             on_tick: Callable[[dict[str, float]], None] | None = None) -> RunResult:
     """Drive `track` once with config `cfg`; returns the log and metrics. Deterministic in cfg.run.seed.
 
     `actuator_wrapper` (e.g. `simcar.plant.faults.actuator_wrapper`) wraps the actuator before the run;
     injected faults are listed in `meta["faults"]`. `plant_factory(track, cfg, start_speed_m_s)`
-    builds the car (default: the PyBullet car, `PyBulletPlant`).
+    builds the car (default: the PyBullet car, `PyBulletPlant`). `on_tick(row)` is called with each
+    tick's finished log row, after its physics step (the live GUI draws and paces there).
     """
     period = cfg.control.control_period_s
-    rng = np.random.default_rng(cfg.run.seed)
-    v0 = cfg.run.initial_speed_m_s
-    if v0 < 0:
-        v0 = speed_override_m_s if speed_override_m_s is not None else speed_scale * track.speed_at(0.0)
-    make_plant = plant_factory or PyBulletPlant
-    with make_plant(track, cfg, v0) as plant:
-        actuator = SteeringActuator(cfg.actuator, period, rng)
-        if actuator_wrapper is not None:
-            actuator = actuator_wrapper(actuator)
-        actuator.reset(0.0)
-        planner = PreviewTracker(track, cfg.control, speed_override_m_s, speed_scale)
-        dbw = DbwSteering(cfg.vehicle, cfg.control)
-        speed_pi = SpeedController(cfg.control)
+    with Simulation(track, cfg, speed_override_m_s=speed_override_m_s, speed_scale=speed_scale,
+                    actuator_wrapper=actuator_wrapper, plant_factory=plant_factory) as sim:
         if compensator is not None:
             compensator.reset()
-        rows, status = _loop(track, cfg, plant, actuator, planner, dbw, speed_pi, compensator)
+        while sim.status is None:
+            row = sim.observe()
+            if compensator is not None:
+                sim.act(*compensator.compensate(row))
+            else:
+                sim.act()
+            if on_tick is not None:
+                on_tick(sim.rows[-1])
+    rows, status, actuator = sim.rows, sim.status, sim.actuator
     columns = _columns(rows)
     metrics = tracking_metrics(columns["lateral_error"], columns["steering_wheel_angle"], period)
     duration = float(columns["t"][-1]) if rows else 0.0
@@ -103,88 +245,3 @@ def _columns(rows: list[dict[str, float]]) -> dict[str, np.ndarray]:
         missing, extra = set(COLUMNS) - rows[0].keys(), rows[0].keys() - set(COLUMNS)
         raise RuntimeError(f"log row does not match COLUMNS: missing {sorted(missing)}, extra {sorted(extra)}")
     return {name: np.array([row[name] for row in rows], dtype=np.float64) for name in COLUMNS}
-
-
-def _loop(track, cfg, plant, actuator, planner, dbw, speed_pi, compensator):
-    period = cfg.control.control_period_s
-    run = cfg.run
-    rows: list[dict[str, float]] = []
-    s_hint = 0.0
-    swa_meas, swa_true = 0.0, 0.0
-    prev_swa_true = 0.0
-    state = plant.read_state()
-    prev_world_v = state.world_velocity_com_m_s
-    slow_since = None
-    max_ticks = int(run.max_duration_s / period)
-    status = "timeout"
-    curvature = track.curvature_1_m.tolist()
-    for k in range(max_ticks):
-        t = k * period
-        x, y, z = state.position_m
-        vx, vy, vz = state.velocity_m_s
-        wx, wy, wz = state.angular_velocity_rad_s
-        ax, ay, az = plant.specific_force_m_s2(state, prev_world_v, period) if k else (0.0, 0.0, 9.81)
-        s, lat_err, path_heading = track.project(x, y, s_hint)
-        s_hint = s
-        heading_err = (state.yaw_rad - path_heading + math.pi) % (2 * math.pi) - math.pi
-        speed = math.hypot(vx, vy)
-        plan = planner.plan(s, lat_err, heading_err, vx)
-        nominal = dbw.nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s, vx, wz)
-        delta_meas = swa_meas / cfg.vehicle.steering_ratio
-        torque = steering_wheel_torque_nm(cfg.vehicle, delta_meas, vx, vy, wz,
-                                          (swa_true - prev_swa_true) / period)
-        fl, fr, rl, rr = state.wheel_speed_rad_s
-        turning_radius = vx / wz if abs(wz) > 1e-3 else math.copysign(1e4, wz or 1.0)
-        throttle, brake = speed_pi.step(plan.v_des_m_s, vx, period)
-        s_preview = s + PREVIEW_TIME_S * max(vx, 0.0)
-        kappa_preview = curvature[track.index_at(s_preview)] if s_preview < track.length_m else 0.0
-        qx, qy, qz, qw = state.quaternion_xyzw
-        steer_fl, steer_fr = state.steer_angle_rad
-        spin_fl, spin_fr, spin_rl, spin_rr = state.wheel_angle_rad
-        row = {
-            "t": t, "x": x, "y": y, "z": z, "yaw": state.yaw_rad, "qx": qx, "qy": qy, "qz": qz, "qw": qw,
-            "vx": vx, "vy": vy, "vz": vz, "wx": wx, "wy": wy, "wz": wz, "ax": ax, "ay": ay, "az": az,
-            "steering_wheel_angle_cmd_nominal": nominal, "steering_wheel_angle_cmd": nominal,
-            "steering_wheel_angle": swa_meas, "steering_wheel_torque": torque,
-            "wheel_speed_fl": fl, "wheel_speed_fr": fr, "wheel_speed_rl": rl, "wheel_speed_rr": rr,
-            "turning_radius": turning_radius, "v_des": plan.v_des_m_s, "yaw_rate_des": plan.yaw_rate_des_rad_s,
-            "throttle": throttle, "brake": brake, "s": s, "lateral_error": lat_err, "heading_error": heading_err,
-            "compensation": 0.0, "predicted_error": math.nan, "steering_wheel_angle_true": swa_true,
-            "steer_angle_fl": steer_fl, "steer_angle_fr": steer_fr, "wheel_angle_fl": spin_fl,
-            "wheel_angle_fr": spin_fr, "wheel_angle_rl": spin_rl, "wheel_angle_rr": spin_rr,
-            "roll": state.roll_rad, "pitch": state.pitch_rad, "speed": speed, "path_curvature_preview": kappa_preview,
-        }
-        if compensator is not None:
-            u, e_hat = compensator.compensate(dict(row))
-            cmd = clamp(nominal + u, cfg.vehicle.max_swa_rad)
-            row["steering_wheel_angle_cmd"] = cmd
-            row["compensation"] = cmd - nominal
-            row["predicted_error"] = e_hat
-        else:
-            cmd = nominal
-        rows.append(row)
-        # end conditions, judged on this tick's state
-        if s >= track.length_m - 1.0:
-            status = "completed"
-            break
-        if abs(lat_err) > run.max_lateral_error_m:
-            status = "off_road"
-            break
-        if abs(state.roll_rad) > run.max_roll_pitch_rad or abs(state.pitch_rad) > run.max_roll_pitch_rad:
-            status = "rolled_over"
-            break
-        if speed < 0.3 and t > 1.0:
-            slow_since = t if slow_since is None else slow_since
-            if t - slow_since > run.stall_time_s:
-                status = "stalled"
-                break
-        else:
-            slow_since = None
-        prev_swa_true = swa_true
-        swa_true, swa_meas = actuator.step(cmd)
-        plant.apply_steering(swa_true, period)
-        plant.apply_drive(throttle, brake, vx)
-        plant.step()
-        prev_world_v = state.world_velocity_com_m_s
-        state = plant.read_state()
-    return rows, status
