@@ -37,6 +37,14 @@ def _plugin_arg(p: argparse.ArgumentParser) -> None:
                         "(interface: simcar/integrations/plugins.py)")
 
 
+def _gui_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--gui", action="store_true", help="watch it live in PyBullet's window (needs a display; "
+                   "headless: xvfb-run -a simcar ...)")
+    p.add_argument("--realtime", type=float, default=1.0, metavar="FACTOR",
+                   help="with --gui: simulated seconds per wall-clock second (default 1)")
+    p.add_argument("--screenshot", metavar="FILE.png", help="with --gui: save the view when each run ends")
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="simcar", epilog=EPILOG,
@@ -78,6 +86,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video", metavar="FILE.mp4", help="render the run to an MP4 after driving")
     p.add_argument("--mcap", metavar="FILE.mcap", help="also write the run as MCAP for Foxglove (extra 'mcap')")
     _plugin_arg(p)
+    _gui_args(p)
     _common_run_args(p)
 
     p = sub.add_parser("analyze", help="the paper's Table I (PCA), Fig 6 (RMSE) and Fig 7 (delay)",
@@ -127,6 +136,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")
     p.add_argument("--mcap", metavar="FILE.mcap", help="also write every run as MCAP for Foxglove (extra 'mcap')")
     _plugin_arg(p)
+    _gui_args(p)
     _common_run_args(p)
 
     p = sub.add_parser("sweep", help="compare over dead time x speed x seed x track, retraining per dead time",

@@ -34,9 +34,10 @@ PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
 
 def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
                    speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
-                   plugin: str | None = None) -> dict[str, Any]:
+                   plugin: str | None = None, sim_options: dict[str, Any] | None = None) -> dict[str, Any]:
     """The runs of one comparison; returns {name: RunResult}. `plugin` (`module:Class` or
-    `file.py:Class`) adds a delayed run with that compensator under the name PLUGIN."""
+    `file.py:Class`) adds a delayed run with that compensator under the name PLUGIN;
+    `sim_options` go to every `simulate` (the live GUI's plant_factory and on_tick)."""
     from simcar.experiments.drive import build_learned
     from simcar.control.compensators import KnownDelayCompensator
     from simcar.sim import simulate
@@ -54,7 +55,7 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
                 if name == "known_delay" else None, PLUGIN: user if plugin is not None else None}.get(name)
         label = f"delayed + {user.name} (plug-in)" if name == PLUGIN else LABELS[name]
         result = simulate(track, run_cfg, speed_override_m_s=speed_override_m_s, speed_scale=speed_scale,
-                          compensator=comp, label=label, extra_meta={"compare_run": name})
+                          compensator=comp, label=label, extra_meta={"compare_run": name}, **(sim_options or {}))
         if comp is not None:
             result.metrics["compensator_faults"] = comp.faults
             result.meta["metrics"] = result.metrics
@@ -157,7 +158,7 @@ def write_comparison(results: dict[str, Any], track: Track, out_dir: Path, title
 
 
 def main_compare(args) -> int:
-    from simcar.experiments.drive import DEFAULT_MODEL, check_output
+    from simcar.experiments.drive import DEFAULT_MODEL, check_output, gui_options
 
     cfg = config_from_args(args.config, args.seed)
     track = load_track(args.track)
@@ -167,7 +168,8 @@ def main_compare(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SimcarError(f"--out {out} is a file; give a folder")
-    results = run_comparison(track, cfg, args.model or DEFAULT_MODEL, speed, plugin=args.compensator)
+    results = run_comparison(track, cfg, args.model or DEFAULT_MODEL, speed, plugin=args.compensator,
+                             sim_options=gui_options(args, "compare"))
     if PLUGIN in results:
         from simcar.experiments.drive import warn_plugin_faults
         warn_plugin_faults(results[PLUGIN].meta["compensator_fault"], "compare")

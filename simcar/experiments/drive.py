@@ -68,6 +68,18 @@ def build_learned(model_dir: str | Path, cfg: SimConfig):
     return LearnedCompensator(load_compensator_predictor(model_dir, cfg), cfg)
 
 
+def gui_options(args, command: str) -> dict[str, Any]:
+    """simulate()'s plant_factory and on_tick for --gui (checked before driving), else nothing."""
+    if not getattr(args, "gui", False):
+        if getattr(args, "screenshot", None):
+            raise SimcarError("--screenshot needs --gui")
+        return {}
+    from simcar.integrations.gui import LiveView, check_display
+    check_display(command)
+    view = LiveView(args.realtime, check_output(args.screenshot, args.force, ".png"))
+    return {"plant_factory": view.plant_factory, "on_tick": view.on_tick}
+
+
 def warn_plugin_faults(summary: str | None, command: str) -> None:
     """The plug-in's fault summary (None: no fault) as one warning line on stderr."""
     if summary:
@@ -103,7 +115,8 @@ def main(args) -> int:
     label = ("no-delay" if args.no_delay else "delayed") + (
         f" + {compensator.name} (plug-in)" if getattr(args, "compensator", None) else
         " + compensator" if compensator else "")
-    result = simulate(track, cfg, speed_override_m_s=speed, compensator=compensator, label=label)
+    result = simulate(track, cfg, speed_override_m_s=speed, compensator=compensator, label=label,
+                      **gui_options(args, "drive"))
     if compensator is not None:
         result.metrics["compensator_faults"] = compensator.faults
         result.meta["metrics"] = result.metrics

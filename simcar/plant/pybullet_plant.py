@@ -15,20 +15,26 @@ class PyBulletPlant:
     """The MKZ on `track` at its start, rolling at `start_speed_m_s`; a `Plant`.
 
     `step` runs `cfg.physics_steps_per_tick` physics steps (240 Hz by default) with no
-    Python between them. Use as a context manager, or call `close`.
+    Python between them. `visual` adds the road's pictures (visual-only bodies: the physics is
+    the same), for a GUI window; `options` go to `pybullet.connect`. Use as a context manager, or call `close`.
     """
 
-    def __init__(self, track: Track, cfg: SimConfig, start_speed_m_s: float, *, mode: int = p.DIRECT) -> None:
-        self.client = p.connect(mode)
+    def __init__(self, track: Track, cfg: SimConfig, start_speed_m_s: float, *, mode: int = p.DIRECT,
+                 visual: bool = False, options: str = "") -> None:
+        self.client = p.connect(mode, options=options)
         try:
             c = self.client
+            if mode == p.GUI:   # no drawing while the scene is built (minutes on a software renderer)
+                p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=c)
             p.setGravity(0, 0, -9.81, physicsClientId=c)
             p.setTimeStep(1.0 / cfg.control.physics_hz, physicsClientId=c)
             p.setPhysicsEngineParameter(enableConeFriction=0, deterministicOverlappingPairs=1, physicsClientId=c)
-            build_world(c, track, cfg.vehicle.tyre_friction, visual=False)
+            build_world(c, track, cfg.vehicle.tyre_friction, visual=visual)
             start_pitch_rad = math.atan(float(track.grade[0]))
             self.vehicle = Vehicle(c, cfg.vehicle, track.xyz[0], float(track.heading_rad[0]), start_pitch_rad,
                                    start_speed_m_s)
+            if mode == p.GUI:
+                p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=c)
         except BaseException:
             p.disconnect(self.client)
             raise

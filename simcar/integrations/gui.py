@@ -1,0 +1,117 @@
+"""`--gui` on drive and compare: watch the run live in PyBullet's own window.
+
+The car drives the same physics as in DIRECT mode (the road's pictures are visual-only
+bodies), paced so that simulated time runs `realtime` x the wall clock. Each control tick
+(20 Hz) the chase camera follows the car, the driven path is drawn behind it, and three debug
+texts above it show the speed (km/h), lateral error (m) and steering command vs measured
+steering-wheel angle (rad). The reference path and cones are in the scene from the start.
+`screenshot` saves the window's view (PNG) when each run ends.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+
+from simcar.config import SimConfig
+from simcar.errors import SimcarError
+from simcar.plant.pybullet_plant import PyBulletPlant
+from simcar.plant.road import add_reference_path
+from simcar.plant.tracks import Track
+
+CHASE_DISTANCE_M, CHASE_PITCH_DEG, CHASE_HEIGHT_M = 9.0, -18.0, 1.0
+TRAIL_EVERY_TICKS = 2
+TEXT_RGB = (0.05, 0.05, 0.05)
+SCREENSHOT_SIZE = (960, 540)
+WINDOW_SIZE = (960, 540)
+
+
+def check_display(command: str) -> None:
+    """SimcarError unless there is an X display to open the window on."""
+    if not os.environ.get("DISPLAY"):
+        raise SimcarError(f"--gui needs a display; on a headless machine run it under a virtual one: "
+                          f"xvfb-run -a simcar {command} --gui ...")
+
+
+def check_realtime(factor: float) -> float:
+    if not (math.isfinite(factor) and 0.05 <= factor <= 100.0):
+        raise SimcarError(f"--realtime {factor} is impossible; give a factor from 0.05 to 100 (1 = real time)")
+    return float(factor)
+
+
+class _GuiPlant(PyBulletPlant):
+    """The PyBullet car in a GUI window with the road's pictures; saves the view before closing."""
+
+    def __init__(self, track: Track, cfg: SimConfig, start_speed_m_s: float, view: "LiveView") -> None:
+        w, h = WINDOW_SIZE
+        super().__init__(track, cfg, start_speed_m_s, mode=p.GUI, visual=True, options=f"--width={w} --height={h}")
+        self.view = view
+
+    def close(self) -> None:
+        if self._open and self.view.screenshot is not None:
+            self.view.screenshots.append(self.view._save_screenshot(self.client, len(self.view.screenshots)))
+        super().close()
+
+
+class LiveView:
+    """A `plant_factory` that opens the car in a GUI window, and the `on_tick` that draws and paces it."""
+
+    def __init__(self, realtime: float = 1.0, screenshot: Path | None = None) -> None:
+        self.realtime = check_realtime(realtime)
+        self.screenshot = screenshot
+        self.plant: PyBulletPlant | None = None
+        self.screenshots: list[Path] = []
+
+    def plant_factory(self, track: Track, cfg: SimConfig, start_speed_m_s: float) -> PyBulletPlant:
+        try:
+            plant = _GuiPlant(track, cfg, start_speed_m_s, self)
+        except p.error as exc:
+            raise SimcarError(f"--gui could not open PyBullet's window ({exc}); check DISPLAY, or run under "
+                              "xvfb-run -a") from None
+        c = plant.client
+        p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=c)
+        p.configureDebugVisualizer(p.COV_ENABLE_SHADOWS, 0, physicsClientId=c)
+        add_reference_path(c, track, (0.96, 0.80, 0.15, 1.0))
+        self.plant = plant
+        self._period_s = cfg.control.control_period_s
+        self._texts = [-1, -1, -1]
+        self._last_xyz: tuple[float, float, float] | None = None
+        self._t0_wall = time.perf_counter()
+        return plant
+
+    def on_tick(self, row: dict[str, float]) -> None:
+        c = self.plant.client
+        x, y, z, yaw = row["x"], row["y"], row["z"], row["yaw"]
+        p.resetDebugVisualizerCamera(CHASE_DISTANCE_M, math.degrees(yaw) - 90.0, CHASE_PITCH_DEG,
+                                     [x, y, z + CHASE_HEIGHT_M], physicsClientId=c)
+        k = int(round(row["t"] / self._period_s))
+        if self._last_xyz is not None and k % TRAIL_EVERY_TICKS == 0:
+            p.addUserDebugLine(self._last_xyz, (x, y, z + 0.1), (0.1, 0.3, 0.9), 3.0, physicsClientId=c)
+        if self._last_xyz is None or k % TRAIL_EVERY_TICKS == 0:
+            self._last_xyz = (x, y, z + 0.1)
+        lines = (f"speed {3.6 * row['speed']:5.1f} km/h",
+                 f"lateral error {row['lateral_error']:+.3f} m",
+                 f"command {row['steering_wheel_angle_cmd']:+.3f} rad / angle {row['steering_wheel_angle']:+.3f} rad")
+        for i, text in enumerate(lines):
+            self._texts[i] = p.addUserDebugText(text, (x, y, z + 3.2 - 0.45 * i), TEXT_RGB, 1.3,
+                                                replaceItemUniqueId=self._texts[i], physicsClientId=c)
+        ahead_s = (row["t"] + self._period_s) / self.realtime - (time.perf_counter() - self._t0_wall)
+        if ahead_s > 0:
+            time.sleep(ahead_s)
+
+    def _save_screenshot(self, client: int, index: int) -> Path:
+        from PIL import Image
+
+        cam = p.getDebugVisualizerCamera(physicsClientId=client)
+        w, h = SCREENSHOT_SIZE
+        _, _, rgba, _, _ = p.getCameraImage(w, h, viewMatrix=cam[2], projectionMatrix=cam[3],
+                                            renderer=p.ER_BULLET_HARDWARE_OPENGL, physicsClientId=client)
+        image = np.reshape(np.asarray(rgba, dtype=np.uint8), (h, w, 4))[..., :3]
+        path = self.screenshot if index == 0 else self.screenshot.with_name(
+            f"{self.screenshot.stem}_{index + 1}{self.screenshot.suffix}")
+        from simcar.logs import atomic_write
+        return atomic_write(path, lambda tmp: Image.fromarray(image).save(tmp, format="PNG"))
