@@ -118,7 +118,7 @@ def _report_markdown(analysis, summary, t2, seconds, cfg, fast, has_video, analy
              "![Fig 11](compare/fig11_path.png)", "", "![Fig 12](compare/fig12_steering.png)", ""]
     if has_video:
         lines += ["Video: [dlc_compare.mp4](dlc_compare.mp4) (delayed baseline and learned compensator, side by side).",
-                  ""]
+                  "", "![DLC comparison video](dlc_compare.mp4)", ""]
     lines += ["## Data analysis (paper section III.B: Table I, Figs 6-7)", "",
               f"tau_hat = {head['tau_hat']} s (paper 0.2 s), delay share {100 * head['delay_share']:.1f} % "
               f"(paper 71.3 %).", "", _demote(analysis_md), "",

@@ -10,7 +10,9 @@ from simcar.logs import atomic_write_text
 
 
 def markdown_to_html(md: str, base_dir: Path, title: str) -> str:
-    """HTML for the subset of Markdown the report uses: headings, tables, images, links, paragraphs."""
+    """HTML for the subset of Markdown the report uses: headings, tables, images, links, paragraphs.
+
+    `![alt](fig.png)` embeds the PNG; `![alt](clip.mp4)` is a <video controls> of the file beside the report."""
     out = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>",
            "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.45}"
            "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px}"
@@ -56,6 +58,9 @@ def _inline(text: str, base_dir: Path) -> str:
         if path.suffix.lower() == ".png" and path.is_file():
             data = base64.b64encode(path.read_bytes()).decode()
             return f"<img alt='{html.escape(m.group(1))}' src='data:image/png;base64,{data}'>"
+        if path.suffix.lower() == ".mp4" and path.is_file():   # beside the report, played in place
+            return (f"<video controls preload='metadata' style='max-width:100%' title='{html.escape(m.group(1))}' "
+                    f"src='{html.escape(m.group(2))}'></video>")
         return html.escape(m.group(0))
     parts = re.split(r"(!\[[^\]]*\]\([^)]*\))", text)
     out = []
