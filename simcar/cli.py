@@ -102,6 +102,20 @@ def _on_sigterm(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
+def _plugin_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--compensator", metavar="MODULE:CLASS",
+                   help="your own compensator, module:Class or path/to/file.py:Class "
+                        "(interface: simcar/integrations/plugins.py)")
+
+
+def _gui_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--gui", action="store_true", help="watch it live in PyBullet's window (needs a display; "
+                   "headless: xvfb-run -a simcar ...)")
+    p.add_argument("--realtime", type=float, default=1.0, metavar="FACTOR",
+                   help="with --gui: simulated seconds per wall-clock second (default 1)")
+    p.add_argument("--screenshot", metavar="FILE.png", help="with --gui: save the view when each run ends")
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="simcar", epilog=f"{EPILOG}\n\n{EXIT_CODES}", formatter_class=_Formatter,
@@ -143,6 +157,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT of the --video, even numbers")
     _add_actuator_args(p)
     _add_strict(p)
+    p.add_argument("--mcap", metavar="FILE.mcap", help="also write the run as MCAP for Foxglove (extra 'mcap')")
+    _plugin_arg(p)
+    _gui_args(p)
     _common_run_args(p)
 
     p = sub.add_parser("analyze", help="the paper's Table I (PCA), Fig 6 (RMSE) and Fig 7 (delay)",
@@ -192,6 +209,9 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_out_force(p, "runs/compare", "DIR", "output folder")
     p.add_argument("--video", metavar="FILE.mp4", help="render baseline vs learned side by side")
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")
+    p.add_argument("--mcap", metavar="FILE.mcap", help="also write every run as MCAP for Foxglove (extra 'mcap')")
+    _plugin_arg(p)
+    _gui_args(p)
     _add_actuator_args(p)
     _add_strict(p)
     p.add_argument("--config", metavar="FILE.toml", help="TOML file overriding default parameters "
@@ -213,6 +233,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tracks", nargs="+", default=["dlc", "rfs_uturn"], metavar="TRACK",
                    help="tracks of the comparisons")
     p.add_argument("--config", metavar="FILE.toml", help="TOML overrides")
+    _plugin_arg(p)
 
     p = sub.add_parser("render", help="render logs to a browser-playable MP4 (headless EGL)",
                        description="Rebuild the scene from each log's metadata and replay the logged poses; "
@@ -231,6 +252,14 @@ def _build_parser() -> argparse.ArgumentParser:
                    "track stored in each log)")
     p.add_argument("--renderer", default="auto", choices=("auto", "egl", "tiny"),
                    help="auto: EGL (llvmpipe or GPU), else the TinyRenderer with a warning (default auto)")
+
+    p = sub.add_parser("export", help="logs to MCAP for Foxglove: poses, paths, cones, every signal",
+                       description="Write logs into one MCAP file: the car's pose as transforms, the driven and "
+                                   "reference paths, the cones and every logged signal, each run under its label.")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="log files or folders of them")
+    p.add_argument("--mcap", required=True, metavar="OUT.mcap")
+    p.add_argument("--labels", help="comma-separated labels, one per log (default: each log's run name)")
+    p.add_argument("--force", action="store_true", help="overwrite OUT.mcap if it exists")
 
     p = sub.add_parser("demo", help="the whole paper end to end: collect, analyze, train, compare, render, report",
                        description="Run every stage on built-in defaults into runs/demo/ and write report.md "
@@ -261,8 +290,9 @@ HANDLERS = {
     "render": ("simcar.render.replay", "main"),
     "demo": ("simcar.experiments.demo", "main"),
     "config": ("simcar.experiments.run_options", "main_config"),
+    "export": ("simcar.integrations.mcap_export", "main"),
 }
-PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "render", "demo")
+PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "render", "demo", "export")
 
 
 def _import_pybullet_quietly() -> None:

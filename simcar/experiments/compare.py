@@ -35,6 +35,8 @@ LABELS = {"no_delay": "no delay", "baseline": "delayed baseline",
           "retuned": "delayed, tracker retuned for the delay", "learned": "delayed + learned compensator",
           "known_delay": "delayed + known-delay compensator",
           "learned_paper": "delayed + learned, paper-faithful (swa, torque, vx)"}
+PLUGIN = "plugin"
+"""The run of a user's plug-in compensator (`--compensator`), beside the references."""
 METRIC_KEYS = ("max_abs_lateral_error", "rms_lateral_error", "steering_oscillation")
 REPORTED_KEYS = METRIC_KEYS + ("steering_oscillation_true", "oscillation_floor")
 PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
@@ -54,9 +56,12 @@ def resolve_retuned(cfg: SimConfig, workers: int = 2) -> dict[str, float]:
 def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
                    speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
                    retuned_params: dict[str, float] | None = None, strict: bool = False,
-                   check_model: bool = True) -> dict[str, Any]:
+                   check_model: bool = True, plugin: str | None = None,
+                   sim_options: dict[str, Any] | None = None) -> dict[str, Any]:
     """The runs of one comparison at cfg's seed; returns {name: RunResult}. `check_model` compares the
-    model's training actuator with cfg's (a warning, or an error with `strict`)."""
+    model's training actuator with cfg's (a warning, or an error with `strict`). `plugin` (`module:Class`
+    or `file.py:Class`) adds a delayed run with that compensator under the name PLUGIN; `sim_options`
+    go to every `simulate` (the live GUI's plant_factory and on_tick)."""
     from simcar.experiments.drive import build_learned
     from simcar.control.compensators import KnownDelayCompensator
     from simcar.sim import simulate
@@ -64,6 +69,10 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
     learned = build_learned(model_dir, cfg, strict, check_model) if "learned" in runs else None   # fail first
     if "retuned" in runs and retuned_params is None:
         retuned_params = resolve_retuned(cfg)
+    if plugin is not None:
+        from simcar.integrations.plugins import build_compensator
+        user = build_compensator(plugin, cfg, track)
+        runs = tuple(runs) + (PLUGIN,)
     results = {}
     for name in runs:
         run_cfg = cfg.replace("actuator", ideal=True) if name == "no_delay" else cfg
@@ -71,26 +80,31 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
             run_cfg = cfg.replace("control", **retuned_params)
         comp = {"learned": learned,
                 "known_delay": KnownDelayCompensator(track, cfg, speed_override_m_s, speed_scale)
-                if name == "known_delay" else None}.get(name)
+                if name == "known_delay" else None, PLUGIN: user if plugin is not None else None}.get(name)
+        label = f"delayed + {user.name} (plug-in)" if name == PLUGIN else LABELS[name]
         result = simulate(track, run_cfg, speed_override_m_s=speed_override_m_s, speed_scale=speed_scale,
-                          compensator=comp, label=LABELS[name], extra_meta={"compare_run": name})
+                          compensator=comp, label=label, extra_meta={"compare_run": name}, **(sim_options or {}))
         if comp is not None:
             result.metrics["compensator_faults"] = comp.faults
             result.meta["metrics"] = result.metrics
+        if name == PLUGIN:
+            result.meta["compensator_fault"] = user.fault_summary()
         results[name] = result
     return results
 
 
 def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[int],
               speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS,
-              strict: bool = False) -> dict[int, dict[str, Any]]:
+              strict: bool = False, plugin: str | None = None,
+              sim_options: dict[str, Any] | None = None) -> dict[int, dict[str, Any]]:
     """run_comparison at each noise seed; {seed: {name: RunResult}}. The model is checked once, first."""
     from simcar.experiments.drive import build_learned
     if "learned" in runs:
         build_learned(model_dir, cfg, strict)
     retuned = resolve_retuned(cfg) if "retuned" in runs else None
     return {seed: run_comparison(track, cfg.replace("run", seed=seed), model_dir, speed_override_m_s,
-                                 runs=runs, retuned_params=retuned, strict=strict, check_model=False)
+                                 runs=runs, retuned_params=retuned, strict=strict, check_model=False,
+                                 plugin=plugin, sim_options=sim_options)
             for seed in seeds}
 
 
@@ -143,7 +157,12 @@ def _cell(stat: dict[str, float], fmt: str = "{:.3f}", unit: str = "") -> str:
     return f"{fmt.format(stat['median'])}{unit} [{fmt.format(stat['min'])}, {fmt.format(stat['max'])}]"
 
 
-def markdown_table(medians: dict[str, Any], title: str, seeds: list[int]) -> str:
+def run_labels(results: dict[str, Any]) -> dict[str, str]:
+    """LABELS, plus the label of a plug-in run taken from its metadata."""
+    return dict(LABELS, **{n: r.meta["label"] for n, r in results.items() if n == PLUGIN})
+
+
+def markdown_table(medians: dict[str, Any], title: str, seeds: list[int], labels: dict[str, str] | None = None) -> str:
     """compare.md: medians over the seeds with [min, max], percentages against the baseline."""
     seed_text = f"seed {seeds[0]}" if len(seeds) == 1 else f"medians over seeds {seeds[0]}-{seeds[-1]} [min, max]"
     lines = [f"### {title} ({seed_text})", "",
@@ -152,13 +171,14 @@ def markdown_table(medians: dict[str, Any], title: str, seeds: list[int]) -> str
              "gap closure, max error | completed |",
              "|---|---|---|---|---|---|---|---|---|"]
     pct = "{:+.1f}"
-    for name in list(RUNS) + ["learned_paper"]:
+    labels = labels or LABELS
+    for name in list(RUNS) + ["learned_paper", PLUGIN]:
         if name not in medians:
             continue
         m = medians[name]
         ch, gc = m.get("change_percent", {}), m.get("gap_closure_percent", {})
         lines.append(
-            f"| {LABELS[name]} | {_cell(m['max_abs_lateral_error'])} | {_cell(m['rms_lateral_error'])} | "
+            f"| {labels[name]} | {_cell(m['max_abs_lateral_error'])} | {_cell(m['rms_lateral_error'])} | "
             f"{_cell(m['steering_oscillation'])} | {_cell(m['steering_oscillation_true'])} | "
             f"{_cell(ch['max_abs_lateral_error'], pct, ' %') if ch else ''} | "
             f"{_cell(ch['steering_oscillation'], pct, ' %') if ch else ''} | "
@@ -176,14 +196,15 @@ def markdown_table(medians: dict[str, Any], title: str, seeds: list[int]) -> str
 def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> list[Path]:
     """Fig 11 (path and lateral error) and Fig 12 (steering-wheel angle)."""
     colours = {"no_delay": "0.4", "baseline": "tab:red", "retuned": "tab:orange", "learned": "tab:blue",
-               "known_delay": "tab:green"}
+               "known_delay": "tab:green", PLUGIN: "tab:purple"}
+    labels = run_labels(results)
     fig = new_figure(9, 6)
     ax1, ax2 = fig.subplots(2, 1)
     ax1.plot(track.xyz[:, 0], track.xyz[:, 1], "k--", lw=1, label="reference")
     for name, r in results.items():
         c = r.columns
-        ax1.plot(c["x"], c["y"], color=colours[name], lw=1.2, label=LABELS[name])
-        ax2.plot(c["s"], c["lateral_error"], color=colours[name], lw=1.2, label=LABELS[name])
+        ax1.plot(c["x"], c["y"], color=colours[name], lw=1.2, label=labels[name])
+        ax2.plot(c["s"], c["lateral_error"], color=colours[name], lw=1.2, label=labels[name])
     ax1.set(xlabel="x (m)", ylabel="y (m)", title=f"Fig 11: path tracking on {track.name}")
     ax2.set(xlabel="distance along path (m)", ylabel="lateral error (m)")
     ax1.legend(fontsize=8)
@@ -192,7 +213,7 @@ def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> lis
     fig = new_figure(9, 4)
     ax = fig.subplots()
     for name, r in results.items():
-        ax.plot(r.columns["t"], r.columns["steering_wheel_angle"], color=colours[name], lw=1.2, label=LABELS[name])
+        ax.plot(r.columns["t"], r.columns["steering_wheel_angle"], color=colours[name], lw=1.2, label=labels[name])
     ax.set(xlabel="time (s)", ylabel="steering-wheel angle (rad)", title="Fig 12: steering-wheel angle (measured)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -224,20 +245,21 @@ def write_comparison(per_seed: dict[int, dict[str, Any]], track: Track, out_dir:
     data = {"scenario": dict(scenario or {}, title=title, seeds=seeds), "median": medians,
             "per_seed": {str(s): v for s, v in summaries.items()}}
     atomic_write_text(out_dir / "compare.json", dumps(data, indent=1))
-    atomic_write_text(out_dir / "compare.md", markdown_table(medians, title, seeds))
     first = per_seed[seeds[0]]
-    plot_comparison({name: first[name] for name in RUNS if name in first}, track, out_dir)
+    atomic_write_text(out_dir / "compare.md", markdown_table(medians, title, seeds, run_labels(first)))
+    plot_comparison({name: first[name] for name in RUNS + (PLUGIN,) if name in first}, track, out_dir)
     return data
 
 
 def main_compare(args) -> int:
-    from simcar.experiments.drive import DEFAULT_MODEL, build_learned, check_output
+    from simcar.experiments.drive import DEFAULT_MODEL, build_learned, check_output, gui_options
 
     seeds = parse_seeds(args.seeds)
     cfg = config_from_args(args.config, seeds[0], actuator=actuator_overrides(args))
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)
     video = check_output(args.video, args.force, ".mp4")
+    mcap = check_output(args.mcap, args.force, ".mcap")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SimcarError(f"--out {out} is a file; give a folder")
@@ -247,7 +269,12 @@ def main_compare(args) -> int:
     scene = scenario(track, cfg, args.speed, model.resolve())
     build_learned(model, cfg, args.strict)   # a bad model fails here, in one line, before anything runs
     print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}", file=sys.stderr)
-    per_seed = run_seeds(track, cfg, model, seeds, speed, strict=args.strict)
+    per_seed = run_seeds(track, cfg, model, seeds, speed, strict=args.strict, plugin=args.compensator,
+                         sim_options=gui_options(args, "compare"))
+    if PLUGIN in per_seed[seeds[0]]:
+        from simcar.experiments.drive import warn_plugin_faults
+        for results in per_seed.values():
+            warn_plugin_faults(results[PLUGIN].meta["compensator_fault"], "compare")
     title = comparison_title(track, args.speed, cfg)
     data = write_comparison(per_seed, track, out, title, scene)
     if video is not None:
@@ -255,10 +282,13 @@ def main_compare(args) -> int:
         render_logs([out / "baseline.parquet", out / "learned.parquet"], video,
                     labels=[LABELS["baseline"], LABELS["learned"]], ghost_paths=[out / "no_delay.parquet"],
                     force=args.force)
+    if mcap is not None:
+        from simcar.integrations.mcap_export import export_mcap
+        export_mcap([out / f"{name}.parquet" for name in results], mcap, labels=list(results), force=args.force)
     if args.json:
         print(dumps(data))
     else:
-        print(markdown_table(data["median"], title, seeds))
+        print(markdown_table(data["median"], title, seeds, run_labels(per_seed[seeds[0]])))
         print(f"wrote {out}/{{{','.join(RUNS)}}}.parquet (seed {seeds[0]}), seeds/<seed>/, compare.md, "
               "compare.json, fig11_path.png, fig12_steering.png", file=sys.stderr)
     failed = [f"{name} (seed {seed}): {m['status']}" for seed, s in data["per_seed"].items()

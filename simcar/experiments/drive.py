@@ -95,6 +95,24 @@ def build_learned(model_dir: str | Path, cfg: SimConfig, strict: bool = False, c
     return LearnedCompensator(load_compensator_predictor(model_dir, cfg, strict, check), cfg)
 
 
+def gui_options(args, command: str) -> dict[str, Any]:
+    """simulate()'s plant_factory and on_tick for --gui (checked before driving), else nothing."""
+    if not getattr(args, "gui", False):
+        if getattr(args, "screenshot", None):
+            raise SimcarError("--screenshot needs --gui")
+        return {}
+    from simcar.integrations.gui import LiveView, check_display
+    check_display(command)
+    view = LiveView(args.realtime, check_output(args.screenshot, args.force, ".png"))
+    return {"plant_factory": view.plant_factory, "on_tick": view.on_tick}
+
+
+def warn_plugin_faults(summary: str | None, command: str) -> None:
+    """The plug-in's fault summary (None: no fault) as one warning line on stderr."""
+    if summary:
+        print(f"simcar {command}: warning: {summary}", file=sys.stderr)
+
+
 def format_metrics(m: dict[str, Any]) -> str:
     return (f"max |lateral error| {m['max_abs_lateral_error']:.3f} m, RMS lateral error "
             f"{m['rms_lateral_error']:.3f} m, steering oscillation {m['steering_oscillation']:.3f} rad/s, "
@@ -111,27 +129,41 @@ def main(args) -> int:
     speed = speed_from_kmh(args.speed)
     out = check_output(args.out, args.force, ".parquet")
     video = check_output(args.video, args.force, ".mp4")
+    mcap = check_output(getattr(args, "mcap", None), args.force, ".mcap")
     compensator, model = None, None
     if args.compensate or args.paper:
         model = Path(args.model) if args.model else (PAPER_MODEL if args.paper else DEFAULT_MODEL)
         compensator = build_learned(model, cfg, strict=args.strict)
+    if getattr(args, "compensator", None):
+        if compensator is not None:
+            raise SimcarError("--compensator replaces the learned compensator; give it without --compensate/--paper")
+        from simcar.integrations.plugins import build_compensator
+        compensator = build_compensator(args.compensator, cfg, track)
     from simcar.sim import simulate
 
     kind = "paper-faithful compensator" if args.paper else "learned compensator" if args.model is None \
         else f"learned compensator {model.name}"
+    if getattr(args, "compensator", None):
+        kind = f"{compensator.name} (plug-in)"
     label = ("no-delay" if args.no_delay else "delayed") + (f" + {kind}" if compensator else "")
     sc = scenario(track, cfg, args.speed, model.resolve() if model else None)
-    result = simulate(track, cfg, speed_override_m_s=speed, compensator=compensator, label=label)
+    result = simulate(track, cfg, speed_override_m_s=speed, compensator=compensator, label=label,
+                      **gui_options(args, "drive"))
     if compensator is not None:
         result.metrics["compensator_faults"] = compensator.faults
         result.meta["metrics"] = result.metrics
+        warn_plugin_faults(getattr(compensator, "fault_summary", lambda: None)(), "drive")
     if out is not None:
         write_log(out, result.columns, result.meta)
-    if video is not None:
-        from simcar.render.replay import render_logs
+    if video is not None or mcap is not None:
         with tempfile.TemporaryDirectory() as tmp:
             replay = out or write_log(Path(tmp) / "run.parquet", result.columns, result.meta)
-            render_logs([replay], video, labels=[label], force=args.force, size=args.size)
+            if video is not None:
+                from simcar.render.replay import render_logs
+                render_logs([replay], video, labels=[label], force=args.force, size=args.size)
+            if mcap is not None:
+                from simcar.integrations.mcap_export import export_mcap
+                export_mcap([replay], mcap, force=args.force)
     m = result.metrics
     if args.json:
         print(dumps({**m, "label": label, "scenario": sc}))

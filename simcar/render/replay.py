@@ -111,7 +111,7 @@ def _track_from_text(name: str, text: str) -> Track:
         return load_track(path)
 
 
-def _track_of(log: Log, cache: dict[str, Track], override: Track | None = None) -> Track:
+def track_of_log(log: Log, cache: dict[str, Track], override: Track | None = None) -> Track:
     """The log's track: `override` (--track), else the file content the log stores, else its source file,
     else the built-in of its name; the first whose fingerprint matches the log's."""
     meta = log.meta
@@ -159,7 +159,7 @@ def _load_runs(log_paths: Sequence[str | Path], labels: Sequence[str] | None,
     for k, path in enumerate([*log_paths, *ghost_paths]):
         log = read_log(path, required=REPLAY_COLUMNS)
         check_finite(log, POSE_COLUMNS)
-        this = _track_of(log, cache, track_override)
+        this = track_of_log(log, cache, track_override)
         if track is not None and this.fingerprint != track.fingerprint:
             raise SimcarError(f"log {path} is on track {this.name!r} and {log_paths[0]} on {track.name!r}; "
                               "render logs of one track together")
