@@ -146,6 +146,51 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--renderer", default="auto", choices=("auto", "egl", "tiny"),
                    help="auto: EGL (llvmpipe or GPU), else the TinyRenderer with a warning (default auto)")
 
+    p = sub.add_parser(
+        "import", help="Dataspeed drive-by-wire bags (ROS 1, ROS 2, MCAP) to simcar logs on the 20 Hz grid",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Read ROS 1 bags, ROS 2 bag folders and MCAP files (no ROS install needed) and write one "
+                    "simcar Parquet log per input, every signal linearly resampled onto the 20 Hz control grid, "
+                    "with simcar's column names. Only the steering report is required; columns a real car "
+                    "does not record (desired yaw rate without a twist command, path curvature preview, path "
+                    "errors, compensation) are left out and listed in the log's metadata. "
+                    "Roles: steering (dbw_mkz_msgs/SteeringReport), wheel_speed (dbw_mkz_msgs/WheelSpeedReport), "
+                    "imu (sensor_msgs/Imu), twist (geometry_msgs/TwistStamped), twist_cmd (geometry_msgs/Twist), "
+                    "pose (geometry_msgs/PoseStamped), gps (sensor_msgs/NavSatFix).",
+        epilog="example: simcar import drive.bag ros2_drive/ drive.mcap --out logs/car "
+               "--topic imu=/xsens/imu/data && simcar analyze logs/car && "
+               "simcar train logs/car --features paper --out models/car")
+    p.add_argument("bags", nargs="+", metavar="BAG", help="ROS 1 .bag files, ROS 2 bag folders or .mcap files")
+    p.add_argument("--out", default="data/imported", metavar="DIR", help="output folder, one BAG_NAME.parquet per input")
+    p.add_argument("--topic", action="append", metavar="ROLE=TOPIC",
+                   help="topic of a role instead of Dataspeed's default (/vehicle/steering_report, "
+                        "/vehicle/wheel_speed_report, /vehicle/imu/data_raw, /vehicle/twist, /vehicle/cmd_vel, "
+                        "/current_pose, /vehicle/gps/fix); repeatable")
+    p.add_argument("--nominal", default="cmd", choices=("cmd", "twist", "none"),
+                   help="nominal command column: the recorded steering command (a car driven without a "
+                        "compensator), rebuilt from the twist command by Dataspeed yaw control, or left out")
+    p.add_argument("--max-gap", type=float, default=0.5, metavar="S",
+                   help="a topic silent longer than this (or stamps going back) is a clock jump; the longest "
+                        "steering stretch is kept")
+    p.add_argument("--force", action="store_true", help="replace outputs that exist")
+    p.add_argument("--json", action="store_true", help="print one JSON list, one object per bag")
+
+    p = sub.add_parser(
+        "export-model", help="a trained model as one ONNX graph for a car's control node",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Write the ensemble (tdnn, bp or narx) as one ONNX graph: input `features` (N, taps, F) in "
+                    "raw SI units, oldest row first, columns in model.json's order (NARX also `past_errors` "
+                    "(N, q) in rad); the standardisation, every member and the ensemble mean are inside the "
+                    "graph; output `predicted_error_rad` (N,), e(t + horizon). model.json's features, taps, "
+                    "horizon and units are copied into the ONNX metadata. With --check, onnxruntime's outputs "
+                    "are compared with the NumPy predictor on LOGS' windows and one-window latency is timed.",
+        epilog="example: simcar export-model models/tdnn_paper --onnx tdnn_paper.onnx --check logs/car")
+    p.add_argument("model", metavar="MODEL", help="model directory (weights.safetensors + model.json)")
+    p.add_argument("--onnx", required=True, metavar="OUT.onnx", help="ONNX file to write")
+    p.add_argument("--check", nargs="+", metavar="LOGS", help="logs whose windows check onnxruntime against NumPy")
+    p.add_argument("--force", action="store_true", help="overwrite OUT.onnx if it exists")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
     p = sub.add_parser("demo", help="the whole paper end to end: collect, analyze, train, compare, render, report",
                        description="Run every stage on built-in defaults into runs/demo/ and write report.md "
                                    "and report.html.")
@@ -166,6 +211,8 @@ HANDLERS = {
     "sweep": ("simcar.experiments.sweep", "main"),
     "render": ("simcar.render.replay", "main"),
     "demo": ("simcar.experiments.demo", "main"),
+    "import": ("simcar.integrations.bag_import", "main"),
+    "export-model": ("simcar.learn.nn.onnx_export", "main"),
 }
 PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "render", "demo")
 

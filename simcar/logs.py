@@ -79,9 +79,10 @@ def _atomic_write_table(table: pa.Table, path: Path) -> None:
     atomic_write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
 
 
-def write_log(path: str | Path, columns: dict[str, np.ndarray], meta: dict[str, Any]) -> Path:
-    """Write a log atomically; every required column must be present."""
-    missing = [c for c in REQUIRED_COLUMNS if c not in columns]
+def write_log(path: str | Path, columns: dict[str, np.ndarray], meta: dict[str, Any],
+              required: tuple[str, ...] = REQUIRED_COLUMNS) -> Path:
+    """Write a log atomically; every `required` column must be present (an imported log has fewer)."""
+    missing = [c for c in required if c not in columns]
     if missing:
         raise ValueError(f"log is missing columns {missing}")
     arrays = {name: pa.array(np.asarray(values, dtype=np.float64)) for name, values in columns.items()}
@@ -136,6 +137,10 @@ def read_log(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> 
         raise SimcarError(f"log {path} is not a readable Parquet file ({_short(exc)}); re-run collect/drive") from None
     missing = [c for c in required if c not in table.column_names]
     if missing:
+        if "imported" in meta:
+            raise SimcarError(f"log {path} (imported from {meta['imported'].get('kind', 'a bag')}) lacks column(s) "
+                              f"{', '.join(missing)}, which its bag does not record; use a stage or features "
+                              "that need only recorded signals (train --features paper)")
         raise SimcarError(f"log {path} lacks column(s) {', '.join(missing)}; it was not written by this simcar")
     columns: dict[str, np.ndarray] = {}
     for name in table.column_names:

@@ -53,18 +53,35 @@ PAPER = {
 }
 """The paper's section III.B numbers."""
 
-ANALYSIS_COLUMNS = tuple(dict.fromkeys(PCA_FEATURES + (NOMINAL, COMMAND, "yaw_rate_des")))
-"""Columns every analysed log must hold as finite numbers (rank extras are used when present)."""
+ANALYSIS_COLUMNS: tuple[str, ...] = (COMMAND, MEASURED)
+"""Columns every analysed log must hold as finite numbers: Figs 6-7 need only these. Table I uses the
+PCA features all logs hold, the ranking needs the nominal command (logs imported from a car's bag may
+lack some: each part says what it skipped)."""
+
+
+def common_columns(logs: list[Log], names: tuple[str, ...]) -> tuple[str, ...]:
+    """The `names` every log holds as finite numbers, in the given order."""
+    return tuple(f for f in names if all(f in lg.columns and np.all(np.isfinite(lg.columns[f])) for lg in logs))
+
+
+def preset_support(logs: list[Log]) -> dict[str, list[str]]:
+    """Feature preset -> the columns it needs that some log lacks (empty: the logs support it)."""
+    have = common_columns(logs, tuple(dict.fromkeys(c for f in FEATURE_PRESETS.values() for c in f + (NOMINAL,))))
+    return {name: [c for c in feats + (NOMINAL,) if c not in have] for name, feats in FEATURE_PRESETS.items()}
 
 
 # ---------------------------------------------------------------- Table I: PCA
-def pca_table(logs: list[Log], standardise: bool = False, features: tuple[str, ...] = PCA_FEATURES,
+def pca_table(logs: list[Log], standardise: bool = False, features: tuple[str, ...] | None = None,
               n_select: int = 3) -> dict[str, Any]:
     """Eigenvalues and contribution rates Cr = lambda_i / sum(lambda) of the feature covariance.
 
     Each component is labelled by the not-yet-used feature with the largest |loading|
     (the paper names one feature per eigenvalue); the first `n_select` labels are the selection.
+    `features` defaults to the PCA features all logs hold.
     """
+    features = common_columns(logs, PCA_FEATURES) if features is None else features
+    if len(features) < 2:
+        raise SimcarError(f"the logs hold {len(features)} of the Table I features; PCA needs at least 2")
     data = np.concatenate([np.stack([log.columns[f] for f in features], axis=1) for log in logs])
     data = data[np.all(np.isfinite(data), axis=1)]
     if len(data) < len(features) + 1:
@@ -89,6 +106,7 @@ def pca_table(logs: list[Log], standardise: bool = False, features: tuple[str, .
                      "loading": float(eigvec[j, i])})
     return {"standardised": standardise, "rows": rows, "n_rows": int(len(data)),
             "selected": [r["feature"] for r in rows[:n_select]],
+            "absent": [f for f in PCA_FEATURES if f not in features],
             "components_for_95": int(np.searchsorted(np.cumsum(cr), 0.95) + 1)}
 
 
@@ -131,10 +149,15 @@ def tap_r2(logs: list[Log], features: tuple[str, ...], horizon: int, taps: int =
     return float(1.0 - np.sum((y - x @ coef) ** 2) / ss) if ss > 0 else float("nan")
 
 
-def feature_ranking(logs: list[Log], horizon: int, taps: int = RANK_TAPS) -> dict[str, Any]:
-    """Rank candidate features by |corr|, mutual information and tap-model R^2 with e(t+tau)."""
-    candidates = [f for f in RANK_FEATURES if all(f in log.columns and np.all(np.isfinite(log.columns[f]))
-                                                  for log in logs)]
+def feature_ranking(logs: list[Log], horizon: int, taps: int = RANK_TAPS) -> dict[str, Any] | None:
+    """Rank candidate features by |corr|, mutual information and tap-model R^2 with e(t+tau).
+
+    None when a log lacks the nominal command (e(t+tau) cannot be formed). Presets the logs
+    cannot support are left out of `preset_tap_r2`.
+    """
+    if NOMINAL not in common_columns(logs, (NOMINAL,)):
+        return None
+    candidates = list(common_columns(logs, RANK_FEATURES))
     x_now, y = _tap_design(logs, tuple(candidates), horizon, 1)
     rows = []
     for i, name in enumerate(candidates):
@@ -143,7 +166,9 @@ def feature_ranking(logs: list[Log], horizon: int, taps: int = RANK_TAPS) -> dic
         rows.append({"feature": name, "abs_corr": abs(corr), "mutual_information": _binned_mutual_information(v, y),
                      "tap_r2": tap_r2(logs, (name,), horizon, taps)})
     rows.sort(key=lambda r: -r["tap_r2"])
-    presets = {name: tap_r2(logs, feats, horizon, taps) for name, feats in FEATURE_PRESETS.items()}
+    support = preset_support(logs)
+    presets = {name: tap_r2(logs, feats, horizon, taps) for name, feats in FEATURE_PRESETS.items()
+               if not support[name]}
     return {"horizon_ticks": horizon, "taps": taps, "rows": rows, "preset_tap_r2": presets}
 
 
@@ -262,6 +287,7 @@ def _fmt(x: float | None, spec: str = ".4f") -> str:
 def summary_markdown(result: dict[str, Any]) -> str:
     """summary.md: our Table I, ranking, Fig 6 and Fig 7 numbers beside the paper's."""
     d, raw, std, rank = result["delay"], result["pca_raw"], result["pca_standardised"], result["ranking"]
+    support = result["preset_support"]
     lines = [f"# simcar analyze: {result['n_logs']} logs, {result['n_rows']} rows at "
              f"{d['sample_period_s']:g} s", "",
              "## Table I: PCA contribution rates", "",
@@ -276,8 +302,20 @@ def summary_markdown(result: dict[str, Any]) -> str:
                      f"{'' if p[2] is None else f'{p[2]:.2f} %'} |")
     lines += ["", f"Raw PCA selects **{', '.join(raw['selected'])}** (paper: steering wheel angle, velocity x, "
               f"steering wheel torque); standardised PCA selects {', '.join(std['selected'])} and needs "
-              f"{std['components_for_95']} components for 95 % of the variance (raw: {raw['components_for_95']}).", "",
-              f"## Features ranked by information about e(t + {rank['horizon_ticks']} ticks)", "",
+              f"{std['components_for_95']} components for 95 % of the variance (raw: {raw['components_for_95']})."
+              + (f" Not in every log, so left out: {', '.join(raw['absent'])}." if raw["absent"] else ""), "",
+              "Feature presets these logs support: " + "; ".join(
+                  f"`{k}` {'yes' if not v else 'no, lacks ' + ', '.join(v)}" for k, v in support.items()), ""]
+    lines += _ranking_markdown(rank) + _delay_markdown(d)
+    return "\n".join(lines)
+
+
+def _ranking_markdown(rank: dict[str, Any] | None) -> list[str]:
+    if rank is None:
+        return ["## Features ranked by information about e(t + tau)", "",
+                f"Skipped: a log lacks the nominal command {NOMINAL}, so e(t+tau) cannot be formed "
+                "(import with --nominal cmd or twist).", ""]
+    lines = [f"## Features ranked by information about e(t + {rank['horizon_ticks']} ticks)", "",
               f"`tap R^2`: linear least squares of e(t+tau) on the feature's last {rank['taps']} values. "
               "`MI`: binned mutual information of the current value with e(t+tau), nats.", "",
               "| feature | tap R^2 | abs corr | MI (nats) |", "|---|---|---|---|"]
@@ -290,8 +328,12 @@ def summary_markdown(result: dict[str, Any]) -> str:
               "information about the future error (where the command is going over the delay) without the "
               "measured steering angle, which in closed loop would feed the predictor its own compensation "
               "back through the actuator (DESIGN.md, closed-loop pitfall). `--features paper` trains on the "
-              "paper's PCA selection.", "",
-              "## Fig 6: command vs measured steering-wheel angle", "",
+              "paper's PCA selection.", ""]
+    return lines
+
+
+def _delay_markdown(d: dict[str, Any]) -> list[str]:
+    return ["## Fig 6: command vs measured steering-wheel angle", "",
               "| RMSE (rad) | ours | paper |", "|---|---|---|",
               f"| straight, abs(cmd) <= 0.2 rad ({d['n_straight']} rows) | {_fmt(d['rmse_straight'])} | {PAPER['rmse_straight']} |",
               f"| curve, abs(cmd) > 0.2 rad ({d['n_curve']} rows) | {_fmt(d['rmse_curve'])} | {PAPER['rmse_curve']} |",
@@ -304,7 +346,6 @@ def summary_markdown(result: dict[str, Any]) -> str:
               f"| RMSE(tau_hat) (rad) | {d['rmse_at_tau_hat']:.4f} | {PAPER['rmse_at_tau_hat']} |",
               f"| delay share 1 - RMSE(tau_hat)/RMSE(0) | {100 * d['delay_share']:.1f} % | {100 * PAPER['delay_share']:.1f} % |",
               "", "Figures: fig6_steering.png, fig7_delay.png. Every number: analysis.json.", ""]
-    return "\n".join(lines)
 
 
 def analyze(logs: list[Log], out_dir: str | Path | None = None) -> dict[str, Any]:
@@ -314,7 +355,8 @@ def analyze(logs: list[Log], out_dir: str | Path | None = None) -> dict[str, Any
     result = {"n_logs": len(logs), "n_rows": int(sum(len(lg) for lg in logs)),
               "logs": [lg.path.name if lg.path else "" for lg in logs],
               "pca_raw": pca_table(logs), "pca_standardised": pca_table(logs, standardise=True),
-              "ranking": feature_ranking(logs, horizon), "delay": delay, "fig6": fig6_window(logs),
+              "ranking": feature_ranking(logs, horizon), "preset_support": preset_support(logs),
+              "delay": delay, "fig6": fig6_window(logs),
               "paper": PAPER}
     if out_dir is not None:
         out = Path(out_dir)
@@ -344,7 +386,8 @@ def headline(result: dict[str, Any]) -> dict[str, Any]:
                       "pca_selected_raw": result["pca_raw"]["selected"],
                       "pca_selected_standardised": result["pca_standardised"]["selected"],
                       "table1": [{k: r[k] for k in ("feature", "eigenvalue", "cr")} for r in result["pca_raw"]["rows"]],
-                      "preset_tap_r2": result["ranking"]["preset_tap_r2"]})
+                      "preset_tap_r2": result["ranking"]["preset_tap_r2"] if result["ranking"] else None,
+                      "preset_support": result["preset_support"]})
 
 
 def main(args) -> int:
@@ -357,5 +400,12 @@ def main(args) -> int:
         print(f"Table I (raw PCA) selects: {', '.join(result['pca_raw']['selected'])}")
         print(f"RMSE straight {d['rmse_straight']:.4f}  curve {d['rmse_curve']:.4f}  total {d['rmse_total']:.4f} rad")
         print(f"tau_hat {d['tau_hat']:.2f} s, delay share {100 * d['delay_share']:.1f} %  (paper 0.20 s, 71.3 %)")
+        if result["pca_raw"]["absent"]:
+            print(f"Table I without {', '.join(result['pca_raw']['absent'])} (not in every log)")
+        for name, lacks in result["preset_support"].items():
+            print(f"features '{name}': " + ("supported" if not lacks else
+                  f"not supported, the logs lack {', '.join(lacks)}"))
+        if result["ranking"] is None:
+            print(f"feature ranking skipped: a log lacks {NOMINAL}")
         print(f"wrote {Path(args.out) / 'summary.md'}, analysis.json, fig6_steering.png, fig7_delay.png")
     return 0
