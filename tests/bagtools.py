@@ -71,7 +71,8 @@ def write_bag(cols: dict[str, np.ndarray], path: Path, kind: str, *, jitter_s: f
 
     `jitter_s`: each topic's stamps move by up to this (uniform, seeded), so import must resample.
     `skip`: topics left out. `retype`: topic -> another message type's data written there (the IMU's).
-    `stamp_shift`: row -> seconds added to every stamp from that row on (a clock jump).
+    `stamp_shift`: row -> seconds added to every header stamp from that row on (a clock jump of the
+    car's clock; the recorder's clock, which orders the messages, runs on).
     Returns the path to pass to `simcar import` (the .mcap file itself for kind mcap).
     """
     from rosbags.rosbag1 import Writer as Writer1
@@ -102,7 +103,7 @@ def write_bag(cols: dict[str, np.ndarray], path: Path, kind: str, *, jitter_s: f
             for t in retype:
                 stamps["/vehicle/imu/data_raw"] = stamps[t]
             msgs = messages(store, cols, k, stamps, ros1)
-            ns = int(round((CLOCK0_S + cols["t"][k] + 0.003 + shift[k]) * 1e9))   # recording time
+            ns = int(round((CLOCK0_S + cols["t"][k] + 0.003) * 1e9))   # recording time: the recorder's clock
             for topic in topics:
                 msg = msgs["/vehicle/imu/data_raw" if topic in retype else topic]
                 msgtype = conns[topic].msgtype

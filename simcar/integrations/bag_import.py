@@ -34,6 +34,8 @@ MAX_GAP_S = 0.5
 """A topic silent for longer than this (or a stamp going back) is a clock jump or a dropout."""
 MIN_COVERAGE = 0.5
 """An optional topic covering less than this share of the steering stretch is skipped, not cut to."""
+EDGE_S = 1e-4
+"""A grid row this close outside a topic's first or last stamp still counts as covered (stamp rounding)."""
 MIN_ROWS = 20
 NOMINAL_SOURCES = ("cmd", "twist", "none")
 EARTH_RADIUS_M = 6378137.0
@@ -96,7 +98,7 @@ def resample(contents: BagContents, max_gap_s: float = MAX_GAP_S) -> tuple[float
         kept[role] = (s, sa, sb)
     ok = np.ones(len(grid), bool)
     for s, sa, sb in kept.values():
-        ok &= (grid >= s.t[sa] - lo - 1e-9) & (grid <= s.t[sb - 1] - lo + 1e-9)
+        ok &= (grid >= s.t[sa] - lo - EDGE_S) & (grid <= s.t[sb - 1] - lo + EDGE_S)
     r0, r1 = _longest_true_run(ok)
     if r1 - r0 < MIN_ROWS:
         raise SimcarError(f"only {r1 - r0} rows of {PERIOD_S:g} s where all topics overlap; the bag is too "

@@ -130,6 +130,9 @@ def read_bag(path: str | Path, topics: dict[str, str]) -> BagContents:
         raise
     except Exception as exc:  # rosbags and its storage back ends raise many types on damaged input
         detail = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
+        if "hash mismatch" in detail:
+            raise SimcarError(f"cannot read {kind} {path}: a message definition in it does not match its hash "
+                              f"({detail}); the bag was written with inconsistent definitions") from None
         raise SimcarError(f"cannot read {kind} {path} ({detail}); the file is truncated or damaged, "
                           "re-record or repair it (ROS 1: `rosbag reindex`, ROS 2: `ros2 bag reindex`)") from None
 
