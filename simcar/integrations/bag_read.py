@@ -168,7 +168,7 @@ def _read(reader: Any, path: Path, kind: str, topics: dict[str, str]) -> BagCont
             conns.append(c)
     used = set(topics[r] for r in wanted.values())
     out.other_topics = sorted({c.topic for c in reader.connections} - used)
-    rows: dict[str, list[tuple[float, ...]]] = {role: [] for role in set(wanted.values())}
+    rows: dict[str, list[tuple[float, ...]]] = {role: [] for role in ROLES if role in wanted.values()}
     stamps: dict[str, list[float]] = {role: [] for role in rows}
     undecodable: dict[str, int] = {}
     for conn, recorded_ns, raw in reader.messages(connections=conns):
