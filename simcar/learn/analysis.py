@@ -16,9 +16,10 @@ from typing import Any
 import numpy as np
 
 from simcar.errors import SimcarError
-from simcar.logs import Log, atomic_write_text, finite_or_none
+from simcar.logs import Log, atomic_write_text, find_logs, finite_or_none, read_meta
 from simcar.learn.training_logs import common_period_s, load_logs
 from simcar.metrics import rms
+from simcar.learn.analysis_summary import PAPER, summary_markdown
 from simcar.learn.nn.data import CURVE_THRESHOLD_RAD, FEATURE_PRESETS, NOMINAL, steering_error
 
 PCA_FEATURES: tuple[str, ...] = (
@@ -41,30 +42,47 @@ RANK_TAPS = 10
 """History length (ticks) of the linear tap model used to rank features."""
 MI_BINS = 16
 
-PAPER = {
-    "table1": [("Steering wheel angle", 117.383, 47.80), ("Velocity (x axis)", 116.385, 47.39),
-               ("Steering wheel torque", 11.674, 4.75), ("Turning radius", 0.033, 0.01),
-               ("Linear acceleration (x,y,z)", 0.032, 0.01), ("Velocity (y,z)", 0.03, 0.01),
-               ("Angular velocity (x,y,z)", 0.027, 0.01), ("Front right wheel speed", 0.021, 0.01),
-               ("Front left wheel speed", 0.004, 0.00), ("Rear right wheel speed", 0.004, 0.00),
-               ("Rear left wheel speed", 0.001, 0.00)],
-    "rmse_straight": 0.0581, "rmse_curve": 0.3218, "rmse_total": 0.254,
-    "tau_hat": 0.2, "rmse_at_tau_hat": 0.0713, "delay_share": 0.713,
-}
-"""The paper's section III.B numbers."""
 
 ANALYSIS_COLUMNS = tuple(dict.fromkeys(PCA_FEATURES + (NOMINAL, COMMAND, "yaw_rate_des")))
-"""Columns every analysed log must hold as finite numbers (rank extras are used when present)."""
+"""Columns every analysed log must hold as finite numbers, except those a log imported from a car's
+bag declares unrecorded (its metadata's `imported.missing_columns`): Figs 6-7 need only the command
+and the measurement, Table I uses the PCA features all logs hold, the ranking needs the nominal
+command; each part says what it skipped."""
+
+
+def load_analysis_logs(paths: list[str | Path]) -> list[Log]:
+    """The logs, each checked for the analysis columns it should hold (all, less what its bag lacks)."""
+    logs = []
+    for path in find_logs(list(paths)):
+        unrecorded = set((read_meta(path).get("imported") or {}).get("missing_columns", ())) - {COMMAND, MEASURED}
+        logs += load_logs([path], tuple(c for c in ANALYSIS_COLUMNS if c not in unrecorded), min_rows=RANK_TAPS + 2)
+    common_period_s(logs)
+    return logs
+
+
+def common_columns(logs: list[Log], names: tuple[str, ...]) -> tuple[str, ...]:
+    """The `names` every log holds as finite numbers, in the given order."""
+    return tuple(f for f in names if all(f in lg.columns and np.all(np.isfinite(lg.columns[f])) for lg in logs))
+
+
+def preset_support(logs: list[Log]) -> dict[str, list[str]]:
+    """Feature preset -> the columns it needs that some log lacks (empty: the logs support it)."""
+    have = common_columns(logs, tuple(dict.fromkeys(c for f in FEATURE_PRESETS.values() for c in f + (NOMINAL,))))
+    return {name: [c for c in feats + (NOMINAL,) if c not in have] for name, feats in FEATURE_PRESETS.items()}
 
 
 # ---------------------------------------------------------------- Table I: PCA
-def pca_table(logs: list[Log], standardise: bool = False, features: tuple[str, ...] = PCA_FEATURES,
+def pca_table(logs: list[Log], standardise: bool = False, features: tuple[str, ...] | None = None,
               n_select: int = 3) -> dict[str, Any]:
     """Eigenvalues and contribution rates Cr = lambda_i / sum(lambda) of the feature covariance.
 
     Each component is labelled by the not-yet-used feature with the largest |loading|
     (the paper names one feature per eigenvalue); the first `n_select` labels are the selection.
+    `features` defaults to the PCA features all logs hold.
     """
+    features = common_columns(logs, PCA_FEATURES) if features is None else features
+    if len(features) < 2:
+        raise SimcarError(f"the logs hold {len(features)} of the Table I features; PCA needs at least 2")
     data = np.concatenate([np.stack([log.columns[f] for f in features], axis=1) for log in logs])
     data = data[np.all(np.isfinite(data), axis=1)]
     if len(data) < len(features) + 1:
@@ -89,6 +107,7 @@ def pca_table(logs: list[Log], standardise: bool = False, features: tuple[str, .
                      "loading": float(eigvec[j, i])})
     return {"standardised": standardise, "rows": rows, "n_rows": int(len(data)),
             "selected": [r["feature"] for r in rows[:n_select]],
+            "absent": [f for f in PCA_FEATURES if f not in features],
             "components_for_95": int(np.searchsorted(np.cumsum(cr), 0.95) + 1)}
 
 
@@ -131,10 +150,15 @@ def tap_r2(logs: list[Log], features: tuple[str, ...], horizon: int, taps: int =
     return float(1.0 - np.sum((y - x @ coef) ** 2) / ss) if ss > 0 else float("nan")
 
 
-def feature_ranking(logs: list[Log], horizon: int, taps: int = RANK_TAPS) -> dict[str, Any]:
-    """Rank candidate features by |corr|, mutual information and tap-model R^2 with e(t+tau)."""
-    candidates = [f for f in RANK_FEATURES if all(f in log.columns and np.all(np.isfinite(log.columns[f]))
-                                                  for log in logs)]
+def feature_ranking(logs: list[Log], horizon: int, taps: int = RANK_TAPS) -> dict[str, Any] | None:
+    """Rank candidate features by |corr|, mutual information and tap-model R^2 with e(t+tau).
+
+    None when a log lacks the nominal command (e(t+tau) cannot be formed). Presets the logs
+    cannot support are left out of `preset_tap_r2`.
+    """
+    if NOMINAL not in common_columns(logs, (NOMINAL,)):
+        return None
+    candidates = list(common_columns(logs, RANK_FEATURES))
     x_now, y = _tap_design(logs, tuple(candidates), horizon, 1)
     rows = []
     for i, name in enumerate(candidates):
@@ -143,7 +167,9 @@ def feature_ranking(logs: list[Log], horizon: int, taps: int = RANK_TAPS) -> dic
         rows.append({"feature": name, "abs_corr": abs(corr), "mutual_information": _binned_mutual_information(v, y),
                      "tap_r2": tap_r2(logs, (name,), horizon, taps)})
     rows.sort(key=lambda r: -r["tap_r2"])
-    presets = {name: tap_r2(logs, feats, horizon, taps) for name, feats in FEATURE_PRESETS.items()}
+    support = preset_support(logs)
+    presets = {name: tap_r2(logs, feats, horizon, taps) for name, feats in FEATURE_PRESETS.items()
+               if not support[name]}
     return {"horizon_ticks": horizon, "taps": taps, "rows": rows, "preset_tap_r2": presets}
 
 
@@ -255,58 +281,6 @@ def _plot_fig7(d: dict[str, Any], path: Path) -> None:
     save_figure(fig, path)
 
 
-def _fmt(x: float | None, spec: str = ".4f") -> str:
-    return "n/a" if x is None or not np.isfinite(x) else format(x, spec)
-
-
-def summary_markdown(result: dict[str, Any]) -> str:
-    """summary.md: our Table I, ranking, Fig 6 and Fig 7 numbers beside the paper's."""
-    d, raw, std, rank = result["delay"], result["pca_raw"], result["pca_standardised"], result["ranking"]
-    lines = [f"# simcar analyze: {result['n_logs']} logs, {result['n_rows']} rows at "
-             f"{d['sample_period_s']:g} s", "",
-             "## Table I: PCA contribution rates", "",
-             "Raw covariance (the paper's way: units decide the ranking) and standardised features. "
-             "Each component is named after its largest-loading feature.", "",
-             "| # | feature (raw) | eigenvalue | Cr | feature (standardised) | eigenvalue | Cr | paper feature | paper eigenvalue | paper Cr |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for i, (r, s) in enumerate(zip(raw["rows"], std["rows"])):
-        p = PAPER["table1"][i] if i < len(PAPER["table1"]) else ("", None, None)
-        lines.append(f"| {i + 1} | {r['feature']} | {r['eigenvalue']:.4g} | {100 * r['cr']:.2f} % | {s['feature']} | "
-                     f"{s['eigenvalue']:.4g} | {100 * s['cr']:.2f} % | {p[0]} | {'' if p[1] is None else p[1]} | "
-                     f"{'' if p[2] is None else f'{p[2]:.2f} %'} |")
-    lines += ["", f"Raw PCA selects **{', '.join(raw['selected'])}** (paper: steering wheel angle, velocity x, "
-              f"steering wheel torque); standardised PCA selects {', '.join(std['selected'])} and needs "
-              f"{std['components_for_95']} components for 95 % of the variance (raw: {raw['components_for_95']}).", "",
-              f"## Features ranked by information about e(t + {rank['horizon_ticks']} ticks)", "",
-              f"`tap R^2`: linear least squares of e(t+tau) on the feature's last {rank['taps']} values. "
-              "`MI`: binned mutual information of the current value with e(t+tau), nats.", "",
-              "| feature | tap R^2 | abs corr | MI (nats) |", "|---|---|---|---|"]
-    lines += [f"| {r['feature']} | {r['tap_r2']:.3f} | {r['abs_corr']:.3f} | {r['mutual_information']:.3f} |"
-              for r in rank["rows"]]
-    lines += ["", "Feature presets, joint tap-model R^2: " +
-              ", ".join(f"`{k}` ({', '.join(FEATURE_PRESETS[k])}) {v:.3f}" for k, v in rank["preset_tap_r2"].items()),
-              "", f"The trainer's default preset is `default` ({', '.join(FEATURE_PRESETS['default'])}): the "
-              "nominal command's history and what the planner knows of the path ahead. It carries the "
-              "information about the future error (where the command is going over the delay) without the "
-              "measured steering angle, which in closed loop would feed the predictor its own compensation "
-              "back through the actuator (docs/design.md, Pitfalls). `--features paper` trains on the "
-              "paper's PCA selection.", "",
-              "## Fig 6: command vs measured steering-wheel angle", "",
-              "| RMSE (rad) | ours | paper |", "|---|---|---|",
-              f"| straight, abs(cmd) <= 0.2 rad ({d['n_straight']} rows) | {_fmt(d['rmse_straight'])} | {PAPER['rmse_straight']} |",
-              f"| curve, abs(cmd) > 0.2 rad ({d['n_curve']} rows) | {_fmt(d['rmse_curve'])} | {PAPER['rmse_curve']} |",
-              f"| total | {_fmt(d['rmse_total'])} | {PAPER['rmse_total']} |", "",
-              "## Fig 7: delay sweep", "",
-              "| | ours | paper |", "|---|---|---|",
-              f"| tau_hat (s) | {d['tau_hat']:.2f} (parabolic {d['tau_hat_refined']:.3f}) | {PAPER['tau_hat']} |",
-              f"| actuator effective delay, dead time + lag (s) | {_fmt(d['actuator_delay_s'], '.3f')} | |",
-              f"| RMSE(0) (rad) | {d['rmse_at_zero']:.4f} | |",
-              f"| RMSE(tau_hat) (rad) | {d['rmse_at_tau_hat']:.4f} | {PAPER['rmse_at_tau_hat']} |",
-              f"| delay share 1 - RMSE(tau_hat)/RMSE(0) | {100 * d['delay_share']:.1f} % | {100 * PAPER['delay_share']:.1f} % |",
-              "", "Figures: fig6_steering.png, fig7_delay.png. Every number: analysis.json.", ""]
-    return "\n".join(lines)
-
-
 def analyze(logs: list[Log], out_dir: str | Path | None = None) -> dict[str, Any]:
     """Everything `simcar analyze` computes; with `out_dir`, also the PNGs, summary.md and analysis.json."""
     delay = delay_analysis(logs)
@@ -314,7 +288,8 @@ def analyze(logs: list[Log], out_dir: str | Path | None = None) -> dict[str, Any
     result = {"n_logs": len(logs), "n_rows": int(sum(len(lg) for lg in logs)),
               "logs": [lg.path.name if lg.path else "" for lg in logs],
               "pca_raw": pca_table(logs), "pca_standardised": pca_table(logs, standardise=True),
-              "ranking": feature_ranking(logs, horizon), "delay": delay, "fig6": fig6_window(logs),
+              "ranking": feature_ranking(logs, horizon), "preset_support": preset_support(logs),
+              "delay": delay, "fig6": fig6_window(logs),
               "paper": PAPER}
     if out_dir is not None:
         out = Path(out_dir)
@@ -344,11 +319,12 @@ def headline(result: dict[str, Any]) -> dict[str, Any]:
                       "pca_selected_raw": result["pca_raw"]["selected"],
                       "pca_selected_standardised": result["pca_standardised"]["selected"],
                       "table1": [{k: r[k] for k in ("feature", "eigenvalue", "cr")} for r in result["pca_raw"]["rows"]],
-                      "preset_tap_r2": result["ranking"]["preset_tap_r2"]})
+                      "preset_tap_r2": result["ranking"]["preset_tap_r2"] if result["ranking"] else None,
+                      "preset_support": result["preset_support"]})
 
 
 def main(args) -> int:
-    logs = load_logs(args.logs, ANALYSIS_COLUMNS, min_rows=RANK_TAPS + 2)
+    logs = load_analysis_logs(args.logs)
     result = analyze(logs, args.out)
     if args.json:
         print(json.dumps(headline(result)))
@@ -357,5 +333,12 @@ def main(args) -> int:
         print(f"Table I (raw PCA) selects: {', '.join(result['pca_raw']['selected'])}")
         print(f"RMSE straight {d['rmse_straight']:.4f}  curve {d['rmse_curve']:.4f}  total {d['rmse_total']:.4f} rad")
         print(f"tau_hat {d['tau_hat']:.2f} s, delay share {100 * d['delay_share']:.1f} %  (paper 0.20 s, 71.3 %)")
+        if result["pca_raw"]["absent"]:
+            print(f"Table I without {', '.join(result['pca_raw']['absent'])} (not in every log)")
+        for name, lacks in result["preset_support"].items():
+            print(f"features '{name}': " + ("supported" if not lacks else
+                  f"not supported, the logs lack {', '.join(lacks)}"))
+        if result["ranking"] is None:
+            print(f"feature ranking skipped: a log lacks {NOMINAL}")
         print(f"wrote {Path(args.out) / 'summary.md'}, analysis.json, fig6_steering.png, fig7_delay.png")
     return 0
