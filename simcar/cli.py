@@ -119,17 +119,29 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")
     _common_run_args(p)
 
-    p = sub.add_parser("sweep", help="compare over dead time x speed x seed x track, retraining per dead time",
-                       description="For each dead time: collect, train, choose kp by the gain rule on the RFS "
-                                   "tracks (simcar/experiments/tuning.py), then compare on dlc and rfs_uturn over speeds and "
-                                   "seeds. Writes sweep.json, sweep.md and a heat map.")
-    p.add_argument("--workers", type=int, default=2, metavar="K", help="parallel processes (default 2)")
+    p = sub.add_parser("sweep", help="compare over plant variants x speed x seed x track, retraining per variant",
+                       description="For each plant variant (dead time, or any config key a --grid file varies): "
+                                   "collect, train, choose kp by the gain rule on the RFS tracks "
+                                   "(simcar/experiments/tuning.py), then compare over tracks, speeds and seeds. "
+                                   "Prints the plan first; writes cells.jsonl as cells finish (--resume continues), "
+                                   "then sweep.json, sweep.md and a heat map.")
+    p.add_argument("--grid", metavar="FILE.toml",
+                   help="a [sweep] table: section.key = [values] axes, tracks, speeds_kmh, seeds, kp, "
+                        "collect_runs_per_track, train_ensemble, train_max_epochs (options below override it)")
+    p.add_argument("--backend", default="local", choices=("local", "ray"),
+                   help="local: a process pool (default); ray: Ray tasks (pip install 'simcar[ray]')")
+    p.add_argument("--address", metavar="ADDR", help="with --backend ray: join this cluster (default: start Ray here)")
+    p.add_argument("--workers", type=int, default=2, metavar="K",
+                   help="parallel processes; with Ray and no --address, the CPUs of the local instance (default 2)")
+    p.add_argument("--cpus-per-task", type=float, default=1.0, metavar="N", help="Ray CPUs per task (default 1)")
+    p.add_argument("--resume", action="store_true", help="continue DIR's sweep; finished cells are not rerun")
+    p.add_argument("--force", action="store_true", help="start DIR's cells anew (collections and models are kept)")
     p.add_argument("--out", default="runs/sweep", metavar="DIR", help="output folder (default runs/sweep)")
     p.add_argument("--dead-times", nargs="+", type=float, metavar="S",
-                   default=[0.10, 0.15, 0.20, 0.25, 0.30], help="dead times in seconds")
-    p.add_argument("--speeds", nargs="+", type=float, metavar="KMH", default=[20.0, 30.0, 40.0])
-    p.add_argument("--seeds", type=int, default=3, metavar="N", help="noise seeds per cell (default 3)")
-    p.add_argument("--tracks", nargs="+", default=["dlc", "rfs_uturn"], metavar="TRACK")
+                   help="dead times in seconds (default 0.10 0.15 0.20 0.25 0.30)")
+    p.add_argument("--speeds", nargs="+", type=float, metavar="KMH", help="speeds (default 20 30 40)")
+    p.add_argument("--seeds", type=int, metavar="N", help="noise seeds per cell (default 3)")
+    p.add_argument("--tracks", nargs="+", metavar="TRACK", help="evaluation tracks (default dlc rfs_uturn)")
     p.add_argument("--config", metavar="FILE.toml", help="TOML overrides")
 
     p = sub.add_parser("render", help="render logs to a browser-playable MP4 (headless EGL)",

@@ -1,0 +1,60 @@
+"""Where sweep tasks run: a local process pool (the default) or Ray, behind one interface.
+
+`backend.run(fn, items)` yields `(index, result)` as each task finishes, in completion
+order; a task that could not run (its worker died for good) yields the exception instead
+of a result. `fn` must be a module-level function whose result depends only on its item,
+so the results never depend on the backend or the number of workers.
+"""
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any, Callable, Iterator
+
+from simcar.errors import SimcarError
+
+BACKENDS = ("local", "ray")
+MAX_LOCAL_WORKERS = 8
+
+
+class LocalBackend:
+    """A ProcessPoolExecutor of `workers` processes (tasks run in this process with 1 worker)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self._pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+
+    def run(self, fn: Callable[[Any], Any], items: list[Any]) -> Iterator[tuple[int, Any]]:
+        if self._pool is None:
+            for i, item in enumerate(items):
+                yield i, fn(item)
+            return
+        futures = {self._pool.submit(fn, item): i for i, item in enumerate(items)}
+        try:
+            for fut in as_completed(futures):
+                exc = fut.exception()
+                yield futures[fut], fut.result() if exc is None else exc
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def make_backend(name: str, workers: int, address: str | None = None, cpus_per_task: float = 1.0):
+    """The backend `name` with `workers` processes (Ray: CPUs of the local instance)."""
+    if name not in BACKENDS:
+        raise SimcarError(f"--backend {name!r} is unknown; choose one of {', '.join(BACKENDS)}")
+    limit = max(MAX_LOCAL_WORKERS, (os.cpu_count() or 1) * 4) if name == "ray" else MAX_LOCAL_WORKERS
+    if not 1 <= workers <= limit:
+        raise SimcarError(f"--workers {workers} must be between 1 and {limit}")
+    if not 0 < cpus_per_task <= 64:
+        raise SimcarError(f"--cpus-per-task {cpus_per_task} must be above 0 and at most 64")
+    if name == "local":
+        if address is not None:
+            raise SimcarError("--address needs --backend ray")
+        return LocalBackend(workers)
+    from simcar.integrations.ray_backend import RayBackend
+    return RayBackend(workers, address, cpus_per_task)

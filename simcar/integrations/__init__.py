@@ -1,0 +1,1 @@
+"""Field-tool integrations: exports, environments, plug-ins, distributed backends."""
