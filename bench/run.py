@@ -41,7 +41,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BENCH_DIR = ROOT / "bench"
 RESULTS = BENCH_DIR / "results.json"
 DEMO_TIMINGS = ROOT / "runs" / "demo" / "timings.json"
-SECTIONS = ("simulation", "collect", "training", "predictor", "rendering", "demo")
+SECTIONS = ("simulation", "collect", "training", "predictor", "rendering", "sweep", "demo")
 
 SIM_TRACK = "dlc"
 RATIO_TARGET = 1.25
@@ -446,6 +446,7 @@ def bench_demo(quick: bool) -> dict[str, Any]:
 BENCHES: dict[str, Callable[[bool], dict[str, Any]]] = {
     "simulation": bench_simulation, "collect": bench_collect, "training": bench_training,
     "predictor": bench_predictor, "rendering": bench_rendering, "demo": bench_demo,
+    "sweep": lambda quick: _optional("sweep_bench")[0].measure_sweep(),   # bench/sweep_bench.py
 }
 
 
@@ -504,6 +505,9 @@ def table(results: dict[str, Any]) -> str:
                  ("", "TinyRenderer fps, 1280x720", _fmt(r.get("tiny_fps_1280x720")))]
         if "dlc_compare_seconds" in r:
             rows.append(("", "DLC comparison video (2 panels, 24 s)", _fmt(r["dlc_compare_seconds"], " s")))
+    sw = results.get("sweep", {})
+    rows += [("sweep" if i == 0 else "", k, _fmt(v)) for i, (k, v) in enumerate(
+        (k, v) for k, v in sw.items() if k.endswith(("_s", "_per_s")) or k.startswith("ray_over"))]
     d = results.get("demo", {})
     if "stages_s" in d:
         for i, (stage, sec) in enumerate(d["stages_s"].items()):

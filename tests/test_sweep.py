@@ -116,3 +116,16 @@ def test_killed_sweep_resumes_without_recomputing_finished_cells(folder, referen
     after = jsonl.read_text().splitlines()
     assert after[:len(before)] == before and len(after) == 3   # only the missing cells were computed
     assert (out / "sweep.json").read_text() == (ref_out / "sweep.json").read_text()
+
+
+def test_ray_backend_without_ray_says_what_to_install(monkeypatch):
+    import sys
+
+    from simcar.experiments.sweep_backends import make_backend
+    monkeypatch.setitem(sys.modules, "ray", None)   # import ray now fails as if it were not installed
+    with pytest.raises(SimcarError, match=r"needs the 'ray' extra: pip install 'simcar\[ray\]'"):
+        make_backend("ray", 2)
+    with pytest.raises(SimcarError, match="--address needs --backend ray"):
+        make_backend("local", 2, "127.0.0.1:6379")
+    with pytest.raises(SimcarError, match="--workers 9"):
+        make_backend("local", 9)
