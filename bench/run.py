@@ -31,7 +31,7 @@ import traceback
 from pathlib import Path
 from typing import Any, Callable
 
-from common import RESULTS, ROOT, SECTIONS, _loadavg, atomic_write_json, machine
+from common import RESULTS, ROOT, SECTIONS, _loadavg, _optional, atomic_write_json, machine
 from collect_bench import bench_collect
 from sections import bench_demo, bench_predictor, bench_rendering, bench_training
 from simulation_bench import bench_simulation
@@ -40,6 +40,7 @@ from table import table
 BENCHES: dict[str, Callable[[bool], dict[str, Any]]] = {
     "simulation": bench_simulation, "collect": bench_collect, "training": bench_training,
     "predictor": bench_predictor, "rendering": bench_rendering, "demo": bench_demo,
+    "sweep": lambda quick: _optional("sweep_bench")[0].measure_sweep(),   # bench/sweep_bench.py
 }
 
 
