@@ -16,6 +16,9 @@ from typing import Any
 
 from simcar.errors import SimcarError
 
+TYRE_MODELS = ("fiala", "contact")
+ACTUATOR_MODELS = ("eps", "dead_time")
+
 
 @dataclass(frozen=True)
 class VehicleParams:
@@ -32,18 +35,31 @@ class VehicleParams:
     max_brake_torque_nm: float = 6000.0
     """Total brake torque over the four wheels at full brake (~1 g)."""
     tyre_friction: float = 1.0
-    """Coulomb friction coefficient, tyre on road (dry asphalt ~1.0)."""
+    """Coulomb friction coefficient, tyre on road (dry asphalt ~1.0); also the tyre model's mu."""
     steer_joint_force_nm: float = 4000.0
-    """Torque the steering joints' position motors may use to follow the actuator."""
-    # aligning-torque model for the steering-wheel torque signal
+    """Torque the steering joints' position motors may use to follow the steering."""
+    tyre_model: str = "fiala"
+    """"fiala": lateral tyre forces from slip (simcar.plant.tyres), the contact carries only the
+    longitudinal force; "contact": the first landing's car, PyBullet's Coulomb contact does it all."""
     cornering_stiffness_front_n_rad: float = 1.2e5
-    """Front axle cornering stiffness (both tyres)."""
+    """Front axle cornering stiffness (both tyres). Mid-size sedan values are 1e5-1.6e5 N/rad per
+    axle (Rajamani, Vehicle Dynamics and Control, 2nd ed., ch. 2-3); Apollo's MKZ lateral
+    controller uses 155 495 N/rad on each axle (modules/control/conf/control_conf.pb.txt, cf/cr)."""
+    cornering_stiffness_rear_n_rad: float = 1.4e5
+    """Rear axle cornering stiffness (both tyres); above the front's, as on a front-heavy FWD sedan,
+    for a mildly understeering car (~1.6 deg/g with the URDF's axle loads)."""
+    relaxation_length_m: float = 0.4
+    """Tyre lateral relaxation length: travel over which a slip builds its force (passenger-car
+    tyres ~0.3-0.6 m; Pacejka, Tire and Vehicle Dynamics, 3rd ed., sec. 7.2)."""
+    # aligning moment and the power steering
     trail_m: float = 0.045
-    """Pneumatic plus mechanical trail: aligning moment arm."""
+    """Pneumatic plus mechanical trail: aligning moment arm of the front lateral force
+    (passenger cars ~0.03-0.05 m; Gillespie, Fundamentals of Vehicle Dynamics, ch. 8)."""
     power_assist_ratio: float = 0.8
-    """Share of the aligning torque the electric power steering carries."""
+    """Share of the column load the electric power steering's motor carries: the EPS turns a
+    torque demand T into T / (1 - ratio) on the column."""
     column_damping_nms_rad: float = 0.35
-    """Viscous damping of the steering column, at the steering wheel."""
+    """Viscous damping of the steering column in the `[actuator] model = "dead_time"` torque signal."""
 
 
 @dataclass(frozen=True)
@@ -57,17 +73,45 @@ class ActuatorParams:
     finds the paper's figures (tau_hat ~0.2 s, ~70 % of the error due to delay).
     """
 
+    model: str = "eps"
+    """"eps": after the dead time, an electric power steering (simcar.plant.eps) moves the column
+    against the front tyres' aligning moment (needs `[vehicle] tyre_model = "fiala"`); rate limit,
+    lag and backlash are then unused. "dead_time": the first landing's actuator, dead time -> rate
+    limit -> lag -> backlash, no load."""
     dead_time_s: float = 0.2
     lag_tau_s: float = 0.0
     rate_limit_rad_s: float = 7.0
+    """Steering-wheel rate limit of the "dead_time" model; Apollo's MKZ vehicle_param gives
+    max_steer_angle_rate 6.98 rad/s (400 deg/s)."""
     max_swa_rad: float = 8.2
     backlash_rad: float = 0.0
     disturbance_std_rad: float = 0.04
+    """Std of the "dead_time" model's OU disturbance on its output angle."""
     disturbance_corr_time_s: float = 0.5
     measurement_noise_std_rad: float = 0.004
     substeps: int = 4
-    """Integration steps of the lag and rate limit per control period."""
+    """Steps per control period of the dead-time FIFO (and the "dead_time" lag and rate limit)."""
     ideal: bool = False
+    eps_disturbance_std_rad: float = 0.02
+    """Std of the "eps" model's OU disturbance, added to the EPS's reference (the random part
+    of the error; the EPS's own tracking error is the deterministic part)."""
+    eps_column_inertia_kg_m2: float = 0.06
+    """Column inertia at the steering wheel: wheel ~0.03-0.04 kg m^2 plus the assist motor's rotor
+    through its worm gear."""
+    eps_damping_nms_rad: float = 5.4
+    """Column damping at the steering wheel, mostly the motor's back-EMF through the gear; with the
+    torque limit it sets the unloaded top rate (5.4: ~7 rad/s, Apollo's MKZ max_steer_angle_rate)."""
+    eps_coulomb_friction_nm: float = 1.5
+    """Column and rack Coulomb friction at the steering wheel (~1-2 N m in column EPS systems)."""
+    eps_max_torque_nm: float = 8.0
+    """Limit of the position loop's torque demand (Dataspeed dbw_mkz SteeringCmd torque range
+    +-8 N m); the column gets it divided by (1 - power_assist_ratio)."""
+    eps_kp_nm_rad: float = 60.0
+    """Position loop: torque demand per rad of steering-wheel angle error."""
+    eps_ki_nm_rad_s: float = 100.0
+    """Position loop: torque demand per rad s of integrated error (held while saturated)."""
+    eps_kd_nms_rad: float = 0.0
+    """Position loop: torque demand per rad/s of column rate (on the measured rate)."""
 
 
 @dataclass(frozen=True)
@@ -190,6 +234,8 @@ def _coerce(section: str, key: str, value: Any, default: Any) -> Any:
         if not math.isfinite(value):
             raise SimcarError(f"config {where} must be finite, got {value!r}")
         return float(value)
+    if isinstance(default, str) and not isinstance(value, str):
+        raise SimcarError(f"config {where} must be a string, got {value!r}")
     return value
 
 
@@ -237,13 +283,25 @@ def validate(cfg: SimConfig) -> None:
             rel = ">= 0" if allow_zero else "> 0"
             raise SimcarError(f"config [{section}] {key} = {value} is impossible; it must be {rel}")
 
+    def choice(section: str, key: str, choices: tuple[str, ...]) -> None:
+        value = getattr(getattr(cfg, section), key)
+        if value not in choices:
+            raise SimcarError(f"config [{section}] {key} = {value!r} is unknown; choose one of {', '.join(choices)}")
+
     for key in ("wheelbase_m", "track_m", "wheel_radius_m", "mass_kg", "steering_ratio", "max_swa_rad",
-                "max_drive_torque_nm", "max_brake_torque_nm", "tyre_friction", "steer_joint_force_nm"):
+                "max_drive_torque_nm", "max_brake_torque_nm", "tyre_friction", "steer_joint_force_nm",
+                "cornering_stiffness_front_n_rad", "cornering_stiffness_rear_n_rad", "relaxation_length_m", "trail_m"):
         positive("vehicle", key)
-    for key in ("dead_time_s", "lag_tau_s", "backlash_rad", "disturbance_std_rad", "measurement_noise_std_rad"):
+    if not 0.0 <= cfg.vehicle.power_assist_ratio < 1.0:
+        raise SimcarError(f"config [vehicle] power_assist_ratio = {cfg.vehicle.power_assist_ratio} must be in [0, 1)")
+    for key in ("dead_time_s", "lag_tau_s", "backlash_rad", "disturbance_std_rad", "measurement_noise_std_rad",
+                "eps_disturbance_std_rad"):
         positive("actuator", key, allow_zero=True)
-    for key in ("rate_limit_rad_s", "max_swa_rad", "disturbance_corr_time_s"):
+    for key in ("rate_limit_rad_s", "max_swa_rad", "disturbance_corr_time_s", "eps_column_inertia_kg_m2",
+                "eps_max_torque_nm", "eps_kp_nm_rad"):
         positive("actuator", key)
+    for key in ("eps_damping_nms_rad", "eps_coulomb_friction_nm", "eps_ki_nm_rad_s", "eps_kd_nms_rad"):
+        positive("actuator", key, allow_zero=True)
     if cfg.actuator.substeps < 1:
         raise SimcarError(f"config [actuator] substeps = {cfg.actuator.substeps} must be >= 1")
     for key in ("control_period_s", "physics_hz", "lookahead_min_m", "max_planned_lateral_accel_m_s2"):
@@ -258,3 +316,11 @@ def validate(cfg: SimConfig) -> None:
         positive("compensator", key)
     for key in ("max_lateral_error_m", "max_roll_pitch_rad", "max_duration_s", "stall_time_s"):
         positive("run", key)
+    choice("vehicle", "tyre_model", TYRE_MODELS)
+    choice("actuator", "model", ACTUATOR_MODELS)
+    if cfg.actuator.model == "eps" and cfg.vehicle.tyre_model != "fiala":
+        raise SimcarError('config [actuator] model = "eps" needs the tyre forces of [vehicle] tyre_model = '
+                          '"fiala"; set one of them ("dead_time" or "fiala")')
+    if cfg.actuator.model == "eps" and cfg.physics_steps_per_tick % cfg.actuator.substeps:
+        raise SimcarError(f"config [actuator] substeps = {cfg.actuator.substeps} must divide the "
+                          f"{cfg.physics_steps_per_tick} physics steps per control period for the EPS")

@@ -4,7 +4,10 @@ Per control tick: read the sensors, project onto the path, plan (v_d, w_d),
 compute the drive-by-wire nominal steering command, add the compensator's
 output, send it to the delayed actuator, set the steering joints and the
 drive/brake motors, then step the plant one control period (the PyBullet car:
-`physics_steps_per_tick` physics steps with no Python in between).
+`physics_steps_per_tick` physics steps). With an EPS (`[actuator] model = "eps"`)
+the actuator's output is the EPS's delayed reference, the plant's column follows
+it during the period, and the steering-wheel angle and torque logged at tick k+1
+are the column's at the end of period k (plus sensor noise on the angle).
 """
 from __future__ import annotations
 
@@ -118,6 +121,7 @@ def _loop(track, cfg, plant, actuator, planner, dbw, speed_pi, compensator):
     max_ticks = int(run.max_duration_s / period)
     status = "timeout"
     curvature = track.curvature_1_m.tolist()
+    eps = plant.eps   # the EPS column after the dead time, or None
     for k in range(max_ticks):
         t = k * period
         x, y, z = state.position_m
@@ -130,9 +134,11 @@ def _loop(track, cfg, plant, actuator, planner, dbw, speed_pi, compensator):
         speed = math.hypot(vx, vy)
         plan = planner.plan(s, lat_err, heading_err, vx)
         nominal = dbw.nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s, vx, wz)
-        delta_meas = swa_meas / cfg.vehicle.steering_ratio
-        torque = steering_wheel_torque_nm(cfg.vehicle, delta_meas, vx, vy, wz,
-                                          (swa_true - prev_swa_true) / period)
+        if eps is not None:
+            torque = eps.torque_nm
+        else:
+            torque = steering_wheel_torque_nm(cfg.vehicle, swa_meas / cfg.vehicle.steering_ratio, vx, vy, wz,
+                                              (swa_true - prev_swa_true) / period)
         fl, fr, rl, rr = state.wheel_speed_rad_s
         turning_radius = vx / wz if abs(wz) > 1e-3 else math.copysign(1e4, wz or 1.0)
         throttle, brake = speed_pi.step(plan.v_des_m_s, vx, period)
@@ -185,6 +191,9 @@ def _loop(track, cfg, plant, actuator, planner, dbw, speed_pi, compensator):
         plant.apply_steering(swa_true, period)
         plant.apply_drive(throttle, brake, vx)
         plant.step()
+        if eps is not None:
+            swa_true = eps.angle_rad
+            swa_meas = actuator.measure(swa_true)
         prev_world_v = state.world_velocity_com_m_s
         state = plant.read_state()
     return rows, status

@@ -1,4 +1,5 @@
 """SteeringActuator: dead time, lag, rate and angle limits, backlash, noise, determinism, guards."""
+import functools
 import math
 import subprocess
 import sys
@@ -8,7 +9,10 @@ import pytest
 
 from simcar.plant.steering_actuator import SteeringActuator
 from simcar.errors import SimcarError
-from simcar.config import ActuatorParams
+from simcar.config import ActuatorParams as _ActuatorParams
+
+# these tests are about the first landing's actuator (dead time -> rate limit -> lag -> backlash)
+ActuatorParams = functools.partial(_ActuatorParams, model="dead_time")
 
 T = 0.05
 CLEAN = dict(lag_tau_s=0.0, rate_limit_rad_s=1e6, backlash_rad=0.0, disturbance_std_rad=0.0,

@@ -6,6 +6,7 @@ than the uncompensated run under the same fault. Also: the wrappers do exactly w
 compensator's guards zero and count, and runs that leave the road, roll over, stall or time out
 stop with that status.
 """
+import functools
 import math
 
 import numpy as np
@@ -13,7 +14,10 @@ import pytest
 
 from simcar.plant.steering_actuator import SteeringActuator
 from simcar.errors import SimcarError
-from simcar.config import ActuatorParams, SimConfig
+from simcar.config import ActuatorParams as _ActuatorParams, SimConfig
+
+# these tests are about the first landing's actuator (dead time -> rate limit -> lag -> backlash)
+ActuatorParams = functools.partial(_ActuatorParams, model="dead_time")
 from simcar.plant.faults import (DelaySpike, DroppedCommands, FaultyActuator, FaultyPredictor, ModelSwap, PredictorBias,
                            PredictorError, PredictorNaN, StuckSteering, actuator_wrapper)
 from simcar.logs import read_meta, write_log

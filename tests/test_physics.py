@@ -1,4 +1,5 @@
-"""Physics: the PyBullet MKZ drives straight, turns a round circle of radius L / tan(delta), holds its
+"""Physics of the first landing's car (the "contact" tyre preset and the "dead_time" actuator;
+tests/test_vehicle_dynamics.py has the tyre model's): the PyBullet MKZ drives straight, turns a round circle of radius L / tan(delta), holds its
 speed, climbs the slope; simulate() is deterministic in its seed and stops a car that leaves the road."""
 import math
 
@@ -13,7 +14,7 @@ from simcar.sim import COLUMNS, simulate
 from simcar.plant.tracks import load_track
 from simcar.plant.vehicle import ackermann_angles
 
-CFG = SimConfig()
+CFG = SimConfig().replace("actuator", model="dead_time").replace("vehicle", tyre_model="contact")
 L = CFG.vehicle.wheelbase_m
 IDEAL = CFG.replace("actuator", ideal=True)
 

@@ -1,4 +1,5 @@
 """Property-based checks (hypothesis): the actuator and the compensator stay finite and within limits."""
+import functools
 import math
 
 import numpy as np
@@ -7,7 +8,10 @@ from hypothesis import strategies as st
 
 from simcar.plant.steering_actuator import SteeringActuator
 from simcar.control.feedforward import FeedforwardCompensator
-from simcar.config import ActuatorParams, CompensatorParams
+from simcar.config import ActuatorParams as _ActuatorParams, CompensatorParams
+
+# these tests are about the first landing's actuator (dead time -> rate limit -> lag -> backlash)
+ActuatorParams = functools.partial(_ActuatorParams, model="dead_time")
 
 T = 0.05
 FAST = settings(max_examples=60, deadline=None)

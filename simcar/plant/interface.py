@@ -8,7 +8,7 @@ control tick the loop reads the state, computes the commands, calls
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 
 @dataclass
@@ -30,7 +30,14 @@ class VehicleState:
 
 
 class Plant(Protocol):
-    """A car that the loop drives one control period at a time (SI units, radians)."""
+    """A car that the loop drives one control period at a time (SI units, radians).
+
+    `eps` is the plant's EPS column (`simcar.plant.eps.EpsColumn`) or None: with one, the
+    angle given to `apply_steering` is the column's reference, and the loop reads the
+    steering-wheel angle and torque from `eps.angle_rad` and `eps.torque_nm` after `step`.
+    """
+
+    eps: Any
 
     def read_state(self) -> VehicleState:
         """The sensors now: pose at the rear-axle centre, rates in the vehicle frame."""

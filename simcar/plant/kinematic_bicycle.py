@@ -35,6 +35,7 @@ class KinematicBicyclePlant:
         self._accel = 0.0
         self._wheel_angle = 0.0
         self.client = None
+        self.eps = None   # no EPS column: an "eps" actuator's reference is taken as the angle
 
     def read_state(self) -> VehicleState:
         v, yaw, delta = self._v, self._yaw, self._delta

@@ -14,8 +14,10 @@ from simcar.plant.vehicle import Vehicle
 class PyBulletPlant:
     """The MKZ on `track` at its start, rolling at `start_speed_m_s`; a `Plant`.
 
-    `step` runs `cfg.physics_steps_per_tick` physics steps (240 Hz by default) with no
-    Python between them. Use as a context manager, or call `close`.
+    `step` runs `cfg.physics_steps_per_tick` physics steps (240 Hz by default): with no
+    Python between them for the "contact" tyres, through `Vehicle.physics_step` (tyre forces,
+    EPS) for the "fiala" tyres. `eps` is the EPS column (None without one). Use as a context
+    manager, or call `close`.
     """
 
     def __init__(self, track: Track, cfg: SimConfig, start_speed_m_s: float, *, mode: int = p.DIRECT) -> None:
@@ -27,7 +29,7 @@ class PyBulletPlant:
             p.setPhysicsEngineParameter(enableConeFriction=0, deterministicOverlappingPairs=1, physicsClientId=c)
             build_world(c, track, cfg.vehicle.tyre_friction, visual=False)
             start_pitch_rad = math.atan(float(track.grade[0]))
-            self.vehicle = Vehicle(c, cfg.vehicle, track.xyz[0], float(track.heading_rad[0]), start_pitch_rad,
+            self.vehicle = Vehicle(c, cfg, track.xyz[0], float(track.heading_rad[0]), start_pitch_rad,
                                    start_speed_m_s)
         except BaseException:
             p.disconnect(self.client)
@@ -38,10 +40,16 @@ class PyBulletPlant:
         self.specific_force_m_s2 = car.specific_force_m_s2
         self.apply_steering = car.apply_steering
         self.apply_drive = car.apply_drive
+        self.eps = car.eps
         self._open = True
 
     def step(self) -> None:
         """One control period of physics."""
+        if self.vehicle.tyres:
+            physics_step = self.vehicle.physics_step
+            for _ in range(self._steps_per_tick):
+                physics_step()
+            return
         step, c = p.stepSimulation, self.client
         for _ in range(self._steps_per_tick):
             step(physicsClientId=c)

@@ -18,6 +18,14 @@ backlash. With those off, the angle returned by the call at tick k is the
 command of tick k - n, n = dead_time / T, where the ideal actuator returns the
 command of tick k: a step commanded at tick k is returned n calls later.
 
+With `model = "eps"` the actuator is only the dead time and the random part:
+`step` returns the delayed command at the period's end plus the OU disturbance
+(`eps_disturbance_std_rad`), the reference of the plant's EPS column
+(simcar.plant.eps, which runs at the physics rate and takes the FIFO's switch
+point within the period from `dead_time_substeps`); rate limit, lag and
+backlash are unused, and `measure` adds the sensor noise to the angle the EPS
+reached.
+
 Commands beyond the angle limit are saturated on entry (the actuator's own
 target limit, which also keeps the state finite for any finite command); a
 NaN or inf command holds the previous command and is counted.
@@ -30,6 +38,11 @@ import numpy as np
 
 from simcar.config import ActuatorParams
 from simcar.errors import SimcarError
+
+
+def dead_time_substeps(params: ActuatorParams, control_period_s: float) -> int:
+    """The dead time in substeps of control_period_s / substeps, as the FIFO holds it."""
+    return int(round(params.dead_time_s / (control_period_s / params.substeps)))
 
 
 class SteeringActuator:
@@ -54,7 +67,8 @@ class SteeringActuator:
         self._max_rad = float(params.max_swa_rad)
         self._substeps = int(params.substeps)
         dt_s = control_period_s / self._substeps
-        self._dead_substeps = int(round(params.dead_time_s / dt_s))
+        self._eps = params.model == "eps"
+        self._dead_substeps = dead_time_substeps(params, control_period_s)
         self._dead_time_s = self._dead_substeps * dt_s
         # a dead time of D substeps reads the command pushed D substeps ago
         self._fifo_len = self._dead_substeps
@@ -62,7 +76,7 @@ class SteeringActuator:
         self._max_step_rad = float(params.rate_limit_rad_s) * dt_s
         self._lag_keep = math.exp(-dt_s / params.lag_tau_s) if params.lag_tau_s > 0 else 0.0
         self._half_backlash_rad = 0.5 * float(params.backlash_rad)
-        std = float(params.disturbance_std_rad)
+        std = float(params.eps_disturbance_std_rad if self._eps else params.disturbance_std_rad)
         self._dist_keep = math.exp(-control_period_s / params.disturbance_corr_time_s)
         self._dist_kick_rad = std * math.sqrt(1.0 - self._dist_keep ** 2)
         self._noise_std_rad = float(params.measurement_noise_std_rad)
@@ -126,6 +140,9 @@ class SteeringActuator:
                     head = 0
             else:
                 delayed = cmd
+            if self._eps:
+                bl_out = delayed
+                continue
             diff = delayed - rate_out
             rate_out += max_step if diff > max_step else (-max_step if diff < -max_step else diff)
             lag_out = rate_out + keep * (lag_out - rate_out)
@@ -147,6 +164,12 @@ class SteeringActuator:
             measured += self._noise_std_rad * self._rng.standard_normal()
         return angle, measured
 
+    def measure(self, angle_rad: float) -> float:
+        """What the angle sensor reads for the true angle `angle_rad` (the EPS's column angle)."""
+        if self._ideal or self._noise_std_rad <= 0.0:
+            return angle_rad
+        return angle_rad + self._noise_std_rad * self._rng.standard_normal()
+
     @property
     def dead_time_s(self) -> float:
         """Dead time as simulated, rounded to the substep resolution (s); 0 when ideal."""
@@ -154,5 +177,8 @@ class SteeringActuator:
 
     @property
     def effective_delay_s(self) -> float:
-        """Low-frequency delay: dead time plus lag time constant (s); 0 when ideal."""
-        return 0.0 if self._ideal else self._dead_time_s + float(self.params.lag_tau_s)
+        """Low-frequency delay: dead time plus lag time constant (s; the lag only in the "dead_time"
+        model: the EPS's lag is the plant's); 0 when ideal."""
+        if self._ideal:
+            return 0.0
+        return self._dead_time_s + (0.0 if self._eps else float(self.params.lag_tau_s))

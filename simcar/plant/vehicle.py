@@ -3,10 +3,25 @@ brake, and read the sensors a drive-by-wire car reports.
 
 The car is a rigid multibody: a chassis, two steering knuckles and four wheels
 whose sphere collision shapes roll on the road (friction 1.0, cone friction
-off; see README, "Physics"). Steering joints follow the actuator's output
-through position motors; drive and brake torques go through the wheels'
-velocity motors, which PyBullet keeps applying between control ticks, so no
-Python runs per physics step.
+off; see README, "Physics"). Drive and brake torques go through the wheels'
+velocity motors, which PyBullet keeps applying between control ticks.
+
+Two tyre models (`[vehicle] tyre_model`):
+
+- "contact": PyBullet's Coulomb contact carries every force; no Python runs
+  per physics step. The contact is a no-slip constraint until it saturates.
+- "fiala": the contact's friction along each wheel's axle is removed
+  (anisotropic friction), so it carries only the drive/brake force and the
+  normal load; `physics_step` computes each wheel's lateral force from its
+  slip (simcar.plant.tyres: Fiala brush model, friction circle with the
+  contact's longitudinal force, relaxation length) and applies it at the
+  contact patch. Normal and longitudinal forces are read from the contacts
+  every NORMAL_LOAD_EVERY physics steps (load transfer and wheel lift act).
+
+Steering: with an EPS (`[actuator] model = "eps"`) the column (simcar.plant.eps)
+integrates each physics step against the front tyres' aligning moment and the
+steering joints' position motors follow its angle / steering_ratio; otherwise
+the joints move to the actuator's output over one control period.
 """
 from __future__ import annotations
 
@@ -16,8 +31,11 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-from simcar.config import VehicleParams
+from simcar.config import SimConfig, VehicleParams
+from simcar.plant.eps import EpsColumn
 from simcar.plant.interface import VehicleState
+from simcar.plant.steering_actuator import dead_time_substeps
+from simcar.plant.tyres import axle_loads_n
 from simcar.resources import urdf_file
 
 GRAVITY_M_S2 = 9.81
@@ -26,6 +44,8 @@ TRACTION_SLIP = 0.08
 """Traction control: longitudinal slip the drive may reach before it stops adding torque."""
 TRACTION_MARGIN_M_S = 0.5
 """Traction control: extra wheel speed allowed at a standstill (m/s at the rim)."""
+NORMAL_LOAD_EVERY = 4
+"""The "fiala" tyres read normal and longitudinal contact forces every this many physics steps."""
 
 
 def ackermann_angles(delta_rad: float, wheelbase_m: float, track_m: float) -> tuple[float, float]:
@@ -54,10 +74,10 @@ def steering_wheel_torque_nm(params: VehicleParams, delta_rad: float, vx_m_s: fl
 class Vehicle:
     """The car in one PyBullet client."""
 
-    def __init__(self, client: int, params: VehicleParams, start_xyz: np.ndarray, start_yaw_rad: float,
+    def __init__(self, client: int, cfg: SimConfig, start_xyz: np.ndarray, start_yaw_rad: float,
                  start_pitch_rad: float = 0.0, start_speed_m_s: float = 0.0) -> None:
         self.client = client
-        self.params = params
+        self.params = params = cfg.vehicle
         orn = p.getQuaternionFromEuler([0.0, -start_pitch_rad, start_yaw_rad])
         base = np.asarray(start_xyz, float) + [0.0, 0.0, params.wheel_radius_m + 0.003]
         self.body = p.loadURDF(str(urdf_file()), base.tolist(), orn, physicsClientId=client,
@@ -79,6 +99,55 @@ class Vehicle:
         # place the rear axle (not the centre of mass) at the start point
         self.reset_pose(base, orn, start_speed_m_s)
         self._last_delta = 0.0
+        self.tyres = params.tyre_model == "fiala"
+        self.eps = None
+        if self.tyres:
+            self._init_tyres(cfg)
+            if cfg.actuator.model == "eps" and not cfg.actuator.ideal:
+                self._init_eps(cfg)
+
+    def _init_tyres(self, cfg: SimConfig) -> None:
+        params, c = self.params, self.client
+        for j in self.wheel_joints:
+            p.changeDynamics(self.body, j, anisotropicFriction=[1.0, 0.0, 1.0], physicsClientId=c)
+        mass = sum(p.getDynamicsInfo(self.body, j, physicsClientId=c)[0] for j in range(-1, p.getNumJoints(
+            self.body, physicsClientId=c)))
+        # centre of mass of the whole car, ahead of the rear axle (the URDF's, not a guess)
+        com_x = (p.getDynamicsInfo(self.body, -1, physicsClientId=c)[0] * self.com_offset_m[0]
+                 + sum(p.getDynamicsInfo(self.body, j, physicsClientId=c)[0] * params.wheelbase_m
+                       for j in (*self.steer_joints, self.wheel_joints[0], self.wheel_joints[1]))) / mass
+        self.mass_kg, self.com_from_rear_axle_m = mass, com_x
+        self.yaw_inertia_kg_m2 = self._yaw_inertia(mass)
+        front, rear = axle_loads_n(mass, params.wheelbase_m, com_x, GRAVITY_M_S2)
+        self._fz = [front / 2, front / 2, rear / 2, rear / 2]
+        self._fx = [0.0] * 4
+        self._defl = [0.0] * 4
+        self._force = [0.0] * 4
+        self._c_wheel = [params.cornering_stiffness_front_n_rad / 2] * 2 + [params.cornering_stiffness_rear_n_rad / 2] * 2
+        self._link_index = {j: i for i, j in enumerate(self.wheel_joints)}
+        self._dt_s = 1.0 / cfg.control.physics_hz
+        self._step_count = 0
+
+    def _yaw_inertia(self, mass_kg: float) -> float:
+        """The whole car's moment of inertia about the vertical through its centre of mass (kg m^2)."""
+        c = self.client
+        parts = [(p.getDynamicsInfo(self.body, -1, physicsClientId=c), p.getBasePositionAndOrientation(
+            self.body, physicsClientId=c)[0])]
+        parts += [(p.getDynamicsInfo(self.body, j, physicsClientId=c), p.getLinkState(self.body, j, physicsClientId=c)[0])
+                  for j in range(p.getNumJoints(self.body, physicsClientId=c))]
+        cx = sum(d[0] * xyz[0] for d, xyz in parts) / mass_kg
+        cy = sum(d[0] * xyz[1] for d, xyz in parts) / mass_kg
+        return sum(d[2][2] + d[0] * ((xyz[0] - cx) ** 2 + (xyz[1] - cy) ** 2) for d, xyz in parts)
+
+    def _init_eps(self, cfg: SimConfig) -> None:
+        self.eps = EpsColumn(cfg.actuator, self.params, self._dt_s)
+        n = cfg.physics_steps_per_tick
+        per_sub = n // cfg.actuator.substeps
+        d = dead_time_substeps(cfg.actuator, cfg.control.control_period_s)
+        # the delayed reference switches to this tick's value r = D mod substeps substeps into the period
+        self._switch_step = (d % cfg.actuator.substeps) * per_sub
+        self._ref_prev = self._ref_new = 0.0
+        self._tick_step = 0
 
     def reset_pose(self, axle_xyz: np.ndarray, quaternion_xyzw, speed_m_s: float) -> None:
         rot = np.array(p.getMatrixFromQuaternion(quaternion_xyzw)).reshape(3, 3)
@@ -92,7 +161,17 @@ class Vehicle:
             p.resetJointState(self.body, j, 0.0, 0.0, physicsClientId=self.client)
 
     def apply_steering(self, swa_rad: float, period_s: float) -> None:
-        """Move the front wheels to the road-wheel angle for `swa_rad` over one control period."""
+        """Move the front wheels to the road-wheel angle for `swa_rad` over one control period.
+
+        With an EPS, `swa_rad` is instead the EPS's delayed reference for this period: the value
+        the dead-time FIFO holds at the period's end. It takes over from the previous reference
+        (D mod substeps) substeps into the period, D the dead time in substeps, which is where
+        the FIFO switches; the column then follows it physics step by physics step.
+        """
+        if self.eps is not None:
+            self._ref_prev, self._ref_new = self._ref_new, float(swa_rad)
+            self._tick_step = 0
+            return
         delta = max(-MAX_ROAD_WHEEL_ANGLE_RAD, min(MAX_ROAD_WHEEL_ANGLE_RAD, swa_rad / self.params.steering_ratio))
         left, right = ackermann_angles(delta, self.params.wheelbase_m, self.params.track_m)
         # the joints travel at the rate that reaches the target at the period's end
@@ -124,6 +203,80 @@ class Vehicle:
         for j in (rl, rr):
             p.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=0.0,
                                     force=brake_each, physicsClientId=self.client)
+
+    def physics_step(self) -> None:
+        """One physics step with the tyre forces (and the EPS) of the "fiala" car."""
+        c, body, r = self.client, self.body, self.params.wheel_radius_m
+        if self._step_count % NORMAL_LOAD_EVERY == 0:
+            self._read_contacts()
+        self._step_count += 1
+        links = p.getLinkStates(body, self.wheel_joints, computeLinkVelocity=1, physicsClientId=c)
+        mu, sigma, dt = self.params.tyre_friction, self.params.relaxation_length_m, self._dt_s
+        fz, fx, defl, force, cw = self._fz, self._fx, self._defl, self._force, self._c_wheel
+        apply = p.applyExternalForce
+        sqrt = math.sqrt
+        for i in range(4):
+            st = links[i]
+            qx, qy, qz, qw = st[5]
+            # the wheel's axle (link y) in the world; on the road plane: lateral (lx, ly), forward (ly, -lx)
+            lx, ly = 2.0 * (qx * qy - qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz)
+            n = sqrt(lx * lx + ly * ly)
+            lx, ly = lx / n, ly / n
+            v = st[6]
+            v_lat = v[0] * lx + v[1] * ly
+            v_lon = v[0] * ly - v[1] * lx
+            y = (defl[i] + v_lat * dt) / (1.0 + abs(v_lon) * dt / sigma)
+            defl[i] = y
+            # Fiala brush force within the friction circle (simcar.plant.tyres, inlined for speed)
+            total = mu * fz[i] if fz[i] > 0.0 else 0.0
+            rest = total * total - fx[i] * fx[i]
+            if rest <= 0.0:
+                f = 0.0
+            else:
+                fmax = sqrt(rest)
+                t = y / sigma   # tan(alpha), alpha = atan(y / sigma)
+                x = abs(t) * cw[i] / (3.0 * fmax)
+                f = math.copysign(fmax, t) if x >= 1.0 else cw[i] * t * (1.0 - x + x * x / 3.0)
+            force[i] = f
+            pos = st[4]
+            apply(body, self.wheel_joints[i], (-f * lx, -f * ly, 0.0), (pos[0], pos[1], pos[2] - r),
+                  p.WORLD_FRAME, physicsClientId=c)
+        if self.eps is not None:
+            ref = self._ref_new if self._tick_step >= self._switch_step else self._ref_prev
+            self._tick_step += 1
+            # front axle lateral force, + to the left of the wheels
+            swa = self.eps.step(ref, -(force[0] + force[1]))
+            self._set_steer(swa)
+        p.stepSimulation(physicsClientId=c)
+
+    def _set_steer(self, swa_rad: float) -> None:
+        ratio = self.params.steering_ratio
+        delta = max(-MAX_ROAD_WHEEL_ANGLE_RAD, min(MAX_ROAD_WHEEL_ANGLE_RAD, swa_rad / ratio))
+        left, right = ackermann_angles(delta, self.params.wheelbase_m, self.params.track_m)
+        rate = self.eps.rate_rad_s / ratio
+        force = self.params.steer_joint_force_nm
+        p.setJointMotorControlArray(self.body, self.steer_joints, p.POSITION_CONTROL, targetPositions=(left, right),
+                                    targetVelocities=(rate, rate), forces=(force, force),
+                                    physicsClientId=self.client)
+
+    def _read_contacts(self) -> None:
+        """Normal load and longitudinal force of each wheel's contact, from the last solve."""
+        fz, fx = [0.0] * 4, [0.0] * 4
+        index = self._link_index
+        links = None
+        for cp in p.getContactPoints(bodyA=self.body, physicsClientId=self.client):
+            i = index.get(cp[3])
+            if i is None:
+                continue
+            if links is None:
+                links = p.getLinkStates(self.body, self.wheel_joints, physicsClientId=self.client)
+            qx, qy, qz, qw = links[i][5]
+            lx, ly = 2.0 * (qx * qy - qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz)
+            n = math.sqrt(lx * lx + ly * ly)
+            f1, d1, f2, d2 = cp[10], cp[11], cp[12], cp[13]
+            fz[i] += cp[9]
+            fx[i] += ((f1 * d1[0] + f2 * d2[0]) * ly - (f1 * d1[1] + f2 * d2[1]) * lx) / n
+        self._fz, self._fx = fz, fx
 
     def read_state(self) -> VehicleState:
         c = self.client

@@ -1,0 +1,88 @@
+"""The electric power steering column after the dead time: a position loop against the road.
+
+Pure Python, no PyBullet. Everything is at the steering wheel (rad, N m): the
+column angle theta is the steering-wheel angle, the road-wheel angle is
+theta / steering_ratio.
+
+    demand  T_d = clip(kp e + ki integral(e) - kd omega, +-eps_max_torque_nm),  e = reference - theta
+    column  J domega/dt = T_d / (1 - assist) - T_load - b omega - T_c sign(omega)
+    load    T_load = trail * F_y,front / steering_ratio
+
+T_d is what the drive-by-wire sends the EPS in place of a driver's torque (the
+`steering_wheel_torque` of the log); the assist motor multiplies it by
+1 / (1 - power_assist_ratio). F_y,front is the front axle's lateral force
+(positive to the left), so the aligning moment turns the wheels back towards
+the straight. The integrator holds while the demand saturates (anti-windup).
+Coulomb friction sticks: at rest the column stays put while the other torques
+are within T_c. Semi-implicit Euler with the damping implicit, one step per
+physics step (240 Hz by default).
+
+What this makes of the tracking error, beyond the dead time: a step of the
+reference is followed at the top rate (T_max / (1 - assist) - T_c - T_load) / b,
+then settles with the loop's bandwidth; a cornering load T_load costs a transient
+error of about T_load (1 - assist) / kp, which the integrator removes over
+about kp / ki seconds. Both are deterministic functions of the reference history
+and of the load, that is of speed and cornering.
+"""
+from __future__ import annotations
+
+from simcar.config import ActuatorParams, VehicleParams
+
+STICK_RATE_RAD_S = 1e-3
+"""Below this column rate, Coulomb friction may hold the column at rest."""
+
+
+class EpsColumn:
+    """The steering column with its EPS position loop; `step` advances one physics step."""
+
+    def __init__(self, actuator: ActuatorParams, vehicle: VehicleParams, dt_s: float) -> None:
+        self.dt_s = float(dt_s)
+        self._j = float(actuator.eps_column_inertia_kg_m2)
+        self._b = float(actuator.eps_damping_nms_rad)
+        self._tc = float(actuator.eps_coulomb_friction_nm)
+        self._tmax = float(actuator.eps_max_torque_nm)
+        self._kp, self._ki, self._kd = (float(actuator.eps_kp_nm_rad), float(actuator.eps_ki_nm_rad_s),
+                                        float(actuator.eps_kd_nms_rad))
+        self._boost = 1.0 / (1.0 - float(vehicle.power_assist_ratio))
+        self._max_angle = float(actuator.max_swa_rad)
+        self._load_per_n = float(vehicle.trail_m) / float(vehicle.steering_ratio)
+        self.reset(0.0)
+
+    def reset(self, angle_rad: float = 0.0) -> None:
+        """At rest at `angle_rad`, integrator empty."""
+        self.angle_rad = float(angle_rad)
+        self.rate_rad_s = 0.0
+        self.torque_nm = 0.0
+        self._integral = 0.0
+
+    def step(self, reference_rad: float, front_lateral_force_n: float) -> float:
+        """One physics step towards `reference_rad` against the aligning moment of the front axle's
+        lateral force (N, + left); returns the column angle (rad) at the step's end."""
+        dt = self.dt_s
+        theta, omega = self.angle_rad, self.rate_rad_s
+        err = reference_rad - theta
+        demand = self._kp * err + self._ki * self._integral - self._kd * omega
+        tmax = self._tmax
+        if demand > tmax:
+            demand = tmax
+        elif demand < -tmax:
+            demand = -tmax
+        else:
+            self._integral += err * dt
+        self.torque_nm = demand
+        drive = demand * self._boost - self._load_per_n * front_lateral_force_n
+        tc = self._tc
+        if -STICK_RATE_RAD_S < omega < STICK_RATE_RAD_S and -tc <= drive - self._b * omega <= tc:
+            omega = 0.0
+        else:
+            friction = tc if (omega > 0.0 or (omega == 0.0 and drive > 0.0)) else -tc
+            new = (omega + dt * (drive - friction) / self._j) / (1.0 + dt * self._b / self._j)
+            # friction stops the column; it does not reverse it
+            omega = 0.0 if new * omega < 0.0 else new
+        theta += omega * dt
+        lim = self._max_angle
+        if theta > lim or theta < -lim:
+            theta = lim if theta > 0 else -lim
+            omega = 0.0
+        self.angle_rad, self.rate_rad_s = theta, omega
+        return theta

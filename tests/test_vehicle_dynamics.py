@@ -1,0 +1,138 @@
+"""The "fiala" tyre car against the linear single-track model with the same parameters: understeer
+gradient on a 50 m circle, yaw-rate step at 30 km/h, straight-line drift, the 6 % slope."""
+import math
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from simcar.config import SimConfig
+from simcar.control.drive_by_wire import SpeedController
+from simcar.plant.pybullet_plant import PyBulletPlant
+from simcar.plant.tracks import load_track
+from simcar.plant.tyres import understeer_gradient_rad_per_m_s2
+from simcar.sim import simulate
+
+# steering held by the joints (no EPS, no dead time): the car alone
+CFG = SimConfig().replace("actuator", model="dead_time", ideal=True)
+L = CFG.vehicle.wheelbase_m
+DEG_PER_G = math.degrees(1.0) * 9.81
+
+
+def drive(cfg, delta_of_t, v_m_s, seconds):
+    """Road-wheel angle delta_of_t(t), speed held by the PI; rows (t, x, y, vx, wz, delta) per control tick."""
+    period = cfg.control.control_period_s
+    with PyBulletPlant(load_track("rfs_straight"), cfg, v_m_s) as car:
+        pi = SpeedController(cfg.control)
+        rows, last = [], None
+        for k in range(int(round(seconds / period))):
+            st = car.read_state()
+            rows.append((k * period, st.position_m[0], st.position_m[1], st.velocity_m_s[0],
+                         st.angular_velocity_rad_s[2], 0.5 * sum(st.steer_angle_rad)))
+            throttle, brake = pi.step(v_m_s, st.velocity_m_s[0], period)
+            target = delta_of_t(k * period) * cfg.vehicle.steering_ratio
+            if target != last:   # the joints move at the rate that reaches a new target within one period
+                car.apply_steering(target, period)
+                last = target
+            car.apply_drive(throttle, brake, st.velocity_m_s[0])
+            car.step()
+        geometry = (car.vehicle.mass_kg, car.vehicle.com_from_rear_axle_m, car.vehicle.yaw_inertia_kg_m2)
+    return np.array(rows), geometry
+
+
+def understeer_deg_per_g(cfg, kmh, radius_m=50.0):
+    """Steer beyond L/R for the radius actually driven, per lateral acceleration (deg/g)."""
+    v = kmh / 3.6
+    delta = L / radius_m + 0.003 * v * v / radius_m
+    run, geometry = drive(cfg, lambda t: delta, v, 9.0)
+    steady = run[run[:, 0] > 5.0]
+    radius = steady[:, 3].mean() / steady[:, 4].mean()
+    return (delta - L / radius) / (v * v / radius) * DEG_PER_G, geometry
+
+
+@pytest.mark.parametrize("rear_n_rad", [1.4e5, 6.0e4])
+def test_understeer_gradient_on_a_50_m_circle_matches_the_single_track_model(rear_n_rad):
+    cfg = CFG.replace("vehicle", cornering_stiffness_rear_n_rad=rear_n_rad)
+    measured = {}
+    for kmh in (25, 35, 45):
+        measured[kmh], (mass, com, _) = understeer_deg_per_g(cfg, kmh)
+        linear = understeer_gradient_rad_per_m_s2(mass, L, com, cfg.vehicle.cornering_stiffness_front_n_rad,
+                                                  rear_n_rad) * DEG_PER_G
+        assert measured[kmh] == pytest.approx(linear, rel=0.2), (kmh, measured, linear)
+    if rear_n_rad == 1.4e5:
+        assert all(0.5 <= k <= 6.0 for k in measured.values())
+    else:
+        assert all(k < 0.5 - 1.0 for k in measured.values())   # >= 1 deg/g towards oversteer
+
+
+def single_track_yaw_rate(cfg, mass, com, iz, v, delta, seconds, dt=1e-3):
+    """Linear single-track model with the same stiffnesses, loads, inertia and relaxation length."""
+    p = cfg.vehicle
+    lr, lf, cf, cr, sigma = com, L - com, p.cornering_stiffness_front_n_rad, p.cornering_stiffness_rear_n_rad, \
+        p.relaxation_length_m
+    vy = r = af = ar = 0.0
+    out = []
+    for k in range(int(seconds / dt)):
+        af += dt * v / sigma * ((vy + lf * r) / v - delta(k * dt) - af)
+        ar += dt * v / sigma * ((vy - lr * r) / v - ar)
+        fyf, fyr = -cf * af, -cr * ar
+        vy += dt * ((fyf + fyr) / mass - v * r)
+        r += dt * (lf * fyf - lr * fyr) / iz
+        out.append((k * dt, r))
+    return np.array(out)
+
+
+def rise_and_overshoot(t, y, t0):
+    final = np.mean(y[t > t[-1] - 0.5])
+    after = t >= t0
+    t10 = t[after][np.argmax(y[after] > 0.1 * final)]
+    t90 = t[after][np.argmax(y[after] > 0.9 * final)]
+    return t90 - t10, max(0.0, (y[after].max() - final) / final)
+
+
+def test_yaw_rate_step_at_30_kmh_matches_the_single_track_model():
+    cfg = CFG.replace("control", control_period_s=1 / 240)   # read the state every physics step
+    v, delta, t0 = 30 / 3.6, 0.03, 0.5
+    step = lambda t: delta if t >= t0 else 0.0              # noqa: E731
+    run, (mass, com, iz) = drive(cfg, step, v, 3.0)
+    # the model is driven by the road-wheel angle the joints actually took (their motors lag ~0.05 s)
+    model = single_track_yaw_rate(cfg, mass, com, iz, v, lambda t: np.interp(t, run[:, 0], run[:, 5]), 3.0)
+    rise_sim, over_sim = rise_and_overshoot(run[:, 0], run[:, 4], t0)
+    rise_lin, over_lin = rise_and_overshoot(model[:, 0], model[:, 1], t0)
+    assert rise_sim == pytest.approx(rise_lin, rel=0.2)
+    assert over_sim == pytest.approx(over_lin, rel=0.2, abs=0.01)
+    assert np.mean(run[run[:, 0] > 2.5, 4]) == pytest.approx(np.mean(model[model[:, 0] > 2.5, 1]), rel=0.1)
+
+
+def test_steering_held_straight_drifts_less_than_0_1_m_over_100_m():
+    v = 30 / 3.6
+    run, _ = drive(CFG, lambda t: 0.0, v, 100 / v + 0.5)
+    assert run[-1, 1] - run[0, 1] >= 100.0
+    assert np.max(np.abs(run[:, 2])) < 0.1
+
+
+def test_the_full_plant_holds_and_climbs_the_6_percent_slope():
+    track = load_track("rfs_slope")
+    run = simulate(track, SimConfig())
+    c = run.columns
+    assert run.status == "completed"
+    assert np.max(c["z"]) >= float(track.xyz[:, 2].max()) + CFG.vehicle.wheel_radius_m - 0.1
+    climbing = (c["s"] > 40.0) & (c["s"] < 110.0)
+    assert np.min(c["speed"][climbing]) > 0.8 * 25 / 3.6
+    # parked on the grade with the brakes on, the car does not slide down or sideways
+    cfg = SimConfig()
+    i = int(np.searchsorted(track.s_m, 75.0))
+    assert track.grade[i] == pytest.approx(0.06)
+    with PyBulletPlant(track, cfg, 0.0) as car:
+        pose = p.getQuaternionFromEuler([0.0, -math.atan(0.06), float(track.heading_rad[i])])
+        car.vehicle.reset_pose(track.xyz[i] + [0.0, 0.0, cfg.vehicle.wheel_radius_m + 0.003], pose, 0.0)
+        for _ in range(10):     # settle
+            car.apply_drive(0.0, 0.5, 0.0)
+            car.step()
+        start = car.read_state().position_m
+        for _ in range(40):
+            car.apply_steering(0.0, cfg.control.control_period_s)
+            car.apply_drive(0.0, 0.5, 0.0)
+            car.step()
+        end = car.read_state().position_m
+    assert math.dist(start[:2], end[:2]) < 0.05
