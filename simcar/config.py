@@ -38,8 +38,9 @@ class VehicleParams:
     """Coulomb friction coefficient, tyre on road (dry asphalt ~1.0); also the tyre model's mu."""
     steer_joint_force_nm: float = 4000.0
     """Torque the steering joints' position motors may use to follow the steering."""
-    tyre_model: str = "fiala"
-    """"fiala": lateral tyre forces from slip (simcar.plant.tyres), the contact carries only the
+    tyre_model: str = "contact"
+    """Default "contact" until the full plant is calibrated (with "fiala" + "eps", `simcar analyze`
+    finds tau_hat 0.26 s, not the paper's 0.2 s). "fiala": lateral tyre forces from slip (simcar.plant.tyres), the contact carries only the
     longitudinal force; "contact": the first landing's car, PyBullet's Coulomb contact does it all."""
     cornering_stiffness_front_n_rad: float = 1.2e5
     """Front axle cornering stiffness (both tyres). Mid-size sedan values are 1e5-1.6e5 N/rad per
@@ -73,7 +74,7 @@ class ActuatorParams:
     finds the paper's figures (tau_hat ~0.2 s, ~70 % of the error due to delay).
     """
 
-    model: str = "eps"
+    model: str = "dead_time"
     """"eps": after the dead time, an electric power steering (simcar.plant.eps) moves the column
     against the front tyres' aligning moment (needs `[vehicle] tyre_model = "fiala"`); rate limit,
     lag and backlash are then unused. "dead_time": the first landing's actuator, dead time -> rate

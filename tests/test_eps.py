@@ -7,7 +7,7 @@ from simcar.plant.eps import EpsColumn
 from simcar.plant.steering_actuator import SteeringActuator
 
 DT = 1 / 240
-ACT, VEH = ActuatorParams(), VehicleParams()
+ACT, VEH = ActuatorParams(model="eps"), VehicleParams(tyre_model="fiala")
 BOOST = 1 / (1 - VEH.power_assist_ratio)
 LOAD_N = 3000.0                                     # front axle lateral force of ~3 m/s^2
 LOAD_NM = LOAD_N * VEH.trail_m / VEH.steering_ratio  # at the steering wheel

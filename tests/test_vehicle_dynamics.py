@@ -14,7 +14,8 @@ from simcar.plant.tyres import understeer_gradient_rad_per_m_s2
 from simcar.sim import simulate
 
 # steering held by the joints (no EPS, no dead time): the car alone
-CFG = SimConfig().replace("actuator", model="dead_time", ideal=True)
+CFG = SimConfig().replace("actuator", model="dead_time", ideal=True).replace("vehicle", tyre_model="fiala")
+FULL = SimConfig().replace("vehicle", tyre_model="fiala").replace("actuator", model="eps")   # tyres + EPS
 L = CFG.vehicle.wheelbase_m
 DEG_PER_G = math.degrees(1.0) * 9.81
 
@@ -113,14 +114,14 @@ def test_steering_held_straight_drifts_less_than_0_1_m_over_100_m():
 
 def test_the_full_plant_holds_and_climbs_the_6_percent_slope():
     track = load_track("rfs_slope")
-    run = simulate(track, SimConfig())
+    run = simulate(track, FULL)
     c = run.columns
     assert run.status == "completed"
     assert np.max(c["z"]) >= float(track.xyz[:, 2].max()) + CFG.vehicle.wheel_radius_m - 0.1
     climbing = (c["s"] > 40.0) & (c["s"] < 110.0)
     assert np.min(c["speed"][climbing]) > 0.8 * 25 / 3.6
     # parked on the grade with the brakes on, the car does not slide down or sideways
-    cfg = SimConfig()
+    cfg = FULL
     i = int(np.searchsorted(track.s_m, 75.0))
     assert track.grade[i] == pytest.approx(0.06)
     with PyBulletPlant(track, cfg, 0.0) as car:
