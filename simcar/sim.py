@@ -88,6 +88,7 @@ class Simulation:
         self._slow_since: float | None = None
         self._curvature = track.curvature_1_m.tolist()
         self._row: dict[str, float] | None = None
+        self._eps = getattr(self.plant, "eps", None)   # the EPS column after the dead time, or None
         if self._max_ticks <= 0:
             self.status = "timeout"
 
@@ -117,9 +118,11 @@ class Simulation:
         plan = self.planner.plan(s, lat_err, heading_err, vx)
         nominal = self.dbw.nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s, vx, wz)
         swa_meas, swa_true = self._swa_meas, self._swa_true
-        delta_meas = swa_meas / cfg.vehicle.steering_ratio
-        torque = steering_wheel_torque_nm(cfg.vehicle, delta_meas, vx, vy, wz,
-                                          (swa_true - self._prev_swa_true) / period)
+        if self._eps is not None:
+            torque = self._eps.torque_nm
+        else:
+            torque = steering_wheel_torque_nm(cfg.vehicle, swa_meas / cfg.vehicle.steering_ratio, vx, vy, wz,
+                                              (swa_true - self._prev_swa_true) / period)
         fl, fr, rl, rr = state.wheel_speed_rad_s
         turning_radius = vx / wz if abs(wz) > 1e-3 else math.copysign(1e4, wz or 1.0)
         throttle, brake = self.speed_pi.step(plan.v_des_m_s, vx, period)
@@ -180,6 +183,9 @@ class Simulation:
         plant.apply_steering(self._swa_true, period)
         plant.apply_drive(row["throttle"], row["brake"], row["vx"])
         plant.step()
+        if self._eps is not None:
+            self._swa_true = self._eps.angle_rad
+            self._swa_meas = self.actuator.measure(self._swa_true)
         self._prev_world_v = state.world_velocity_com_m_s
         self._state = plant.read_state()
         self._k += 1
