@@ -31,7 +31,7 @@ def reference(folder):
 
 def test_grid_file_keys_are_checked(tmp_path):
     bad = tmp_path / "g.toml"
-    for text, words in (("[sweep]\nactuator.dead_tme_s = [0.1]", "known [actuator] keys: dead_time_s"),
+    for text, words in (("[sweep]\nactuator.dead_tme_s = [0.1]", "known [actuator] keys: model, dead_time_s"),
                         ("[sweep]\nrun.seed = [1, 2]", "unknown or fixed key 'run.seed'"),
                         ("[sweep]\nwheels.x = [1]", "unknown key 'wheels'"),
                         ("[sweep]\nvehicle.mass_kg = 1500.0", "must be a non-empty list")):
