@@ -66,7 +66,8 @@ def test_compare_is_deterministic(tmp_path, tiny_model):
                      "--out", str(tmp_path / name)]) == 0
         outs.append(tmp_path / name)
     a, b = (_logs(o) for o in outs)
-    assert sorted(a) == ["baseline.parquet", "known_delay.parquet", "learned.parquet", "no_delay.parquet"]
+    assert sorted(a) == ["baseline.parquet", "known_delay.parquet", "learned.parquet", "no_delay.parquet",
+                         "retuned.parquet"]
     assert a == b
     assert [json.loads((o / "compare.json").read_text()) for o in outs][0] == json.loads(
         (outs[1] / "compare.json").read_text())

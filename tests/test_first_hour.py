@@ -14,7 +14,7 @@ from simcar.config import SimConfig, load_config
 from simcar.jsonfmt import rounded
 from simcar.logs import read_log, read_meta
 from simcar.render.hud import Hud, HudCar
-from simcar.render.replay import _track_of
+from simcar.render.replay import track_of_log
 from simcar.resources import default_model_dir
 from subproc import start_simcar
 from tiny import SHORT_TRACK_TOML
@@ -211,7 +211,7 @@ def test_custom_track_log_renders_from_another_folder(tmp_path, monkeypatch, cap
     (here / "sbend.toml").unlink()   # the track file is gone: the log's copy of it is enough
     monkeypatch.chdir(elsewhere)
     log = read_log(here / "run.parquet")
-    assert _track_of(log, {}).fingerprint == meta["track_fingerprint"]
+    assert track_of_log(log, {}).fingerprint == meta["track_fingerprint"]
     rc, out, _ = run_cli(capsys, "render", here / "run.parquet", "-o", "v.mp4", "--renderer", "tiny",
                          "--size", "160x90", "--fps", "2")
     assert rc == 0 and (elsewhere / "v.mp4").stat().st_size > 1000
