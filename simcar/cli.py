@@ -43,9 +43,16 @@ def _build_parser() -> argparse.ArgumentParser:
                        description="Drive the Richmond Field Station tracks at varied speeds and noise seeds with "
                                    "the delayed actuator; write one Parquet log per run and manifest.json.")
     p.add_argument("--tracks", nargs="+", metavar="TRACK",
-                   help="track names or files (default: rfs_straight rfs_uturn rfs_slope)")
+                   help="track names or files (default: the training roads rfs_straight rfs_uturn rfs_slope "
+                        "rfs_esses)")
     p.add_argument("--runs", type=int, default=None, metavar="N",
-                   help="runs per track, each at another speed and seed (default 4)")
+                   help="training/validation runs per track, each at another speed and seed (default: as many "
+                        "as --minutes needs); 2 held-out test runs per track come on top")
+    p.add_argument("--minutes", type=float, default=None, metavar="M",
+                   help="training/validation driving time in minutes (default 27: about 34 000 samples)")
+    p.add_argument("--test-runs", type=int, default=2, metavar="N",
+                   help="held-out test runs per track, at speed scales 0.85 / 1.25 and seeds no other run has "
+                        "(default 2)")
     p.add_argument("--out", default="data/collect", metavar="DIR", help="output folder (default data/collect)")
     p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes (default 1)")
     p.add_argument("--no-delay", action="store_true", help="collect with the ideal actuator")

@@ -42,7 +42,7 @@ def work(tmp_path, monkeypatch):
 # ---------------------------------------------------------------- collect
 
 def test_collect_tiny_writes_a_log_and_a_manifest(work, capsys):
-    rc, out, _ = run_cli(capsys, "collect", "--tracks", "rfs_straight", "--runs", "1", "--out", work / "c")
+    rc, out, _ = run_cli(capsys, "collect", "--tracks", "rfs_straight", "--runs", "1", "--test-runs", "0", "--out", work / "c")
     assert rc == 0
     assert "collected 1 runs" in out
     assert sorted(p.name for p in (work / "c").iterdir()) == ["manifest.json", "rfs_straight_00.parquet"]
@@ -56,15 +56,15 @@ def test_collect_tiny_writes_a_log_and_a_manifest(work, capsys):
 
     # a second call refuses to overwrite; --resume keeps the run; --force starts anew
     before = (work / "c" / entry["file"]).stat().st_mtime_ns
-    assert_one_line_error(*run_cli(capsys, "collect", "--tracks", "rfs_straight", "--runs", "1",
+    assert_one_line_error(*run_cli(capsys, "collect", "--tracks", "rfs_straight", "--runs", "1", "--test-runs", "0",
                                    "--out", work / "c"), "collect")
-    rc, out, _ = run_cli(capsys, "collect", "--tracks", "rfs_straight", "--runs", "1", "--out", work / "c",
+    rc, out, _ = run_cli(capsys, "collect", "--tracks", "rfs_straight", "--runs", "1", "--test-runs", "0", "--out", work / "c",
                          "--resume")
     assert rc == 0 and (work / "c" / entry["file"]).stat().st_mtime_ns == before
 
 
 def test_collect_with_two_workers_writes_the_same_logs_as_one(work, capsys):
-    args = ["collect", "--tracks", "rfs_straight", "--runs", "2", "--seed", "5"]
+    args = ["collect", "--tracks", "rfs_straight", "--runs", "2", "--test-runs", "0", "--seed", "5"]
     assert run_cli(capsys, *args, "--out", work / "one")[0] == 0
     assert run_cli(capsys, *args, "--out", work / "two", "--workers", "2")[0] == 0
     one = json.loads((work / "one" / "manifest.json").read_text())["runs"]

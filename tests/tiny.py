@@ -42,7 +42,7 @@ transition_m = 5.0
 
 def tiny_collection(out: Path, cfg: SimConfig | None = None, tracks=TINY_TRACKS, runs: int = 1) -> Path:
     """`collect` one run per track (default config, seed 0) into `out`."""
-    collect(out, list(tracks), runs, cfg or SimConfig(), workers=1, progress=False)
+    collect(out, list(tracks), runs, cfg or SimConfig(), workers=1, progress=False, test_runs_per_track=0)
     return out
 
 

@@ -15,7 +15,7 @@ import itertools
 
 import numpy as np
 
-from simcar.experiments.collect import DEFAULT_RUNS_PER_TRACK, DEFAULT_TRACKS, SPEED_SCALES
+from simcar.experiments.collect import DEFAULT_TRACKS, TRAIN_SPEED_SCALES
 from simcar.config import SimConfig
 from simcar.sim import simulate
 from simcar.plant.tracks import load_track
@@ -38,7 +38,7 @@ def main() -> None:
         cfg = base.replace("control", lookahead_min_m=lmin, lookahead_time_s=lt)
         worst = cfg.replace("actuator", dead_time_s=MAX_DEAD_TIME_S)
         statuses = [simulate(t, worst, speed_scale=scale).status
-                    for t in tracks for scale in SPEED_SCALES[:DEFAULT_RUNS_PER_TRACK]]
+                    for t in tracks for scale in TRAIN_SPEED_SCALES[:4]]
         ok = all(s == "completed" for s in statuses)
         print(f"lookahead_min_m {lmin:4.1f}  lookahead_time_s {lt:4.2f}  ideal mean RMS lateral error "
               f"{rms:.4f} m  delayed RFS runs {'all complete' if ok else 'leave the road'}")

@@ -1,5 +1,14 @@
 """`simcar collect`: drive the RFS tracks at varied speeds and seeds, one log per run.
 
+The plan (`plan_runs`) assigns every run, whole, to one split: training and
+validation runs drive at TRAIN_SPEED_SCALES with seeds 0-499, the held-out test
+runs at TEST_SPEED_SCALES with seeds 500-999, so no test run shares a speed
+scale or a seed with a training or validation run (and all are below the
+tuning rule's seeds, >= 1000, and off its speed scales 0.9 / 1.1). The split is
+written into each log's metadata (`split`) and into the manifest.
+`--minutes M` sizes the training + validation driving time (default
+DEFAULT_MINUTES, about 34 000 samples).
+
 Writes `DIR/<track>_<i>.parquet` and `DIR/manifest.json`, which lists only
 complete runs (it is rewritten atomically after each one). Runs are
 independent, so `--workers K` spreads them over K processes; Ctrl-C keeps
@@ -12,11 +21,13 @@ import json
 import os
 import shutil
 import sys
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from tqdm import tqdm
 
 from simcar.config import SimConfig
@@ -25,10 +36,20 @@ from simcar.logs import atomic_write_text, write_log
 from simcar.experiments.run_options import config_from_args
 from simcar.plant.tracks import load_track
 
-DEFAULT_TRACKS = ("rfs_straight", "rfs_uturn", "rfs_slope")
-DEFAULT_RUNS_PER_TRACK = 4
-SPEED_SCALES = (1.0, 0.8, 1.2, 1.4, 0.9, 1.1)
-"""Run i on a track drives its speed profile scaled by SPEED_SCALES[i % 6]."""
+DEFAULT_TRACKS = ("rfs_straight", "rfs_uturn", "rfs_slope", "rfs_esses")
+"""The built-in training roads (role `training`); never an evaluation track."""
+DEFAULT_MINUTES = 27.0
+"""Training + validation driving time of the default collection (about 34 000 samples)."""
+MAX_MINUTES = 600.0
+TRAIN_SPEED_SCALES = (1.0, 0.8, 1.2, 1.4, 0.7, 1.3)
+"""Training / validation run i on a track drives its speed profile scaled by TRAIN_SPEED_SCALES[i % 6]."""
+TEST_SPEED_SCALES = (0.85, 1.25)
+"""The held-out test runs' speed scales (one test run per scale and track): no other run uses them."""
+VAL_EVERY = 5
+"""Training-split run i is a validation run when i % VAL_EVERY == VAL_EVERY - 1."""
+SEEDS_PER_SPLIT = 500
+"""Training / validation runs get seeds 0-499, test runs 500-999."""
+SPLITS = ("train", "val", "test")
 MANIFEST = "manifest.json"
 
 
@@ -40,18 +61,50 @@ class RunSpec:
     index: int
     seed: int
     speed_scale: float
+    split: str = "train"
 
     @property
     def file_name(self) -> str:
-        return f"{Path(self.track).stem}_{self.index:02d}.parquet"
+        prefix = "test_" if self.split == "test" else ""
+        return f"{prefix}{Path(self.track).stem}_{self.index:02d}.parquet"
 
 
-def plan_runs(tracks: list[str], runs_per_track: int, seed: int) -> list[RunSpec]:
+def _run_seed(seed: int, split: str, track_index: int, index: int) -> int:
+    offset = SEEDS_PER_SPLIT if split == "test" else 0
+    return offset + (seed * 7919 + track_index * 131 + index) % SEEDS_PER_SPLIT
+
+
+def plan_runs(tracks: list[str], runs_per_track: int, seed: int, test_runs_per_track: int = len(TEST_SPEED_SCALES)
+              ) -> list[RunSpec]:
+    """`runs_per_track` training/validation runs per track, then `test_runs_per_track` held-out test runs
+    (speed scales cycling through TEST_SPEED_SCALES)."""
     specs = []
     for ti, track in enumerate(tracks):
         for i in range(runs_per_track):
-            specs.append(RunSpec(track, i, seed * 10007 + ti * 101 + i, SPEED_SCALES[i % len(SPEED_SCALES)]))
+            split = "val" if i % VAL_EVERY == VAL_EVERY - 1 else "train"
+            specs.append(RunSpec(track, i, _run_seed(seed, split, ti, i),
+                                 TRAIN_SPEED_SCALES[i % len(TRAIN_SPEED_SCALES)], split))
+    for ti, track in enumerate(tracks):
+        for j in range(test_runs_per_track):
+            specs.append(RunSpec(track, j, _run_seed(seed, "test", ti, j),
+                                 TEST_SPEED_SCALES[j % len(TEST_SPEED_SCALES)], "test"))
     return specs
+
+
+def expected_rows(spec: RunSpec, period_s: float) -> int:
+    """Control ticks a run should take: the track's speed profile, scaled, integrated over its length."""
+    track = load_track(spec.track)
+    seconds = float(np.sum(np.diff(track.s_m) / (spec.speed_scale * track.speed_m_s[:-1])))
+    return int(seconds / period_s)
+
+
+def runs_for_minutes(tracks: list[str], minutes: float, period_s: float) -> int:
+    """Training/validation runs per track whose expected driving time reaches `minutes`."""
+    if not 0 < minutes <= MAX_MINUTES:
+        raise SimcarError(f"--minutes {minutes} must be above 0 and at most {MAX_MINUTES:g}")
+    per_round = sum(expected_rows(RunSpec(t, 0, 0, sc), period_s) * period_s
+                    for t in tracks for sc in TRAIN_SPEED_SCALES) / len(TRAIN_SPEED_SCALES)
+    return max(1, int(np.ceil(minutes * 60.0 / per_round)))
 
 
 def run_one(spec: RunSpec, cfg: SimConfig, out_dir: str) -> dict[str, Any]:
@@ -61,11 +114,11 @@ def run_one(spec: RunSpec, cfg: SimConfig, out_dir: str) -> dict[str, Any]:
     track = load_track(spec.track)
     run_cfg = cfg.replace("run", seed=spec.seed)
     result = simulate(track, run_cfg, speed_scale=spec.speed_scale, label="collect",
-                      extra_meta={"speed_scale": spec.speed_scale, "collect_index": spec.index})
+                      extra_meta={"speed_scale": spec.speed_scale, "collect_index": spec.index, "split": spec.split})
     path = Path(out_dir) / spec.file_name
     write_log(path, result.columns, result.meta)
     return {"file": spec.file_name, "track": track.name, "seed": spec.seed, "speed_scale": spec.speed_scale,
-            "rows": len(result.columns["t"]), "status": result.status, "sha256": _sha256(path)}
+            "split": spec.split, "rows": len(result.columns["t"]), "status": result.status, "sha256": _sha256(path)}
 
 
 def _sha256(path: Path) -> str:
@@ -83,10 +136,14 @@ def _read_manifest(out: Path) -> dict[str, Any] | None:
 
 
 def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: SimConfig, workers: int = 1,
-            resume: bool = False, force: bool = False, progress: bool = True) -> dict[str, Any]:
+            resume: bool = False, force: bool = False, progress: bool = True,
+            test_runs_per_track: int = len(TEST_SPEED_SCALES)) -> dict[str, Any]:
     """Run the collection; returns the manifest. Raises KeyboardInterrupt after saving what finished."""
     if runs_per_track < 1:
         raise SimcarError(f"--runs {runs_per_track} must be at least 1")
+    if not 0 <= test_runs_per_track <= SEEDS_PER_SPLIT // max(len(tracks), 1):
+        raise SimcarError(f"--test-runs {test_runs_per_track} must be between 0 and "
+                          f"{SEEDS_PER_SPLIT // max(len(tracks), 1)}")
     if workers < 1 or workers > (os.cpu_count() or 1) * 4:
         raise SimcarError(f"--workers {workers} must be between 1 and {(os.cpu_count() or 1) * 4}")
     for name in tracks:
@@ -107,10 +164,11 @@ def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: Si
         raise SimcarError(f"cannot create {out} ({exc.strerror}); choose a writable --out") from None
     if not os.access(out, os.W_OK):
         raise SimcarError(f"{out} is not writable; choose a writable --out")
-    specs = plan_runs(tracks, runs_per_track, cfg.run.seed)
+    specs = plan_runs(tracks, runs_per_track, cfg.run.seed, test_runs_per_track)
     done = {e["file"]: e for e in (manifest or {}).get("runs", []) if (out / e["file"]).exists()}
     manifest = {"simcar_collection": 1, "seed": cfg.run.seed, "config": cfg.to_dict(), "tracks": tracks,
-                "runs_per_track": runs_per_track, "runs": []}
+                "runs_per_track": runs_per_track,
+                "test_runs_per_track": test_runs_per_track, "runs": []}
     todo = [s for s in specs if s.file_name not in done]
 
     def save() -> None:
@@ -119,6 +177,7 @@ def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: Si
         manifest["total_rows"] = sum(e["rows"] for e in manifest["runs"])
         atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1))
 
+    t_start = time.perf_counter()
     save()
     bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="collect", unit="run",
                disable=not progress, file=sys.stderr)
@@ -150,6 +209,9 @@ def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: Si
     finally:
         bar.close()
         _remove_temp_files(out)
+    manifest["seconds"] = round(time.perf_counter() - t_start, 1)
+    manifest["rows_by_split"] = {sp: sum(e["rows"] for e in manifest["runs"] if e.get("split") == sp) for sp in SPLITS}
+    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1))
     return manifest
 
 
@@ -161,9 +223,13 @@ def _remove_temp_files(out: Path) -> None:
 def main(args) -> int:
     cfg = config_from_args(args.config, args.seed, args.no_delay)
     tracks = list(args.tracks or DEFAULT_TRACKS)
-    runs = args.runs if args.runs is not None else DEFAULT_RUNS_PER_TRACK
+    if args.runs is not None and args.minutes is not None:
+        raise SimcarError("give either --runs or --minutes, not both")
+    runs = args.runs if args.runs is not None else \
+        runs_for_minutes(tracks, DEFAULT_MINUTES if args.minutes is None else args.minutes, cfg.control.control_period_s)
     try:
-        manifest = collect(args.out, tracks, runs, cfg, args.workers, args.resume, args.force)
+        manifest = collect(args.out, tracks, runs, cfg, args.workers, args.resume, args.force,
+                           test_runs_per_track=args.test_runs)
     except KeyboardInterrupt:
         kept = _read_manifest(Path(args.out)) or {"runs": []}
         print(f"simcar collect: interrupted; kept {len(kept['runs'])} complete run(s) in {args.out}; "
@@ -172,6 +238,8 @@ def main(args) -> int:
     statuses = {}
     for e in manifest["runs"]:
         statuses[e["status"]] = statuses.get(e["status"], 0) + 1
-    print(f"collected {len(manifest['runs'])} runs, {manifest['total_rows']} samples into {args.out} "
+    by_split = manifest["rows_by_split"]
+    print(f"collected {len(manifest['runs'])} runs, {manifest['total_rows']} samples (train {by_split['train']}, "
+          f"val {by_split['val']}, test {by_split['test']}) into {args.out} in {manifest['seconds']:.1f} s "
           f"({', '.join(f'{n} {s}' for s, n in sorted(statuses.items()))})")
     return 0

@@ -21,7 +21,7 @@ import numpy as np
 from tqdm import tqdm
 
 from simcar import __version__
-from simcar.experiments.collect import DEFAULT_RUNS_PER_TRACK, DEFAULT_TRACKS, collect
+from simcar.experiments.collect import DEFAULT_MINUTES, DEFAULT_TRACKS, collect, runs_for_minutes
 from simcar.experiments.compare import METRIC_KEYS, json_clean, run_comparison, summarise
 from simcar.config import SimConfig, load_config
 from simcar.errors import SimcarError
@@ -51,7 +51,8 @@ def train_for_dead_time(cfg: SimConfig, work: Path, progress: bool) -> tuple[Pat
     work.mkdir(parents=True, exist_ok=True)
     atomic_write_text(work / "stamp.json", stamp)
     data = work / "collect"
-    collect(data, list(DEFAULT_TRACKS), DEFAULT_RUNS_PER_TRACK, cfg, workers=1, resume=True, progress=False)
+    runs = runs_for_minutes(list(DEFAULT_TRACKS), DEFAULT_MINUTES, cfg.control.control_period_s)
+    collect(data, list(DEFAULT_TRACKS), runs, cfg, workers=1, resume=True, progress=False)
     model = work / "model"
     if not (model / "model.json").exists():
         logs = [read_log(p) for p in find_logs([data])]

@@ -6,10 +6,19 @@ k-m+1 .. k (m taps, oldest first), for NARX the errors at rows k-q+1 .. k, and
 the target e[k+h] (h = horizon in ticks). Everything at rows <= k is known
 online at tick k.
 
-Each log is cut by time into contiguous train / validation / test blocks
-(70 / 15 / 15 %); a sample belongs to a block only when every row it touches
-(k-m+1 .. k+h) lies inside it, so no row is shared between blocks.
-Standardisation is fitted on the training block alone.
+With compensation in the loop (closed-loop retraining) the measured angle
+already holds the effect of the compensation u sent h ticks earlier (h = the
+dead time, the horizon), so the error the compensator has to cancel is
+`e = nominal - measured + u(t - h)` (`target_error`); for an uncompensated log
+u = 0 and it is the plain error.
+
+Splits are by whole run (`run_splits`): a log whose metadata names its `split`
+(train / val / test, as `simcar collect` writes) goes whole into that split;
+other sets of 3 or more logs are dealt out whole, in order (every 7th log from
+the 6th to validation, from the 7th to test; with fewer, the last two logs). Only one
+or two logs are each cut by time into contiguous 70 / 15 / 15 % blocks
+(`by: block`). A sample belongs to a split only when every row it touches
+(k-m+1 .. k+h) lies inside it. Standardisation is fitted on training samples alone.
 """
 from __future__ import annotations
 
@@ -22,8 +31,9 @@ from simcar.logs import EXTRA_COLUMNS, REQUIRED_COLUMNS, Log
 
 NOMINAL = "steering_wheel_angle_cmd_nominal"
 MEASURED = "steering_wheel_angle"
+COMPENSATION = "compensation"
 ERROR_COLUMNS: tuple[str, ...] = (NOMINAL, MEASURED)
-"""The columns the error e is formed from."""
+"""The columns the error e is formed from (and `compensation` where a log has it)."""
 
 FEATURE_PRESETS: dict[str, tuple[str, ...]] = {
     "paper": ("steering_wheel_angle", "steering_wheel_torque", "vx"),
@@ -38,7 +48,10 @@ FEATURE_COLUMNS: tuple[str, ...] = tuple(c for c in REQUIRED_COLUMNS + EXTRA_COL
 """Every log column that may be a feature."""
 
 SPLIT_FRACTIONS: tuple[float, float, float] = (0.70, 0.15, 0.15)
+"""Block split of one or two logs."""
 BLOCKS: tuple[str, ...] = ("train", "val", "test")
+RUN_SPLIT_PERIOD = 7
+"""Logs without a `split` in their metadata: log i is validation when i % 7 == 5, test when i % 7 == 6."""
 
 CURVE_THRESHOLD_RAD = 0.2
 """|steering-wheel angle| above this is a curve (paper, Fig 6)."""
@@ -65,6 +78,30 @@ def resolve_features(names: list[str] | tuple[str, ...] | None) -> tuple[str, ..
 def steering_error(log: Log) -> np.ndarray:
     """e = nominal command - measured steering-wheel angle, per row (rad)."""
     return log.columns[NOMINAL] - log.columns[MEASURED]
+
+
+def actuator_delay_ticks(log: Log, default: int) -> int:
+    """The run's actuator dead time in ticks, from its metadata (`default` when the log does not say)."""
+    delay_s = log.meta.get("actuator_effective_delay_s")
+    if delay_s is None or not np.isfinite(delay_s):
+        return default
+    return int(round(float(delay_s) / log.sample_period_s))
+
+
+def target_error(log: Log, default_delay_ticks: int) -> np.ndarray:
+    """The error the compensator has to cancel, per row (rad): `nominal - measured + u(t - D)`.
+
+    The measured angle at t answers the command sent D ticks earlier (D = the run's actuator dead
+    time, `default_delay_ticks` when the log does not record it), nominal + u; adding that u back
+    gives the error of the nominal command alone. Rows before the first D use u = 0."""
+    e = steering_error(log)
+    u = log.columns.get(COMPENSATION)
+    delay_ticks = actuator_delay_ticks(log, default_delay_ticks)
+    if u is None or delay_ticks < 1 or not np.any(u):
+        return e
+    shifted = np.zeros_like(e)
+    shifted[delay_ticks:] = u[:-delay_ticks]
+    return e + shifted
 
 
 def horizon_ticks(horizon_s: float, period_s: float) -> int:
@@ -148,7 +185,7 @@ def log_windows(log: Log, features: tuple[str, ...], taps: int, error_taps: int,
     span = max(taps, error_taps, 1)
     rows = sample_rows(start, stop, span, horizon)
     data = np.stack([log.columns[f] for f in features], axis=1)
-    err = steering_error(log)
+    err = target_error(log, horizon)
     x = np.stack([data[rows - taps + 1 + j] for j in range(taps)], axis=1) if len(rows) else \
         np.zeros((0, taps, len(features)))
     e_past = np.stack([err[rows - error_taps + 1 + j] for j in range(error_taps)], axis=1) \
@@ -157,18 +194,56 @@ def log_windows(log: Log, features: tuple[str, ...], taps: int, error_taps: int,
     return Windows(x, e_past, err[rows + horizon], curve, np.full(len(rows), log_index), rows)
 
 
+def run_splits(logs: list[Log]) -> tuple[list[str], str]:
+    """(split per log, how): `run` (each log whole in train / val / test) or `block` (1-2 logs, cut by time)."""
+    named = [lg.meta.get("split") for lg in logs]
+    if all(n in BLOCKS for n in named) and set(named) == set(BLOCKS):
+        return [str(n) for n in named], "run"
+    if len(logs) < 3:
+        return ["block"] * len(logs), "block"
+    out = ["val" if i % RUN_SPLIT_PERIOD == RUN_SPLIT_PERIOD - 2 else
+           "test" if i % RUN_SPLIT_PERIOD == RUN_SPLIT_PERIOD - 1 else "train" for i in range(len(logs))]
+    if "test" not in out:
+        out[-1] = "test"
+    if "val" not in out:
+        out[-2] = "val"
+    return out, "run"
+
+
+def split_summary(logs: list[Log], splits: list[str]) -> dict:
+    """What model.json records of a split: the logs of each part and whether the test runs' seeds
+    and speed scales are disjoint from those of the training and validation runs."""
+    def keys(parts: tuple[str, ...], key: str) -> set:
+        return {lg.meta.get(key) for lg, sp in zip(logs, splits) if sp in parts}
+    out: dict = {b: [lg.path.name if lg.path else f"log{i}" for i, (lg, sp) in enumerate(zip(logs, splits))
+                     if sp == b] for b in BLOCKS}
+    if "block" not in splits:
+        for key in ("seed", "speed_scale"):
+            out[f"test_{key}s_disjoint"] = not (keys(("test",), key) & keys(("train", "val"), key))
+    return out
+
+
 def split_windows(logs: list[Log], features: tuple[str, ...], taps: int, error_taps: int,
-                  horizon: int, case: str = "all") -> dict[str, Windows]:
-    """Train / val / test samples of one case over all logs, each log split into contiguous blocks."""
-    need = min_rows(max(taps, error_taps), horizon)
+                  horizon: int, case: str = "all", splits: list[str] | None = None) -> dict[str, Windows]:
+    """Train / val / test samples of one case over all logs, split as `run_splits` says."""
+    splits = splits if splits is not None else run_splits(logs)[0]
+    need = min_rows(max(taps, error_taps), horizon) if "block" in splits else max(taps, error_taps, 1) + horizon + 2
     parts: dict[str, list[Windows]] = {b: [] for b in BLOCKS}
-    for i, log in enumerate(logs):
+    for i, (log, split) in enumerate(zip(logs, splits)):
         if len(log) < need:
             raise SimcarError(f"log {log.path} has {len(log)} rows; taps + horizon need at least {need} "
                               "to fill train/val/test blocks; use longer runs or fewer --taps")
-        for block, (start, stop) in log_block_bounds(log, case).items():
+        bounds = log_block_bounds(log, case) if split == "block" else {split: (0, len(log))}
+        for block, (start, stop) in bounds.items():
             parts[block].append(log_windows(log, features, taps, error_taps, horizon, start, stop, i))
-    return {b: select_case(Windows.concat(p), case) for b, p in parts.items()}
+    return {b: select_case(Windows.concat(p), case) if p else _empty(features, taps, error_taps)
+            for b, p in parts.items()}
+
+
+def _empty(features: tuple[str, ...], taps: int, error_taps: int) -> Windows:
+    z = np.zeros(0)
+    return Windows(np.zeros((0, taps, len(features))), np.zeros((0, error_taps)), z, z.astype(bool),
+                   z.astype(np.int64), z.astype(np.int64))
 
 
 def case_mask(curve: np.ndarray, case: str) -> np.ndarray:

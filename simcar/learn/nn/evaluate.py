@@ -1,8 +1,9 @@
 """`simcar evaluate`: score a model on logs, or rebuild the paper's Table II and Figs 8-9.
 
 `simcar evaluate MODEL LOGS...` scores one-step predictions (and NARX free run)
-with CC, CE, RMSE and fit %: a log the model was trained on is scored on its
-held-out test block only, a log it never saw is scored whole.
+with CC, CE, RMSE and fit %: a log the model never saw, or one of its held-out
+test runs, is scored whole; its training and validation runs are not scored
+(a model trained on one or two logs: their held-out test blocks).
 
 `simcar evaluate --table2 LOGS...` trains TDNN, NARX, BP and LSTM ensembles on
 the paper's features (and a TDNN on the `default` preset) for the straight and
@@ -41,27 +42,31 @@ PAPER_TABLE2: dict[tuple[str, int, str], tuple[float, float]] = {
 
 
 # ------------------------------------------------------------ one model
-def seen_in_training(art: ModelArtifact, logs: list[Log]) -> list[bool]:
-    """Which logs the model was trained on (same data fingerprint)."""
+def training_parts(art: ModelArtifact, logs: list[Log]) -> list[str]:
+    """Each log's part in the model's training (same data fingerprint): `train`, `val`, `test`,
+    `block` (a log cut into time blocks) or `unseen`."""
     cols = art.training.get("fingerprint_columns") or list(("t",) + art.features + ERROR_COLUMNS)
-    known = {entry.get("fingerprint") for entry in art.training.get("logs", [])}
-    return [log_fingerprint(lg, cols) in known for lg in logs]
+    legacy = "split_by" not in art.training   # models from before the split by run: blocks of every log
+    known = {entry.get("fingerprint"): "block" if legacy else entry.get("split", "block")
+             for entry in art.training.get("logs", [])}
+    return [known.get(log_fingerprint(lg, cols), "unseen") for lg in logs]
 
 
 def evaluate_model(art: ModelArtifact, logs: list[Log]) -> dict[str, Any]:
-    """Scores of `art` on `logs`: test blocks (of its training case's split) of logs it saw, whole logs it did not."""
+    """Scores of `art` on `logs`: whole unseen logs and held-out test runs (test blocks of block-split logs)."""
     check_compatible(art, common_period_s(logs), set.intersection(*(set(lg.columns) for lg in logs)))
-    seen = seen_in_training(art, logs)
-    spans = test_spans(logs, seen, art.training.get("case", "all"))
+    parts = training_parts(art, logs)
+    spans = test_spans(logs, parts, art.training.get("case", "all"))
     windows = Windows.concat([log_windows(lg, art.features, art.spec.taps, art.spec.error_taps,
                                           art.horizon_ticks, a, b, i) for i, (lg, (a, b)) in enumerate(zip(logs, spans))])
     if len(windows) < 2:
-        raise SimcarError("the logs leave fewer than 2 samples to score; pass longer logs")
+        raise SimcarError("the logs leave fewer than 2 samples to score (the model's training and validation "
+                          "runs are not scored); pass held-out or new logs")
     result = {"one_step": window_scores(art, windows)}
     if art.spec.arch == "narx":
         result["free_run"] = free_run_scores(art, logs, spans)
-    result["logs"] = [{"name": lg.path.name if lg.path else "", "seen_in_training": s, "scored_rows": [a, b]}
-                      for lg, s, (a, b) in zip(logs, seen, spans)]
+    result["logs"] = [{"name": lg.path.name if lg.path else "", "seen_in_training": p != "unseen", "part": p,
+                       "scored_rows": [a, b]} for lg, p, (a, b) in zip(logs, parts, spans)]
     return result
 
 
@@ -145,7 +150,14 @@ def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | Non
                 if case == "curve" and size == TABLE2_SIZES[0] and out_dir is not None:
                     label = f"{arch.upper()} ({preset} features)  CC {_f(row['cc'])}  CE {_f(row['ce'])}"
                     panels.append((label, *_case_predictions(art, logs, case)))
-    result = {"horizon_ticks": horizon, "presets": {k: list(v) for k, v in FEATURE_PRESETS.items()},
+    from simcar.learn.nn.data import run_splits, split_summary
+    splits, by = run_splits(logs)
+    summary = split_summary(logs, splits)
+    note = (f"{len(summary['train'])} training, {len(summary['val'])} validation, {len(summary['test'])} test runs"
+            + ("; test seeds and speed scales disjoint from the others"
+               if summary.get("test_seeds_disjoint") and summary.get("test_speed_scales_disjoint") else "")
+            if by == "run" else "one or two logs: 70/15/15 time blocks")
+    result = {"horizon_ticks": horizon, "split_note": note, "presets": {k: list(v) for k, v in FEATURE_PRESETS.items()},
               "ensemble": ensemble, "seed": seed, "epochs": {a: epochs or TABLE2_EPOCHS[a] for a in TABLE2_ARCHS},
               "rows": rows, "seconds": round(time.perf_counter() - t_start, 1)}
     if out_dir is not None:
@@ -173,9 +185,9 @@ def table2_markdown(result: dict[str, Any]) -> str:
     presets = result["presets"]
     lines = ["# Table II: predicting e(t + tau) on the straight and curve cases", "",
              f"Horizon {result['horizon_ticks']} ticks; {result['ensemble']}-member ensembles averaged; "
-             "contiguous 70/15/15 blocks per run, cut at 70 % and 85 % of each case's rows, scored on the "
-             "case's test samples. `samples` is the paper's training-set size, `n_train` what the logs held "
-             "for it. Maximum epochs " + ", ".join(f"{a.upper()} {n}" for a, n in result["epochs"].items()) +
+             f"split by whole run ({result.get('split_note', '')}); scored on the case's samples of the "
+             "held-out test runs. `samples` is the paper's training-set size, `n_train` what the training "
+             "runs held for it. Maximum epochs " + ", ".join(f"{a.upper()} {n}" for a, n in result["epochs"].items()) +
              " (the LSTM's few epochs keep the table to minutes). "
              f"`paper` features: {', '.join(presets['paper'])}; `default`: {', '.join(presets['default'])}. "
              f"Total {result['seconds']} s.", "",
@@ -227,8 +239,10 @@ def main(args) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
-        seen = sum(entry["seen_in_training"] for entry in result["logs"])
-        print(f"{art.spec.arch} x{art.ensemble_size} on {len(logs)} logs ({seen} seen in training: test blocks only)")
+        parts = [entry["part"] for entry in result["logs"]]
+        print(f"{art.spec.arch} x{art.ensemble_size} on {len(logs)} logs: {parts.count('unseen')} unseen and "
+              f"{parts.count('test')} held-out test runs scored whole, {parts.count('block')} on their test block, "
+              f"{parts.count('train') + parts.count('val')} training/validation runs skipped")
         for name, block in [("one step", summary["cases"])] + ([("free run", summary["free_run"])]
                                                               if "free_run" in summary else []):
             print("\n".join(case_score_lines(name, block)))

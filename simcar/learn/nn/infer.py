@@ -16,7 +16,7 @@ import numpy as np
 
 from simcar.logs import Log
 from simcar.learn.nn.artifact import ModelArtifact, load_artifact
-from simcar.learn.nn.data import MEASURED, NOMINAL, Windows, steering_error
+from simcar.learn.nn.data import MEASURED, NOMINAL, Windows, target_error
 from simcar.learn.nn.spec import LSTM_HIDDEN
 
 
@@ -79,7 +79,7 @@ def narx_free_run(art: ModelArtifact, log: Log, start: int, stop: int) -> tuple[
     n_x, q = x_flat.shape[1], spec.error_taps
     x_part = np.matmul(x_flat, p["w1"][:, :n_x]) + p["b1"][:, None, :]      # (E, S, h1)
     w1e = p["w1"][:, n_x:]
-    fed = np.tile((steering_error(log) - norm.target_mean) / norm.target_std, (art.ensemble_size, 1))
+    fed = np.tile((target_error(log, h) - norm.target_mean) / norm.target_std, (art.ensemble_size, 1))
     out = np.empty(len(rows))
     for n, k in enumerate(rows):
         hid = np.tanh(x_part[:, n] + np.einsum("eq,eqh->eh", fed[:, k - q + 1:k + 1], w1e))

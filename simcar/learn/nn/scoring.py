@@ -10,7 +10,7 @@ import numpy as np
 from simcar.logs import Log, finite_or_none
 from simcar.metrics import prediction_scores
 from simcar.learn.nn.artifact import ModelArtifact
-from simcar.learn.nn.data import CASES, CURVE_THRESHOLD_RAD, NOMINAL, Windows, case_mask, log_block_bounds, steering_error
+from simcar.learn.nn.data import CASES, CURVE_THRESHOLD_RAD, NOMINAL, Windows, case_mask, log_block_bounds, target_error
 from simcar.learn.nn.infer import narx_free_run, predict_windows
 
 
@@ -36,7 +36,7 @@ def free_run_scores(art: ModelArtifact, logs: list[Log], spans: list[tuple[int, 
     for log, (start, stop) in zip(logs, spans):
         rows, y_hat = narx_free_run(art, log, start, stop)
         target_rows = rows + art.horizon_ticks
-        ys.append(steering_error(log)[target_rows])
+        ys.append(target_error(log, art.horizon_ticks)[target_rows])
         preds.append(y_hat)
         curves.append(np.abs(log.columns[NOMINAL][target_rows]) > CURVE_THRESHOLD_RAD)
     y, y_hat, curve = np.concatenate(ys), np.concatenate(preds), np.concatenate(curves)
@@ -45,9 +45,11 @@ def free_run_scores(art: ModelArtifact, logs: list[Log], spans: list[tuple[int, 
     return out
 
 
-def test_spans(logs: list[Log], seen: list[bool], case: str = "all") -> list[tuple[int, int]]:
-    """Rows scored per log: the test block (of `case`'s split) of a log seen in training, the whole of an unseen one."""
-    return [log_block_bounds(lg, case)["test"] if s else (0, len(lg)) for lg, s in zip(logs, seen)]
+def test_spans(logs: list[Log], splits: list[str], case: str = "all") -> list[tuple[int, int]]:
+    """Rows scored per log, from its part in training: `block` its test block (of `case`'s split),
+    `test` or `unseen` the whole log, `train` / `val` nothing."""
+    return [log_block_bounds(lg, case)["test"] if sp == "block" else (0, len(lg)) if sp in ("test", "unseen")
+            else (0, 0) for lg, sp in zip(logs, splits)]
 
 
 def strip_arrays(result: dict[str, Any]) -> dict[str, Any]:

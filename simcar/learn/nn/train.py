@@ -6,7 +6,8 @@ member's gradient, Adam state and early stopping are its own. Member i starts
 from seed `seed + i` (initial weights and batch order), so training N members
 together gives the same weights as training them one by one. Adam (lr 0.001,
 paper), loss 1/2 mean squared error (eq. 4), early stopping on the validation
-block: each member keeps its best-validation weights.
+split: each member keeps its best-validation weights. The history records the
+members' mean training and validation loss per epoch (learning curves).
 """
 from __future__ import annotations
 
@@ -22,8 +23,9 @@ from simcar.errors import SimcarError
 from simcar.logs import Log
 from simcar.learn.training_logs import common_period_s, load_logs, log_fingerprint, logs_fingerprint
 from simcar.learn.nn.artifact import ModelArtifact, save_artifact
-from simcar.learn.nn.data import (ERROR_COLUMNS, SPLIT_FRACTIONS, Normalisation, Windows, horizon_ticks,
-                            prefix_per_log, resolve_features, split_windows)
+from simcar.learn.nn.data import (COMPENSATION, ERROR_COLUMNS, SPLIT_FRACTIONS, Normalisation, Windows,
+                                  horizon_ticks, prefix_per_log, resolve_features, run_splits, split_summary,
+                                  split_windows)
 from simcar.learn.nn.scoring import case_score_lines, free_run_scores, strip_arrays, test_spans, window_scores
 from simcar.learn.nn.spec import NetSpec
 
@@ -85,8 +87,10 @@ def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Window
     bar = tqdm(range(settings.max_epochs), desc=f"train {spec.arch} x{n_members}", unit="epoch",
                disable=not progress, file=sys.stderr, mininterval=1.0)
     epochs_run = 0
+    train_curve, val_curve = [], []
     for epoch in bar:
         perms = torch.stack([torch.randperm(n, generator=g) for g in generators])
+        epoch_loss = 0.0
         for start in range(0, n, batch):
             idx = perms[:, start:start + batch]
             pred = forward(spec, params, xt[idx])
@@ -94,9 +98,12 @@ def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Window
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
+            epoch_loss += float(loss.detach()) * idx.shape[1]
         epochs_run = epoch + 1
         with torch.no_grad():
             val_loss = 0.5 * ((forward(spec, params, xv) - yv) ** 2).mean(dim=1)
+            train_curve.append(epoch_loss / (n * n_members))
+            val_curve.append(float(val_loss.mean()))
             improved = val_loss < best_loss
             best_loss = torch.where(improved, val_loss, best_loss)
             best_epoch = torch.where(improved, torch.full_like(best_epoch, epoch), best_epoch)
@@ -108,7 +115,9 @@ def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Window
             break
     bar.close()
     history = {"batch_size": batch, "epochs_run": epochs_run, "best_epoch": (best_epoch + 1).tolist(),
-               "initial_val_loss": initial_val_loss.tolist(), "best_val_loss": best_loss.tolist()}
+               "initial_val_loss": initial_val_loss.tolist(), "best_val_loss": best_loss.tolist(),
+               "train_loss_per_epoch": [round(v, 6) for v in train_curve],
+               "val_loss_per_epoch": [round(v, 6) for v in val_curve]}
     return {k: v.numpy().astype(np.float64) for k, v in best.items()}, history
 
 
@@ -123,10 +132,11 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
                 taps: int | None = None, horizon: int | None = None, ensemble: int = 10, seed: int = 0,
                 max_epochs: int | None = None, patience: int | None = -1, case: str = "all",
                 max_train_samples: int | None = None, progress: bool = False) -> ModelArtifact:
-    """Train an ensemble on `logs` and score it on their test blocks; `horizon` in ticks (None: analyze's delay).
+    """Train an ensemble on `logs` and score it on their test split; `horizon` in ticks (None: analyze's delay).
 
-    `case` keeps only straight or curve targets; `max_train_samples` keeps a contiguous prefix of each
-    log's training block (Table II). `patience=-1` uses the architecture's default.
+    The split is by whole run (`data.run_splits`). `case` keeps only straight or curve targets;
+    `max_train_samples` keeps a contiguous prefix of each training run's samples (Table II).
+    `patience=-1` uses the architecture's default.
     """
     if ensemble < 1:
         raise SimcarError(f"--ensemble {ensemble} must be at least 1")
@@ -137,7 +147,8 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
         horizon = default_horizon_ticks(logs)
     period = common_period_s(logs)
     settings = FitSettings(max_epochs or MAX_EPOCHS[arch], PATIENCE[arch] if patience == -1 else patience)
-    blocks = split_windows(logs, feats, spec.taps, spec.error_taps, horizon, case)
+    splits, split_by = run_splits(logs)
+    blocks = split_windows(logs, feats, spec.taps, spec.error_taps, horizon, case, splits)
     if max_train_samples is not None:
         blocks["train"] = prefix_per_log(blocks["train"], max_train_samples)
     for name, w in blocks.items():
@@ -146,12 +157,15 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
     norm = Normalisation.fit(blocks["train"])
     seeds = [seed + i for i in range(ensemble)]
     params, history = fit_ensemble(spec, norm, blocks["train"], blocks["val"], seeds, settings, progress)
-    used = tuple(dict.fromkeys(("t",) + feats + ERROR_COLUMNS))
+    extra = (COMPENSATION,) if all(COMPENSATION in lg.columns for lg in logs) else ()
+    used = tuple(dict.fromkeys(("t",) + feats + ERROR_COLUMNS + extra))
     prints = [log_fingerprint(lg, used) for lg in logs]
-    training = {"logs": [{"name": lg.path.name if lg.path else "", "rows": len(lg), "fingerprint": fp}
-                         for lg, fp in zip(logs, prints)],
+    training = {"logs": [{"name": lg.path.name if lg.path else "", "rows": len(lg), "fingerprint": fp, "split": sp}
+                         for lg, fp, sp in zip(logs, prints, splits)],
                 "fingerprint": logs_fingerprint(prints), "fingerprint_columns": list(used),
-                "case": case, "split": list(SPLIT_FRACTIONS),
+                "case": case, "split_by": split_by,
+                "split": list(SPLIT_FRACTIONS) if split_by == "block" else split_summary(logs, splits),
+                "target": "nominal - measured + compensation(t - horizon)",
                 "n_train": len(blocks["train"]), "n_val": len(blocks["val"]), "n_test": len(blocks["test"]),
                 "optimizer": "adam", "lr": settings.lr,
                 "max_epochs": settings.max_epochs, "patience": settings.patience, **history}
@@ -159,7 +173,7 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
     art.metrics = {"val": strip_arrays(window_scores(art, blocks["val"])),
                    "test": strip_arrays(window_scores(art, blocks["test"]))}
     if spec.arch == "narx":
-        spans = test_spans(logs, [True] * len(logs), case)
+        spans = test_spans(logs, splits, case)
         art.metrics["test_free_run"] = strip_arrays(free_run_scores(art, logs, spans))
     return art
 
@@ -195,7 +209,8 @@ def main(args) -> int:
     t, m = art.training, art.metrics["test"]
     print(f"{args.arch} x{args.ensemble}: features {', '.join(feats)}; taps {spec.taps}; horizon "
           f"{art.horizon_ticks} ticks ({art.horizon_ticks * period:g} s)")
-    print(f"samples train/val/test {t['n_train']}/{t['n_val']}/{t['n_test']}; {t['epochs_run']} epochs in "
+    print(f"samples train/val/test {t['n_train']}/{t['n_val']}/{t['n_test']} (split by "
+          f"{'whole run' if t['split_by'] == 'run' else 'time blocks of each log'}); {t['epochs_run']} epochs in "
           f"{seconds:.1f} s")
     print("\n".join(case_score_lines("test", m)))
     print(f"wrote {out}")
