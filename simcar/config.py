@@ -117,6 +117,20 @@ class CompensatorParams:
     predictions against what happened (`LearnedCompensator`) exceeds this."""
     residual_time_constant_s: float = 0.5
     """Smoothing time constant of the prediction monitor's residual."""
+    spread_full_authority_rad: float = 0.03
+    spread_zero_authority_rad: float = 0.0
+    """Authority by ensemble disagreement: full while the members' spread (std) of the prediction is
+    below the first, none above the second, linear between; spread_zero_authority_rad = 0 turns it off."""
+    range_margin_std: float = 0.0
+    """Authority by input range: none once a feature lies this many training standard deviations
+    outside its training range, linear from full at the range's edge; 0 turns it off."""
+    prediction_filter_time_constant_s: float = 0.1
+    """First-order low-pass on the predicted error before the eq. (5) stage (0: none)."""
+    prediction_deadband_rad: float = 0.04
+    """The (filtered) prediction shrinks towards zero by this much before the stage (soft deadband,
+    0: none): errors the size of the unpredictable actuator noise get no compensation."""
+    authority_time_constant_s: float = 0.25
+    """The authority factor follows its target through a first-order lag of this time constant."""
 
 
 @dataclass(frozen=True)
@@ -256,5 +270,12 @@ def validate(cfg: SimConfig) -> None:
     positive("compensator", "transfer_time_constant_s", allow_zero=True)
     for key in ("max_prediction_residual_rad", "residual_time_constant_s"):
         positive("compensator", key)
+    for key in ("spread_full_authority_rad", "spread_zero_authority_rad", "range_margin_std",
+                "authority_time_constant_s", "prediction_filter_time_constant_s", "prediction_deadband_rad"):
+        positive("compensator", key, allow_zero=True)
+    c = cfg.compensator
+    if c.spread_zero_authority_rad and c.spread_zero_authority_rad <= c.spread_full_authority_rad:
+        raise SimcarError(f"config [compensator] spread_zero_authority_rad = {c.spread_zero_authority_rad} must be "
+                          f"above spread_full_authority_rad = {c.spread_full_authority_rad}, or 0 (off)")
     for key in ("max_lateral_error_m", "max_roll_pitch_rad", "max_duration_s", "stall_time_s"):
         positive("run", key)

@@ -38,6 +38,8 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "wheel_angle_fl", "wheel_angle_fr", "wheel_angle_rl", "wheel_angle_rr",   # spin angles, for replay
     "roll", "pitch", "speed",
     "path_curvature_preview",   # 1/m: reference-path curvature PREVIEW_TIME_S ahead of the car (planner's preview)
+    "predicted_error_spread",   # rad: the ensemble members' std of predicted_error (NaN without a learned model)
+    "compensation_authority",   # [0, 1]: the learned compensator's authority factor (NaN without one)
 )
 """Also written by simcar's own runs: what replay and analysis need beyond the required set."""
 

@@ -153,6 +153,7 @@ def _loop(track, cfg, plant, actuator, planner, dbw, speed_pi, compensator):
             "steer_angle_fl": steer_fl, "steer_angle_fr": steer_fr, "wheel_angle_fl": spin_fl,
             "wheel_angle_fr": spin_fr, "wheel_angle_rl": spin_rl, "wheel_angle_rr": spin_rr,
             "roll": state.roll_rad, "pitch": state.pitch_rad, "speed": speed, "path_curvature_preview": kappa_preview,
+            "predicted_error_spread": math.nan, "compensation_authority": math.nan,
         }
         if compensator is not None:
             u, e_hat = compensator.compensate(dict(row))
@@ -160,6 +161,8 @@ def _loop(track, cfg, plant, actuator, planner, dbw, speed_pi, compensator):
             row["steering_wheel_angle_cmd"] = cmd
             row["compensation"] = cmd - nominal
             row["predicted_error"] = e_hat
+            row["predicted_error_spread"] = getattr(compensator, "last_spread_rad", math.nan)
+            row["compensation_authority"] = getattr(compensator, "authority", math.nan)
         else:
             cmd = nominal
         rows.append(row)

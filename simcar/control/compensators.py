@@ -46,6 +46,18 @@ class LearnedCompensator:
       biased or mismatched model, or an actuator that does not do what it is told), the
       compensation is zero and each such tick is counted; it resumes, through the stage's rate
       limit, once the residual falls below half the bound.
+
+    Do no harm: before the stage the prediction passes a first-order low-pass
+    (`prediction_filter_time_constant_s`: the tick-to-tick jitter of ê, which the actuator's random
+    part makes unpredictable, would otherwise become steering rate) and a soft deadband
+    (`prediction_deadband_rad`, the size of that random part): where the delay costs almost
+    nothing the compensator stays out of the way.
+
+    Authority: the stage's output is multiplied by a factor in [0, 1] (`authority`) that falls
+    when the ensemble's members disagree (spread between `spread_full_authority_rad` and
+    `spread_zero_authority_rad`) or this tick's features leave their training range (by up to
+    `range_margin_std` training standard deviations); the factor follows that target through a
+    first-order lag (`authority_time_constant_s`), so it never steps the command.
     """
 
     name = "learned"
@@ -57,6 +69,14 @@ class LearnedCompensator:
         self._max_residual_rad = float(cfg.compensator.max_prediction_residual_rad)
         self._max_prediction_rad = float(cfg.compensator.max_abs_prediction_rad)
         self._residual_keep = math.exp(-cfg.control.control_period_s / cfg.compensator.residual_time_constant_s)
+        c = cfg.compensator
+        self._spread_full, self._spread_zero = float(c.spread_full_authority_rad), float(c.spread_zero_authority_rad)
+        self._range_margin = float(c.range_margin_std)
+        tau = float(c.authority_time_constant_s)
+        self._authority_keep = math.exp(-cfg.control.control_period_s / tau) if tau > 0 else 0.0
+        tau = float(c.prediction_filter_time_constant_s)
+        self._filter_keep = math.exp(-cfg.control.control_period_s / tau) if tau > 0 else 0.0
+        self._deadband_rad = float(c.prediction_deadband_rad)
         self.reset()
 
     def reset(self) -> None:
@@ -69,6 +89,21 @@ class LearnedCompensator:
         self._sent: deque[tuple[float, float]] = deque(maxlen=self.horizon_ticks)   # (ê, u) of past ticks
         self.residual_rms_rad = 0.0
         self.tripped = False
+        self.authority = 1.0
+        self.last_spread_rad = math.nan
+        self._e_filtered = math.nan
+
+    def authority_target(self) -> float:
+        """The authority factor this tick's spread and input range call for, in [0, 1]."""
+        target = 1.0
+        spread = float(getattr(self.predictor, "last_spread_rad", math.nan))
+        self.last_spread_rad = spread
+        if self._spread_zero > 0 and math.isfinite(spread):
+            target = min(max((self._spread_zero - spread) / (self._spread_zero - self._spread_full), 0.0), 1.0)
+        excess = float(getattr(self.predictor, "last_range_excess", 0.0))
+        if self._range_margin > 0 and excess > 0:
+            target *= max(1.0 - excess / self._range_margin, 0.0)
+        return target
 
     def _monitor(self, row: dict[str, float]) -> bool:
         """Fold in the residual of the prediction made `horizon` ticks ago; True while tripped."""
@@ -91,6 +126,7 @@ class LearnedCompensator:
         except Exception:   # a broken model must never take the car down with it
             self.model_faults += 1
             self.stage.restart()
+            self._e_filtered = math.nan
             self._sent.append((math.nan, 0.0))
             return 0.0, math.nan
         if math.isnan(e_hat) and not self._predicting:
@@ -101,11 +137,28 @@ class LearnedCompensator:
         if tripped:
             self.monitor_faults += 1
             self.stage.restart()
+            self._e_filtered = math.nan
             u = 0.0
         else:
-            u = self.stage.step(e_hat, row["yaw_rate_des"])
+            u = self.stage.step(self._filtered(e_hat), row["yaw_rate_des"])
+        keep = self._authority_keep
+        self.authority = keep * self.authority + (1.0 - keep) * self.authority_target()
+        u *= self.authority
         self._sent.append((e_hat if abs(e_hat) <= self._max_prediction_rad else math.nan, u))   # only sane ones
         return u, e_hat
+
+    def _filtered(self, e_hat: float) -> float:
+        """The prediction through the first-order low-pass and the soft deadband. A prediction the
+        stage's guard rejects (NaN, inf, too large) passes unchanged and restarts the filter."""
+        if not (math.isfinite(e_hat) and abs(e_hat) <= self._max_prediction_rad):
+            self._e_filtered = math.nan
+            return e_hat
+        if not math.isfinite(self._e_filtered):
+            self._e_filtered = e_hat
+        else:
+            self._e_filtered = self._filter_keep * self._e_filtered + (1.0 - self._filter_keep) * e_hat
+        e = self._e_filtered
+        return math.copysign(max(abs(e) - self._deadband_rad, 0.0), e)
 
     @property
     def faults(self) -> int:

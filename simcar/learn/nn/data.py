@@ -44,7 +44,8 @@ which the compensation does not feed back into (DESIGN.md, closed-loop pitfall),
 planner's preview of the path curvature ahead (what the paper's preview waypoints give the
 upper layer): together they tell where the nominal command is going over the delay."""
 
-FEATURE_COLUMNS: tuple[str, ...] = tuple(c for c in REQUIRED_COLUMNS + EXTRA_COLUMNS if c != "t")
+FEATURE_COLUMNS: tuple[str, ...] = tuple(c for c in REQUIRED_COLUMNS + EXTRA_COLUMNS if c not in
+                                         ("t", "predicted_error_spread", "compensation_authority"))
 """Every log column that may be a feature."""
 
 SPLIT_FRACTIONS: tuple[float, float, float] = (0.70, 0.15, 0.15)
@@ -278,12 +279,14 @@ def prefix_per_log(windows: Windows, n_samples: int) -> Windows:
 
 @dataclass(frozen=True)
 class Normalisation:
-    """Per-feature and target mean/std, fitted on training samples only."""
+    """Per-feature and target mean/std, and each feature's training range, fitted on training samples only."""
 
     feature_mean: np.ndarray
     feature_std: np.ndarray
     target_mean: float
     target_std: float
+    feature_min: np.ndarray | None = None   # None: a model saved before ranges were recorded
+    feature_max: np.ndarray | None = None
 
     @staticmethod
     def fit(train: Windows) -> "Normalisation":
@@ -293,7 +296,8 @@ class Normalisation:
         std = current.std(axis=0)
         t_std = float(train.y.std())
         return Normalisation(current.mean(axis=0), np.where(std > 1e-12, std, 1.0),
-                             float(train.y.mean()), t_std if t_std > 1e-12 else 1.0)
+                             float(train.y.mean()), t_std if t_std > 1e-12 else 1.0,
+                             current.min(axis=0), current.max(axis=0))
 
     def inputs(self, w: Windows) -> tuple[np.ndarray, np.ndarray]:
         """Standardised (x (S, taps, F), e_past (S, q)); past errors use the target's scale."""
@@ -303,10 +307,15 @@ class Normalisation:
         return (y - self.target_mean) / self.target_std
 
     def to_dict(self) -> dict:
-        return {"feature_mean": self.feature_mean.tolist(), "feature_std": self.feature_std.tolist(),
-                "target_mean": self.target_mean, "target_std": self.target_std}
+        out = {"feature_mean": self.feature_mean.tolist(), "feature_std": self.feature_std.tolist(),
+               "target_mean": self.target_mean, "target_std": self.target_std}
+        if self.feature_min is not None and self.feature_max is not None:
+            out.update(feature_min=self.feature_min.tolist(), feature_max=self.feature_max.tolist())
+        return out
 
     @staticmethod
     def from_dict(d: dict) -> "Normalisation":
+        lo, hi = d.get("feature_min"), d.get("feature_max")
         return Normalisation(np.asarray(d["feature_mean"], float), np.asarray(d["feature_std"], float),
-                             float(d["target_mean"]), float(d["target_std"]))
+                             float(d["target_mean"]), float(d["target_std"]),
+                             None if lo is None else np.asarray(lo, float), None if hi is None else np.asarray(hi, float))

@@ -4,7 +4,10 @@
 `OnlinePredictor` keeps its own ring buffer of raw feature rows (and, for NARX,
 of measured errors), folds the standardisation into the first layer, stacks the
 members' weights (the hidden layers become block-diagonal matrices) and
-preallocates every buffer, so a tick costs a handful of small matmuls.
+preallocates every buffer, so a tick costs a handful of small matmuls. After
+each step it also holds `last_spread_rad` (the members' standard deviation) and
+`last_range_excess` (how far this tick's features lie outside their training
+range, in training standard deviations; 0 inside).
 """
 from __future__ import annotations
 
@@ -113,8 +116,8 @@ class OnlinePredictor:
         if self._arch == "lstm":
             self._w_ih = np.ascontiguousarray(np.moveaxis(p["w_ih"], 0, 1).reshape(n_feat, -1))
             self._b = p["b"].reshape(-1)
-            self._w_hh, self._w_out = p["w_hh"], p["w_out"][:, :, 0] * (self._t_std / n_members)
-            self._b_out = float(p["b_out"].mean() * self._t_std + self._t_mean)
+            self._w_hh, self._w_out = p["w_hh"], p["w_out"][:, :, 0] * self._t_std
+            self._b_out = p["b_out"][:, 0] * self._t_std + self._t_mean
             self._xnorm = np.zeros((self._taps, n_feat))
             self._xproj = np.zeros((self._taps, n_members * 4 * LSTM_HIDDEN))
             self._h = np.zeros((n_members, 1, LSTM_HIDDEN))
@@ -136,11 +139,14 @@ class OnlinePredictor:
             for m in range(n_members):
                 self._w2[m * h1:(m + 1) * h1, m * h2:(m + 1) * h2] = p["w2"][m]
             self._b2 = p["b2"].reshape(-1).copy()
-            self._w3 = p["w3"].reshape(-1) * (self._t_std / n_members)
-            self._b3 = float(p["b3"].mean() * self._t_std + self._t_mean)
+            self._w3 = p["w3"][:, :, 0] * self._t_std   # (E, h2): member outputs in rad
+            self._b3 = p["b3"][:, 0] * self._t_std + self._t_mean
+            self._n_members, self._h2_size = n_members, h2
             self._h1 = np.zeros(n_members * h1)
             self._h1e = np.zeros(n_members * h1)
             self._h2 = np.zeros(n_members * h2)
+        lo, hi = norm.feature_min, norm.feature_max
+        self._range = None if lo is None or hi is None else (np.asarray(lo), np.asarray(hi), norm.feature_std)
         self.reset()
 
     def reset(self) -> None:
@@ -150,6 +156,12 @@ class OnlinePredictor:
         self._pos = self._taps - 1
         self._epos = max(self._q, 1) - 1
         self._count = 0
+        self.last_spread_rad = math.nan
+        self.last_range_excess = 0.0
+
+    def _members_out(self, members: np.ndarray) -> float:
+        self.last_spread_rad = float(members.std())
+        return float(members.mean())
 
     def step(self, row: Mapping[str, float]) -> float:
         """Push this tick's row; return the predicted e(t + horizon) in rad, NaN until the taps are full."""
@@ -158,6 +170,10 @@ class OnlinePredictor:
             pos = 0
         self._pos = pos
         values = [row[f] for f in self.features]
+        if self._range is not None:
+            lo, hi, std = self._range
+            v = np.asarray(values)
+            self.last_range_excess = float(np.max(np.maximum(np.maximum(v - hi, lo - v), 0.0) / std))
         self._xbuf[pos] = values
         self._xbuf[pos + self._taps] = values
         if self._q:
@@ -181,7 +197,8 @@ class OnlinePredictor:
         h2 = np.dot(h1, self._w2, out=self._h2)
         h2 += self._b2
         np.tanh(h2, out=h2)
-        return float(np.dot(h2, self._w3)) + self._b3
+        return self._members_out(np.einsum("eh,eh->e", h2.reshape(self._n_members, self._h2_size), self._w3)
+                                 + self._b3)
 
     def _step_lstm(self, window: np.ndarray) -> float:
         xn = np.multiply(window, self._scale, out=self._xnorm)
@@ -200,7 +217,7 @@ class OnlinePredictor:
             self._c *= s[:, hid:2 * hid]
             self._c += s[:, :hid] * g
             self._h[:, 0] = s[:, 3 * hid:] * np.tanh(self._c)
-        return float(np.sum(self._h[:, 0] * self._w_out)) + self._b_out
+        return self._members_out(np.sum(self._h[:, 0] * self._w_out, axis=1) + self._b_out)
 
 
 def load_predictor(path: str | Path) -> OnlinePredictor:
