@@ -126,6 +126,18 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")
     _common_run_args(p)
 
+    p = sub.add_parser("roads", help="the learned compensator on every evaluation road vs the uncompensated run",
+                       description="Drive each evaluation track (dlc, iso_lane_change, slalom, crest_road) without "
+                                   "and with the learned compensator; report max error and oscillation changes, the "
+                                   "do-no-harm bounds (+5 %% / +10 %%) and the model's prediction scores on the "
+                                   "uncompensated run. Exit status 1 when a bound is broken.")
+    p.add_argument("--model", metavar="DIR", help="model directory (default: the committed one)")
+    p.add_argument("--tracks", nargs="+", metavar="TRACK", help="roads (default: every evaluation track)")
+    p.add_argument("--out", default="runs/roads", metavar="DIR", help="output folder (default runs/roads)")
+    p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes (default 1)")
+    p.add_argument("--json", action="store_true", help="print one JSON list")
+    _common_run_args(p)
+
     p = sub.add_parser("sweep", help="compare over dead time x speed x seed x track, retraining per dead time",
                        description="For each dead time: collect, train, choose kp by the gain rule on the RFS "
                                    "tracks (simcar/experiments/tuning.py), then compare on dlc and rfs_uturn over speeds and "
@@ -171,10 +183,11 @@ HANDLERS = {
     "evaluate": ("simcar.learn.nn.evaluate", "main"),
     "compare": ("simcar.experiments.compare", "main_compare"),
     "sweep": ("simcar.experiments.sweep", "main"),
+    "roads": ("simcar.experiments.roads", "main"),
     "render": ("simcar.render.replay", "main"),
     "demo": ("simcar.experiments.demo", "main"),
 }
-PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "render", "demo")
+PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "roads", "render", "demo")
 
 
 def _import_pybullet_quietly() -> None:
