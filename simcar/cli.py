@@ -126,6 +126,24 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")
     _common_run_args(p)
 
+    p = sub.add_parser("refine", help="closed-loop retraining: drive with the model in the loop, add, retrain",
+                       description="Train on a collection, then N times: drive the training roads with the current "
+                                   "compensator in the loop, add those logs (target: nominal - measured + the "
+                                   "compensation sent one dead time earlier), retrain. Reports held-out scores, the "
+                                   "training-road score (which decides when to stop) and the DLC metrics per "
+                                   "iteration; OUT/model is the iteration with the best training-road score.")
+    p.add_argument("logs", nargs="+", metavar="LOGS", help="a `simcar collect` folder (with held-out test runs)")
+    p.add_argument("--iterations", type=int, default=2, metavar="N", help="retraining rounds (default 2)")
+    p.add_argument("--runs", type=int, default=6, metavar="R", help="closed-loop runs per training road (default 6)")
+    p.add_argument("--tracks", nargs="+", metavar="TRACK", help="training roads (default: the four RFS roads)")
+    p.add_argument("--ensemble", type=int, default=10, metavar="N", help="members (default 10)")
+    p.add_argument("--epochs", type=int, default=None, help="maximum epochs per training")
+    p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes for driving (default 1)")
+    p.add_argument("--out", default="runs/refine", metavar="DIR", help="output folder (default runs/refine)")
+    p.add_argument("--no-early-stop", action="store_true", help="run all N iterations even when the score worsens")
+    p.add_argument("--force", action="store_true", help="replace an existing output folder")
+    _common_run_args(p)
+
     p = sub.add_parser("roads", help="the learned compensator on every evaluation road vs the uncompensated run",
                        description="Drive each evaluation track (dlc, iso_lane_change, slalom, crest_road) without "
                                    "and with the learned compensator; report max error and oscillation changes, the "
@@ -184,10 +202,11 @@ HANDLERS = {
     "compare": ("simcar.experiments.compare", "main_compare"),
     "sweep": ("simcar.experiments.sweep", "main"),
     "roads": ("simcar.experiments.roads", "main"),
+    "refine": ("simcar.experiments.refine", "main"),
     "render": ("simcar.render.replay", "main"),
     "demo": ("simcar.experiments.demo", "main"),
 }
-PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "roads", "render", "demo")
+PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "roads", "refine", "render", "demo")
 
 
 def _import_pybullet_quietly() -> None:

@@ -1,0 +1,199 @@
+"""`simcar refine`: closed-loop retraining.
+
+Iteration 0 trains on the given collection (uncompensated runs, split by whole
+run). Iteration i >= 1 drives the training roads with model i-1 in the loop
+(`runs` per road at TRAIN_SPEED_SCALES, fixed seeds from the training range),
+adds those logs to the training pool and retrains from the same seeds. In a
+compensated log the measured angle already answers nominal + u, so the target
+stays the error the compensator has to cancel: e = nominal - measured +
+u(t - D), D the actuator dead time (`simcar.learn.nn.data.target_error`).
+
+Scored per iteration: the held-out prediction scores (the collection's test
+runs, uncompensated, which no iteration trains on), the training roads'
+closed-loop score (mean over the fixed runs of max|e_y| / baseline +
+oscillation / baseline, as the gain rule; lower is better) and the DLC metrics.
+Stopping: the loop ends after `iterations`, or as soon as the training roads'
+score is no better than the best so far; the model kept (`OUT/model`) is the
+iteration with the best training-road score. The DLC never enters a decision.
+Writes OUT/iter_<i>/{model,closed_loop}, iterations.json, iterations.md and
+iterations.png.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from simcar.config import SimConfig
+from simcar.errors import SimcarError
+from simcar.experiments.collect import DEFAULT_TRACKS, TRAIN_SPEED_SCALES, RunSpec, plan_runs
+from simcar.figures import new_figure, save_figure
+from simcar.logs import atomic_write_text, read_log, write_log
+from simcar.plant.tracks import load_track
+
+MAX_ITERATIONS = 20
+REPORT_TRACK = "dlc"
+"""Reported each iteration, never used to decide anything."""
+
+
+def closed_loop_run(spec: RunSpec, cfg: SimConfig, model_dir: str | None, out_dir: str | None) -> dict[str, Any]:
+    """One run of `spec`, with the model's compensator in the loop (None: uncompensated); writes its log to
+    `out_dir` when given. Returns its metrics."""
+    from simcar.experiments.drive import build_learned
+    from simcar.sim import simulate
+    run_cfg = cfg.replace("run", seed=spec.seed)
+    comp = build_learned(model_dir, run_cfg) if model_dir else None
+    result = simulate(load_track(spec.track), run_cfg, speed_scale=spec.speed_scale, compensator=comp,
+                      label="refine", extra_meta={"speed_scale": spec.speed_scale, "split": spec.split,
+                                                  "refine_model": model_dir})
+    if out_dir is not None:
+        write_log(Path(out_dir) / spec.file_name, result.columns, result.meta)
+    return dict(result.metrics)
+
+
+def _map(func, items: list, workers: int) -> list:
+    if workers == 1:
+        return [func(*a) for a in items]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(func, *zip(*items)))
+
+
+def road_score(metrics: list[dict[str, Any]], baseline: list[dict[str, Any]]) -> float:
+    """Mean over runs of max error / baseline + oscillation / baseline (2.0: no change; inf if a run fails)."""
+    scores = [np.inf if m["status"] != "completed" else
+              m["max_abs_lateral_error"] / b["max_abs_lateral_error"] + m["steering_oscillation"] / b["steering_oscillation"]
+              for m, b in zip(metrics, baseline)]
+    return float(np.mean(scores))
+
+
+def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cfg: SimConfig, runs: int = 6,
+           ensemble: int = 10, epochs: int | None = None, seed: int = 0, workers: int = 1,
+           tracks: tuple[str, ...] = DEFAULT_TRACKS, progress: bool = False, early_stop: bool = True) -> dict[str, Any]:
+    """Run the loop; returns what iterations.json holds."""
+    from simcar.learn.nn.artifact import save_artifact
+    from simcar.learn.nn.data import ERROR_COLUMNS, FEATURE_PRESETS
+    from simcar.learn.nn.train import train_model
+    from simcar.learn.training_logs import load_logs
+
+    if not 1 <= iterations <= MAX_ITERATIONS:
+        raise SimcarError(f"--iterations {iterations} must be between 1 and {MAX_ITERATIONS}")
+    if not 1 <= runs <= 100:
+        raise SimcarError(f"--runs {runs} must be between 1 and 100")
+    if not 1 <= workers <= 64:
+        raise SimcarError(f"--workers {workers} must be between 1 and 64")
+    for name in tracks:
+        if load_track(name).role == "evaluation":
+            raise SimcarError(f"track {name} is an evaluation track; refine drives training roads only")
+    out = Path(out_dir)
+    pool = load_logs(log_paths, FEATURE_PRESETS["default"] + ERROR_COLUMNS + ("compensation",))
+    if not any(lg.meta.get("split") == "test" for lg in pool):
+        raise SimcarError("the logs hold no held-out test run (split 'test'); give a `simcar collect` folder")
+    specs = [s for s in plan_runs(list(tracks), runs, seed, 0)]
+    jobs = [(s, cfg, None, None) for s in specs]
+    baseline = _map(closed_loop_run, jobs, workers)
+    dlc = load_track(REPORT_TRACK)
+    dlc_base = closed_loop_run(RunSpec(REPORT_TRACK, 0, cfg.run.seed, 1.0), cfg, None, None)
+    rows: list[dict[str, Any]] = []
+    best = (np.inf, -1)
+    for i in range(iterations + 1):
+        t0 = time.perf_counter()
+        it_dir = out / f"iter_{i}"
+        art = train_model(pool, "tdnn", None, ensemble=ensemble, seed=seed, max_epochs=epochs, progress=progress)
+        model = save_artifact(art, it_dir / "model", force=True)
+        cl_dir = it_dir / "closed_loop"
+        cl_dir.mkdir(parents=True, exist_ok=True)
+        metrics = _map(closed_loop_run, [(s, cfg, str(model), str(cl_dir)) for s in specs], workers)
+        score = road_score(metrics, baseline)
+        d = closed_loop_run(RunSpec(dlc.name, 0, cfg.run.seed, 1.0), cfg, str(model), None)
+        test = art.metrics["test"]
+        rows.append({"iteration": i, "train_samples": art.training["n_train"], "logs": len(pool),
+                     "heldout_cc": test["all"]["cc"], "heldout_ce": test["all"]["ce"],
+                     "heldout_curve_cc": test["curve"]["cc"], "heldout_curve_ce": test["curve"]["ce"],
+                     "training_road_score": score, "dlc_max_abs_lateral_error": d["max_abs_lateral_error"],
+                     "dlc_steering_oscillation": d["steering_oscillation"], "dlc_status": d["status"],
+                     "seconds": round(time.perf_counter() - t0, 1)})
+        if progress:
+            print(f"[refine] iteration {i}: training-road score {score:.3f}, held-out CC {test['all']['cc']:.3f}, "
+                  f"DLC max {d['max_abs_lateral_error']:.3f} m", file=sys.stderr, flush=True)
+        if score < best[0]:
+            best = (score, i)
+        elif i > 0 and early_stop:
+            break   # no better than the best so far: stop
+        if i < iterations:
+            pool = pool + [read_log(p) for p in sorted(cl_dir.glob("*.parquet"))]
+    final = out / "model"
+    if final.exists():
+        shutil.rmtree(final)
+    shutil.copytree(out / f"iter_{best[1]}" / "model", final)
+    result = {"iterations": rows, "kept_iteration": best[1], "runs_per_road": runs, "tracks": list(tracks),
+              "speed_scales": list(TRAIN_SPEED_SCALES), "stop_rule": "training-road score no better than the best",
+              "dlc_baseline": {k: dlc_base[k] for k in ("max_abs_lateral_error", "steering_oscillation")},
+              "target": "nominal - measured + compensation(t - dead time)"}
+    atomic_write_text(out / "iterations.json", json.dumps(result, indent=1))
+    atomic_write_text(out / "iterations.md", iterations_markdown(result))
+    plot_iterations(result, out / "iterations.png")
+    return result
+
+
+def _f(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
+def iterations_markdown(result: dict[str, Any]) -> str:
+    b = result["dlc_baseline"]
+    lines = ["# Closed-loop retraining", "",
+             f"Each iteration drives the training roads ({', '.join(result['tracks'])}, {result['runs_per_road']} "
+             "runs each) with the previous model in the loop, adds those logs and retrains. Held-out: the "
+             "collection's test runs (uncompensated). Training-road score: mean of max error / baseline + "
+             "oscillation / baseline (2.0 = no change; decides when to stop). DLC: reported only "
+             f"(uncompensated: max {b['max_abs_lateral_error']:.3f} m, oscillation {b['steering_oscillation']:.3f} "
+             f"rad/s). Kept: iteration {result['kept_iteration']}.", "",
+             "| iteration | logs | train samples | held-out CC | CE | curve CC | curve CE | training-road score | "
+             "DLC max error (m) | DLC oscillation (rad/s) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in result["iterations"]:
+        lines.append(f"| {r['iteration']} | {r['logs']} | {r['train_samples']} | {_f(r['heldout_cc'])} | "
+                     f"{_f(r['heldout_ce'])} | {_f(r['heldout_curve_cc'])} | {_f(r['heldout_curve_ce'])} | "
+                     f"{r['training_road_score']:.3f} | {r['dlc_max_abs_lateral_error']:.3f} | "
+                     f"{r['dlc_steering_oscillation']:.3f} |")
+    return "\n".join(lines + [""])
+
+
+def plot_iterations(result: dict[str, Any], path: Path) -> None:
+    rows = result["iterations"]
+    it = [r["iteration"] for r in rows]
+    fig = new_figure(10, 3.4)
+    ax1, ax2, ax3 = fig.subplots(1, 3)
+    ax1.plot(it, [r["heldout_cc"] for r in rows], "o-", label="CC")
+    ax1.plot(it, [r["heldout_ce"] for r in rows], "s-", label="CE")
+    ax1.set(title="held-out prediction", xlabel="iteration")
+    ax1.legend()
+    ax2.plot(it, [r["training_road_score"] for r in rows], "o-")
+    ax2.set(title="training-road score (stop rule)", xlabel="iteration")
+    ax3.plot(it, [r["dlc_max_abs_lateral_error"] for r in rows], "o-", label="max error (m)")
+    ax3.plot(it, [r["dlc_steering_oscillation"] for r in rows], "s-", label="oscillation (rad/s)")
+    ax3.set(title="DLC (reported only)", xlabel="iteration")
+    ax3.legend()
+    save_figure(fig, path)
+
+
+def main(args) -> int:
+    from simcar.experiments.run_options import config_from_args
+    cfg = config_from_args(args.config, args.seed)
+    if args.ensemble < 1:
+        raise SimcarError(f"--ensemble {args.ensemble} must be at least 1")
+    if args.epochs is not None and args.epochs < 1:
+        raise SimcarError(f"--epochs {args.epochs} must be at least 1")
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise SimcarError(f"{out} already exists; pass --force to replace it or choose another --out")
+    result = refine(args.logs, out, args.iterations, cfg, args.runs, args.ensemble, args.epochs, args.seed,
+                    args.workers, tuple(args.tracks or DEFAULT_TRACKS), progress=True, early_stop=not args.no_early_stop)
+    print(iterations_markdown(result))
+    print(f"wrote {out / 'iterations.md'}, iterations.json, iterations.png, model/", file=sys.stderr)
+    return 0
