@@ -107,6 +107,9 @@ def _build_parser() -> argparse.ArgumentParser:
                                    "--table2 rebuild the paper's Table II and Figs 8-9.")
     p.add_argument("items", nargs="+", metavar="MODEL_AND_LOGS", help="MODEL LOGS..., or LOGS... with --table2")
     p.add_argument("--table2", action="store_true", help="rebuild Table II from LOGS")
+    p.add_argument("--learning", action="store_true",
+                   help="MODEL LOGS: learning curve, prediction on a held-out run, CC/CE against training-set "
+                        "size (small ensembles) and the ceiling the actuator's random part sets")
     p.add_argument("--out", default="runs/evaluate", metavar="DIR", help="output folder for tables and figures")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--ensemble", type=int, default=10, metavar="N", help="members for --table2 (default 10)")

@@ -206,6 +206,19 @@ def table2_markdown(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def learning_markdown(report: dict[str, Any]) -> str:
+    """The size curve and the ceiling as text."""
+    h = report["heldout_scores"]
+    lines = [f"held-out run {report['heldout_run']}: CC {_f(h['cc'])}, CE {_f(h['ce'])}", "",
+             "| training samples | CC | CE | curve CC | curve CE |", "|---|---|---|---|---|"]
+    lines += [f"| {r['samples']} | {_f(r['cc'])} | {_f(r['ce'])} | {_f(r['curve_cc'])} | {_f(r['curve_ce'])} |"
+              for r in report["size_curve"]]
+    for case, c in report["ceiling"].items():
+        lines.append(f"\nceiling ({case}, held-out runs): CC <= {c['cc']:.3f}, CE <= {c['ce']:.3f} "
+                     f"(unpredictable random part {c['random_std_rad']:.4f} rad)")
+    return "\n".join(lines)
+
+
 # ------------------------------------------------------------ command line
 def main(args) -> int:
     if args.ensemble < 1:
@@ -225,6 +238,12 @@ def main(args) -> int:
         raise SimcarError("give a model directory and at least one log: simcar evaluate MODEL LOGS...")
     art = load_artifact(args.items[0])
     logs = load_logs(args.items[1:], ("t",) + art.features + ERROR_COLUMNS)
+    if args.learning:
+        from simcar.learn.nn.learning import learning_report
+        report = learning_report(art, logs, args.out)
+        atomic_write_text(Path(args.out) / "learning.json", json.dumps(report, indent=1))
+        print(json.dumps(report) if args.json else learning_markdown(report))
+        return 0
     result = evaluate_model(art, logs)
     summary = model_json(art, result)
     out = Path(args.out)
