@@ -1,7 +1,8 @@
 """`simcar demo`: the paper's whole story in one command, into runs/demo/.
 
 Stages: collect -> analyze -> train (default TDNN and the paper-faithful one) ->
-Table II -> compare on the DLC -> render the comparison video -> report. Work
+learning figures -> Table II -> compare on the DLC -> evaluation roads ->
+render the comparison video -> report. Work
 happens in a sibling temporary folder that replaces the previous demo only
 once everything is complete. `--fast` runs a reduced version.
 """
@@ -16,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from simcar import __version__
-from simcar.experiments.collect import DEFAULT_TRACKS, collect
+from simcar.experiments.collect import DEFAULT_MINUTES, DEFAULT_TRACKS, collect, runs_for_minutes
 from simcar.experiments.compare import LABELS, markdown_table, run_comparison, write_comparison
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
@@ -63,18 +64,27 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
+    from simcar.experiments.roads import check_roads, roads_markdown, write_roads
+    from simcar.learn.nn.learning import learning_report
     cfg = SimConfig().replace("run", seed=seed)
-    runs_per_track = 2 if fast else 4
+    runs_per_track = 5 if fast else runs_for_minutes(list(DEFAULT_TRACKS), DEFAULT_MINUTES,
+                                                     cfg.control.control_period_s)
     ensemble, epochs = (3, 40) if fast else (10, None)
     st = Stages()
-    st.run("collect", collect, work / "collect", list(DEFAULT_TRACKS), runs_per_track, cfg, workers=2)
+    manifest = st.run("collect", collect, work / "collect", list(DEFAULT_TRACKS), runs_per_track, cfg, workers=2,
+                      test_runs_per_track=1 if fast else 2)
     logs = [read_log(p) for p in find_logs([work / "collect"])]
     analysis = st.run("analyze", analyze, logs, work / "analyze")
-    st.run("train", _train, logs, None, ensemble, epochs, work / "model")
+    art = st.run("train", _train, logs, None, ensemble, epochs, work / "model")
     st.run("train_paper", _train, logs, ("paper",), ensemble, epochs, work / "model_paper")
+    sizes = (250, 1000, 4000) if fast else (250, 1000, 4000, 16000)
+    learning = st.run("learning", learning_report, art, logs, work / "learning", sizes)
+    atomic_write_text(work / "learning" / "learning.json", json.dumps(learning, indent=1))
     t2 = None if fast else st.run("table2", table2, logs, ensemble=10, out_dir=work / "table2")
     track = load_track("dlc")
     results = st.run("compare", run_comparison, track, cfg, work / "model")
+    roads = st.run("roads", check_roads, work / "model", cfg, workers=2)
+    write_roads(roads, work / "roads")
     paper = st.run("compare_paper", run_comparison, track, cfg, work / "model_paper", runs=("learned",))
     cmp_dir = work / "compare"
     summary = write_comparison(dict(results, learned_paper=paper["learned"]), track, cmp_dir, DEMO_TITLE)
@@ -90,6 +100,7 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
                                                          "total_s": round(sum(st.seconds.values()), 1)}, indent=1))
     md = _report_markdown(analysis, summary, t2, st.seconds, cfg, fast, video_path is not None,
                           summary_markdown(analysis), table2_markdown(t2) if t2 else None, headline(analysis))
+    md += _learning_markdown(manifest, art, learning, roads_markdown(roads))
     write_report(work, md, "simcar reproduction report")
     if final.exists():
         old = final.parent / f".{final.name}.old"
@@ -132,6 +143,28 @@ def _report_markdown(analysis, summary, t2, seconds, cfg, fast, has_video, analy
               f"{cfg.actuator.dead_time_s} s, lag {cfg.actuator.lag_tau_s} s, rate limit "
               f"{cfg.actuator.rate_limit_rad_s} rad/s; compensator kp {cfg.compensator.kp}, ki {cfg.compensator.ki}, "
               f"kd {cfg.compensator.kd}, threshold {cfg.compensator.yaw_rate_threshold_rad_s:.4f} rad/s.", ""]
+    return "\n".join(lines)
+
+
+def _learning_markdown(manifest, art, learning, roads_md: str) -> str:
+    """Report sections: what the test set is, held-out scores, learning figures, evaluation roads."""
+    from simcar.learn.nn.evaluate import learning_markdown
+    rows, t, test = manifest["rows_by_split"], art.training, art.metrics["test"]
+    split = t["split"]
+    lines = ["## Held-out evaluation", "",
+             f"Collection: {len(manifest['runs'])} runs, {manifest['total_rows']} samples in {manifest['seconds']:.1f} s "
+             f"(train {rows['train']}, validation {rows['val']}, test {rows['test']}). The test set is whole runs "
+             "that no training or validation run resembles in seed or speed: held-out test runs at speed scales "
+             "0.85 and 1.25 with seeds 500-999 (training and validation: scales 0.7-1.4 without those, seeds "
+             f"0-499); disjoint seeds {split.get('test_seeds_disjoint')}, disjoint speed scales "
+             f"{split.get('test_speed_scales_disjoint')}.", "",
+             "| case | n | CC | CE | RMSE (rad) |", "|---|---|---|---|---|"]
+    lines += [f"| {c} | {test[c]['n']} | {test[c]['cc']:.3f} | {test[c]['ce']:.3f} | {test[c]['rmse']:.4f} |"
+              for c in ("all", "straight", "curve") if test[c]["cc"] is not None]
+    lines += ["", _demote(learning_markdown(learning)), "",
+              "![learning curve](learning/learning_curve.png)", "", "![held-out run](learning/heldout_prediction.png)",
+              "", "![size curve](learning/size_curve.png)", "",
+              "## Evaluation roads (do no harm)", "", roads_md, ""]
     return "\n".join(lines)
 
 
