@@ -248,7 +248,7 @@ def _run(case: Case, inp: Inputs, root: Path):
 
 @pytest.fixture(scope="module")
 def results(tiny_collection, tiny_model, tmp_path_factory):
-    inp = Inputs(pq.read_table(tiny_collection / "rfs_straight_00.parquet"), tiny_model)
+    inp = Inputs(pq.read_table(tiny_collection / "rfs_uturn_00.parquet"), tiny_model)   # the tiny model's held-out run
     root = tmp_path_factory.mktemp("bad_inputs")
     slow_first = sorted(CASES, key=lambda c: c.args[0] not in ("analyze", "compare", "render"))
     with ThreadPoolExecutor(max_workers=4) as pool:

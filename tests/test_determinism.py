@@ -36,8 +36,8 @@ def test_collect_is_deterministic_also_across_worker_processes(tmp_path):
     config = write_track(tmp_path, CONFIG, "cfg.toml")
     outs = []
     for name, workers in (("a", 1), ("b", 1), ("c", 2)):
-        assert main(["collect", "--tracks", str(track), "--runs", "2", "--seed", "7", "--config", str(config),
-                     "--workers", str(workers), "--out", str(tmp_path / name)]) == 0
+        assert main(["collect", "--tracks", str(track), "--runs", "2", "--test-runs", "0", "--seed", "7",
+                     "--config", str(config), "--workers", str(workers), "--out", str(tmp_path / name)]) == 0
         outs.append(tmp_path / name)
     a, b, c = (_logs(o) for o in outs)
     assert len(a) == 2 and a == b == c

@@ -63,7 +63,7 @@ class _StderrLines:
 @pytest.mark.parametrize("workers, group", [(1, False), (2, True)], ids=["workers 1", "workers 2, Ctrl-C to the group"])
 def test_collect_keeps_finished_runs_and_resume_completes(tmp_path, workers, group):
     write_track(tmp_path, SHORT_TRACK_TOML, "short.toml")
-    args = ["collect", "--tracks", "short.toml", "--runs", RUNS, "--out", "c", "--workers", workers]
+    args = ["collect", "--tracks", "short.toml", "--runs", RUNS, "--test-runs", "0", "--out", "c", "--workers", workers]
     proc = start_simcar(*args, cwd=tmp_path)
     out = tmp_path / "c"
     _wait_for(lambda: len(_manifest_runs(out)) >= 1, proc)

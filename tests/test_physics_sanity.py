@@ -17,7 +17,7 @@ from simcar.plant.tracks import load_track
 
 GRID = [(track, dead_time, speed) for track in ("dlc", "rfs_uturn") for dead_time in (0.1, 0.3)
         for speed in (20.0, 40.0)]
-MAY_BE_NAN = ("predicted_error",)   # NaN while no compensator runs
+MAY_BE_NAN = ("predicted_error", "predicted_error_spread", "compensation_authority")   # NaN without a compensator
 GROUND_TOLERANCE_M = 0.2
 ENERGY_SLACK_J = 50.0
 G_M_S2 = 9.81
