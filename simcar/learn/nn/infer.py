@@ -23,6 +23,10 @@ from simcar.learn.nn.data import MEASURED, NOMINAL, Windows, target_error
 from simcar.learn.nn.spec import LSTM_HIDDEN
 
 
+LSTM_CHUNK = 256
+"""Samples per chunk of the batched NumPy LSTM."""
+
+
 def _sigmoid(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Logistic function via tanh (no overflow)."""
     out = np.multiply(x, 0.5, out=out)
@@ -36,13 +40,14 @@ def forward_standardised(art: ModelArtifact, x_norm: np.ndarray, e_norm: np.ndar
     """Per-member standardised predictions (E, S) for standardised windows (S, taps, F) and errors (S, q)."""
     p = art.params
     if art.spec.arch == "lstm":
+        if len(x_norm) > LSTM_CHUNK:   # chunks keep the (members, samples, 4 x hidden) gates in cache
+            return np.concatenate([forward_standardised(art, x_norm[i:i + LSTM_CHUNK], e_norm[i:i + LSTM_CHUNK])
+                                   for i in range(0, len(x_norm), LSTM_CHUNK)], axis=1)
         n_members, batch, taps = p["w_ih"].shape[0], x_norm.shape[0], x_norm.shape[1]
-        x_proj = np.matmul(x_norm.reshape(batch * taps, -1), p["w_ih"]).reshape(n_members, batch, taps, -1)
-        x_proj += p["b"][:, None, None, :]
         h = np.zeros((n_members, batch, LSTM_HIDDEN))
         c = np.zeros_like(h)
         for j in range(taps):
-            gates = x_proj[:, :, j] + np.matmul(h, p["w_hh"])
+            gates = np.matmul(x_norm[:, j], p["w_ih"]) + p["b"][:, None, :] + np.matmul(h, p["w_hh"])
             i, f, g, o = np.split(gates, 4, axis=-1)
             c = _sigmoid(f) * c + _sigmoid(i) * np.tanh(g)
             h = _sigmoid(o) * np.tanh(c)
