@@ -64,6 +64,18 @@ def _tensors(spec: NetSpec, norm: Normalisation, w: Windows) -> tuple[Any, Any]:
             torch.as_tensor(norm.target(w.y), dtype=dtype))
 
 
+EVAL_CHUNK = 1024
+"""Validation samples per forward pass (keeps the LSTM's gates in cache)."""
+
+
+def _val_loss(spec: NetSpec, params: dict[str, Any], xv: Any, yv: Any) -> Any:
+    """Per-member 1/2 MSE on the validation samples, (E,), evaluated in chunks."""
+    from simcar.learn.nn.nets import forward
+    total = sum(((forward(spec, params, xv[i:i + EVAL_CHUNK]) - yv[i:i + EVAL_CHUNK]) ** 2).sum(dim=1)
+                for i in range(0, len(yv), EVAL_CHUNK))
+    return 0.5 * total / len(yv)
+
+
 def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Windows, seeds: list[int],
                  settings: FitSettings, progress: bool = False) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Train len(seeds) members at once; returns their best-validation weights (E, ...) and a history."""
@@ -83,7 +95,7 @@ def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Window
     best_loss = torch.full((n_members,), float("inf"), dtype=yt.dtype)
     best_epoch = torch.zeros(n_members, dtype=torch.long)
     with torch.no_grad():
-        initial_val_loss = 0.5 * ((forward(spec, params, xv) - yv) ** 2).mean(dim=1)
+        initial_val_loss = _val_loss(spec, params, xv, yv)
     bar = tqdm(range(settings.max_epochs), desc=f"train {spec.arch} x{n_members}", unit="epoch",
                disable=not progress, file=sys.stderr, mininterval=1.0)
     epochs_run = 0
@@ -101,7 +113,7 @@ def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Window
             epoch_loss += float(loss.detach()) * idx.shape[1]
         epochs_run = epoch + 1
         with torch.no_grad():
-            val_loss = 0.5 * ((forward(spec, params, xv) - yv) ** 2).mean(dim=1)
+            val_loss = _val_loss(spec, params, xv, yv)
             train_curve.append(epoch_loss / (n * n_members))
             val_curve.append(float(val_loss.mean()))
             improved = val_loss < best_loss
@@ -170,8 +182,7 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
                 "optimizer": "adam", "lr": settings.lr,
                 "max_epochs": settings.max_epochs, "patience": settings.patience, **history}
     art = ModelArtifact(spec, feats, int(horizon), period, norm, params, seeds, training, {})
-    art.metrics = {"val": strip_arrays(window_scores(art, blocks["val"])),
-                   "test": strip_arrays(window_scores(art, blocks["test"]))}
+    art.metrics = {"test": strip_arrays(window_scores(art, blocks["test"]))}   # validation: best_val_loss
     if spec.arch == "narx":
         spans = test_spans(logs, splits, case)
         art.metrics["test_free_run"] = strip_arrays(free_run_scores(art, logs, spans))
