@@ -138,7 +138,8 @@ def _read_manifest(out: Path) -> dict[str, Any] | None:
 def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: SimConfig, workers: int = 1,
             resume: bool = False, force: bool = False, progress: bool = True,
             test_runs_per_track: int = len(TEST_SPEED_SCALES)) -> dict[str, Any]:
-    """Run the collection; returns the manifest. Raises KeyboardInterrupt after saving what finished."""
+    """Run the collection; returns the manifest plus `seconds` (wall time). Raises KeyboardInterrupt after
+    saving what finished."""
     if runs_per_track < 1:
         raise SimcarError(f"--runs {runs_per_track} must be at least 1")
     if not 0 <= test_runs_per_track <= SEEDS_PER_SPLIT // max(len(tracks), 1):
@@ -209,10 +210,9 @@ def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: Si
     finally:
         bar.close()
         _remove_temp_files(out)
-    manifest["seconds"] = round(time.perf_counter() - t_start, 1)
     manifest["rows_by_split"] = {sp: sum(e["rows"] for e in manifest["runs"] if e.get("split") == sp) for sp in SPLITS}
     atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1))
-    return manifest
+    return dict(manifest, seconds=round(time.perf_counter() - t_start, 1))   # the time is not written: same input, same file
 
 
 def _remove_temp_files(out: Path) -> None:
