@@ -23,7 +23,7 @@ SIM_TRACK = "dlc"
 RATIO_TARGET = 1.25
 RTF_TARGET = 200.0
 COLLECT_TRACKS = ("rfs_straight", "rfs_uturn", "rfs_slope")
-COLLECT_RUNS_PER_TRACK = 4   # the default collection (simcar.experiments.collect.DEFAULT_RUNS_PER_TRACK): 12 runs
+COLLECT_RUNS_PER_TRACK = 4   # a small fixed plan: 16 runs on the four training roads
 COLLECT_RATIO_TARGET = 1.8
 
 # repetitions per section: (full, --quick)

@@ -128,9 +128,16 @@ def _build_parser() -> argparse.ArgumentParser:
                        description="Drive the Richmond Field Station tracks at varied speeds and noise seeds with "
                                    "the delayed actuator; write one Parquet log per run and manifest.json.")
     p.add_argument("--tracks", nargs="+", metavar="TRACK",
-                   help="track names or files (default: rfs_straight rfs_uturn rfs_slope)")
+                   help="track names or files (default: the training roads rfs_straight rfs_uturn rfs_slope "
+                        "rfs_esses)")
     p.add_argument("--runs", type=int, default=None, metavar="N",
-                   help="runs per track, each at another speed and seed (default 4)")
+                   help="training/validation runs per track, each at another speed and seed (default: as many "
+                        "as --minutes needs); 2 held-out test runs per track come on top")
+    p.add_argument("--minutes", type=float, default=None, metavar="M",
+                   help="training/validation driving time in minutes (default 27: about 34 000 samples)")
+    p.add_argument("--test-runs", type=int, default=2, metavar="N",
+                   help="held-out test runs per track, at speed scales 0.85 / 1.25 and seeds no other run has "
+                        "(default 2)")
     _add_out_force(p, "data/collect", "DIR", "output folder")
     p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes (default 1)")
     p.add_argument("--no-delay", action="store_true", help="collect with the ideal actuator")
@@ -190,6 +197,9 @@ def _build_parser() -> argparse.ArgumentParser:
                                    "--table2 rebuild the paper's Table II and Figs 8-9.")
     p.add_argument("items", nargs="+", metavar="MODEL_AND_LOGS", help="MODEL LOGS..., or LOGS... with --table2")
     p.add_argument("--table2", action="store_true", help="rebuild Table II from LOGS")
+    p.add_argument("--learning", action="store_true",
+                   help="MODEL LOGS: learning curve, prediction on a held-out run, CC/CE against training-set "
+                        "size (small ensembles) and the ceiling the actuator's random part sets")
     p.add_argument("--out", default="runs/evaluate", metavar="DIR", help="output folder for tables and figures")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--ensemble", type=int, default=10, metavar="N", help="members for --table2 (default 10)")
@@ -218,6 +228,36 @@ def _build_parser() -> argparse.ArgumentParser:
                    "(tables [vehicle] [actuator] [control] [compensator] [run])")
     p.add_argument("--seeds", default="0-4", metavar="SEEDS",
                    help="noise seeds, a range 0-4 or a list 0,3,7; figures are medians over them")
+
+    p = sub.add_parser("refine", help="closed-loop retraining: drive with the model in the loop, add, retrain",
+                       description="Train on a collection, then N times: drive the training roads with the current "
+                                   "compensator in the loop, add those logs (target: nominal - measured + the "
+                                   "compensation sent one dead time earlier), retrain. Reports held-out scores, the "
+                                   "training-road score (which decides when to stop) and the DLC metrics per "
+                                   "iteration; OUT/model is the iteration with the best training-road score.")
+    p.add_argument("logs", nargs="+", metavar="LOGS", help="a `simcar collect` folder (with held-out test runs)")
+    p.add_argument("--iterations", type=int, default=2, metavar="N", help="retraining rounds (default 2)")
+    p.add_argument("--runs", type=int, default=6, metavar="R", help="closed-loop runs per training road (default 6)")
+    p.add_argument("--tracks", nargs="+", metavar="TRACK", help="training roads (default: the four RFS roads)")
+    p.add_argument("--ensemble", type=int, default=10, metavar="N", help="members (default 10)")
+    p.add_argument("--epochs", type=int, default=None, help="maximum epochs per training")
+    p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes for driving (default 1)")
+    p.add_argument("--out", default="runs/refine", metavar="DIR", help="output folder (default runs/refine)")
+    p.add_argument("--no-early-stop", action="store_true", help="run all N iterations even when the score worsens")
+    p.add_argument("--force", action="store_true", help="replace an existing output folder")
+    _common_run_args(p)
+
+    p = sub.add_parser("roads", help="the learned compensator on every evaluation road vs the uncompensated run",
+                       description="Drive each evaluation track (dlc, iso_lane_change, slalom, crest_road) without "
+                                   "and with the learned compensator; report max error and oscillation changes, the "
+                                   "do-no-harm bounds (+5 %% / +10 %%) and the model's prediction scores on the "
+                                   "uncompensated run. Exit status 1 when a bound is broken.")
+    p.add_argument("--model", metavar="DIR", help="model directory (default: the committed one)")
+    p.add_argument("--tracks", nargs="+", metavar="TRACK", help="roads (default: every evaluation track)")
+    p.add_argument("--out", default="runs/roads", metavar="DIR", help="output folder (default runs/roads)")
+    p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes (default 1)")
+    p.add_argument("--json", action="store_true", help="print one JSON list")
+    _common_run_args(p)
 
     p = sub.add_parser("sweep", help="compare over plant variants x speed x seed x track, retraining per variant",
                        description="For each plant variant (dead time, or any config key a --grid file varies): "
@@ -342,6 +382,8 @@ HANDLERS = {
     "evaluate": ("simcar.learn.nn.evaluate", "main"),
     "compare": ("simcar.experiments.compare", "main_compare"),
     "sweep": ("simcar.experiments.sweep", "main"),
+    "roads": ("simcar.experiments.roads", "main"),
+    "refine": ("simcar.experiments.refine", "main"),
     "render": ("simcar.render.replay", "main"),
     "demo": ("simcar.experiments.demo", "main"),
     "config": ("simcar.experiments.run_options", "main_config"),
@@ -349,7 +391,7 @@ HANDLERS = {
     "import": ("simcar.integrations.bag_import", "main"),
     "export-model": ("simcar.learn.nn.onnx_export", "main"),
 }
-PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "render", "demo", "export")
+PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "roads", "refine", "render", "demo", "export")
 
 
 def _import_pybullet_quietly() -> None:

@@ -143,11 +143,15 @@ class Simulation:
             "steer_angle_fl": steer_fl, "steer_angle_fr": steer_fr, "wheel_angle_fl": spin_fl,
             "wheel_angle_fr": spin_fr, "wheel_angle_rl": spin_rl, "wheel_angle_rr": spin_rr,
             "roll": state.roll_rad, "pitch": state.pitch_rad, "speed": speed, "path_curvature_preview": kappa_preview,
+            "predicted_error_spread": math.nan, "compensation_authority": math.nan,
         }
         return dict(self._row)
 
-    def act(self, compensation_rad: float | None = None, predicted_error_rad: float = math.nan) -> str | None:
-        """Send this tick's command (nominal + compensation; None: the nominal alone) and step; the end status or None."""
+    def act(self, compensation_rad: float | None = None, predicted_error_rad: float = math.nan,
+            spread_rad: float = math.nan, authority: float = math.nan) -> str | None:
+        """Send this tick's command (nominal + compensation; None: the nominal alone) and step; the end status
+        or None. `spread_rad` (the ensemble members' spread) and `authority` (the compensator's scale, 0-1)
+        are logged."""
         row, self._row = self._row, None
         if row is None:
             raise RuntimeError("act() needs observe() first")
@@ -158,6 +162,8 @@ class Simulation:
             row["steering_wheel_angle_cmd"] = cmd
             row["compensation"] = cmd - nominal
             row["predicted_error"] = predicted_error_rad
+            row["predicted_error_spread"] = spread_rad
+            row["compensation_authority"] = authority
         else:
             cmd = nominal
         self.rows.append(row)
@@ -215,7 +221,9 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
         while sim.status is None:
             row = sim.observe()
             if compensator is not None:
-                sim.act(*compensator.compensate(row))
+                u, e_hat = compensator.compensate(row)
+                sim.act(u, e_hat, getattr(compensator, "last_spread_rad", math.nan),
+                        getattr(compensator, "authority", math.nan))
             else:
                 sim.act()
             if on_tick is not None:

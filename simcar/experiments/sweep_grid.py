@@ -26,14 +26,14 @@ import numpy as np
 from simcar import __version__
 from simcar.config import SimConfig, from_dict
 from simcar.errors import SimcarError
-from simcar.experiments.collect import DEFAULT_RUNS_PER_TRACK, DEFAULT_TRACKS
+from simcar.experiments.collect import DEFAULT_MINUTES, DEFAULT_TRACKS, runs_for_minutes
 from simcar.plant.tracks import load_track
 
 SWEEP_KP = (0.25, 0.5, 0.75)
 """The kp grid the gain rule searches for each plant variant."""
 DEFAULTS: dict[str, Any] = {"tracks": ["dlc", "iso_lane_change", "slalom", "crest_road"], "speeds_kmh": [20.0, 30.0, 40.0], "seeds": 3,
                             "axes": {"actuator.dead_time_s": [0.10, 0.20, 0.30]},
-                            "kp": list(SWEEP_KP), "collect_runs_per_track": DEFAULT_RUNS_PER_TRACK,
+                            "kp": list(SWEEP_KP), "collect_runs_per_track": runs_for_minutes(list(DEFAULT_TRACKS), DEFAULT_MINUTES, 0.05),
                             "train_ensemble": 10, "train_max_epochs": None}
 SETTINGS = ("tracks", "speeds_kmh", "seeds", "kp", "collect_runs_per_track", "train_ensemble", "train_max_epochs")
 SIM_REALTIME_FACTOR = 100.0
