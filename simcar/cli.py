@@ -35,6 +35,11 @@ EXAMPLES = {
               "--labels baseline,learned --size 960x540",
     "demo": "simcar demo --fast --out runs/demo",
     "config": "simcar config --show --config my.toml > effective.toml",
+    "export": "simcar export runs/compare/baseline.parquet runs/compare/learned.parquet --mcap runs.mcap",
+    "import": "simcar import drive.bag ros2_drive/ drive.mcap --out logs/car --topic imu=/xsens/imu/data",
+    "export-model": "simcar export-model simcar/data/models/tdnn_paper --onnx tdnn_paper.onnx --check logs/car",
+    "roads": "simcar roads --out runs/roads --workers 2",
+    "refine": "simcar refine data/collect --iterations 2 --out runs/refine",
 }
 """One example per sub-command, shown at the end of its --help."""
 
@@ -283,7 +288,6 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, metavar="N", help="noise seeds per cell (default 3)")
     p.add_argument("--tracks", nargs="+", metavar="TRACK", help="evaluation tracks (default dlc iso_lane_change slalom crest_road)")
     p.add_argument("--config", metavar="FILE.toml", help="TOML overrides")
-    _plugin_arg(p)
 
     p = sub.add_parser("render", help="render logs to a browser-playable MP4 (headless EGL)",
                        description="Rebuild the scene from each log's metadata and replay the logged poses; "

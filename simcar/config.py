@@ -8,6 +8,7 @@ angle, `delta` the road-wheel angle, `swa = steering_ratio * delta`.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -122,11 +123,12 @@ class ControlParams:
     control_period_s: float = 0.05
     physics_hz: float = 240.0
     lookahead_min_m: float = 3.0
-    lookahead_time_s: float = 0.7
-    """Feedback preview distance Ld = max(lookahead_min_m, lookahead_time_s * v); both chosen
-    by tools/tune_baseline.py on the ideal actuator, then frozen."""
-    curvature_preview_s: float = 0.0
-    """The path curvature fed forward is read this far ahead (0: at the car's own position)."""
+    lookahead_time_s: float = 0.5
+    """Feedback preview distance Ld = max(lookahead_min_m, lookahead_time_s * v)."""
+    curvature_preview_s: float = 0.1
+    """The path curvature fed forward is read this far ahead (0: at the car's own position).
+    The three tracker defaults are the tracker rule's choice on the ideal actuator
+    (simcar/experiments/tuning.py, run by tools/tune_tracker.py on the RFS training roads), frozen."""
     yaw_rate_feedback_gain: float = 0.0
     """Dataspeed YawControl's optional feedback on measured yaw rate (rad of swa per rad/s)."""
     speed_kp: float = 0.35
@@ -295,6 +297,8 @@ def _toml_value(value: Any) -> str:
         return "true" if value else "false"
     if isinstance(value, float):
         return repr(value)   # shortest text that reads back as the same float
+    if isinstance(value, str):
+        return json.dumps(value)   # a TOML basic string
     return str(value)
 
 

@@ -63,15 +63,15 @@ def test_compare_writes_five_runs_over_seeds_with_medians(tmp_path, capsys):
     for seed, s in per_seed.items():
         base, learned = s["baseline"], s["learned"]
         expected = 100 * (learned["max_abs_lateral_error"] - base["max_abs_lateral_error"]) / base["max_abs_lateral_error"]
-        assert learned["change_percent"]["max_abs_lateral_error"] == pytest.approx(expected)
+        assert learned["change_percent"]["max_abs_lateral_error"] == pytest.approx(expected, rel=1e-5)   # JSON: 6 digits
         gap = (base["max_abs_lateral_error"] - learned["max_abs_lateral_error"]) / (
             base["max_abs_lateral_error"] - s["no_delay"]["max_abs_lateral_error"])
-        assert learned["gap_closure_percent"]["max_abs_lateral_error"] == pytest.approx(100 * gap)
+        assert learned["gap_closure_percent"]["max_abs_lateral_error"] == pytest.approx(100 * gap, rel=1e-5)
     # the headline is the median over seeds, with the spread beside it
     values = [per_seed[s]["learned"]["max_abs_lateral_error"] for s in per_seed]
-    assert med["learned"]["max_abs_lateral_error"] == {"median": pytest.approx(float(np.median(values))),
-                                                       "min": pytest.approx(min(values)),
-                                                       "max": pytest.approx(max(values))}
+    assert med["learned"]["max_abs_lateral_error"] == {"median": pytest.approx(float(np.median(values)), rel=1e-5),
+                                                       "min": pytest.approx(min(values), rel=1e-5),
+                                                       "max": pytest.approx(max(values), rel=1e-5)}
     # the seeds differ (noise), so the spread is real
     assert med["baseline"]["max_abs_lateral_error"]["min"] < med["baseline"]["max_abs_lateral_error"]["max"]
     # the paper's premise: delay hurts tracking and steadiness, and the floor is below the delayed run

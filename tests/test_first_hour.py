@@ -233,7 +233,7 @@ def test_every_help_shows_an_example_exit_codes_and_defaults():
     assert "{side-by-side,overlay}" in render and "{chase,top,orbit}" in render and "(default 1280x720)" in render
     assert "-o OUT, --out OUT" in render or "-o FILE.mp4, --out FILE.mp4" in render
     sweep = " ".join(commands["sweep"].format_help().split())
-    assert "(default 20.0 30.0 40.0)" in sweep and "(default dlc rfs_uturn)" in sweep
+    assert "(default 20 30 40)" in sweep and "(default dlc iso_lane_change slalom crest_road)" in sweep
 
 
 def test_unknown_flag_points_to_the_sub_command_help(capsys):

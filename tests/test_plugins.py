@@ -113,11 +113,11 @@ def test_compare_runs_the_plugin_beside_the_references_and_a_faulty_one_warns(tm
                             "        if self.k % 10 == 0:\n            raise ValueError('bad tick')\n"
                             "        return (math.nan if self.k % 10 == 5 else 0.0), math.nan\n")
     out = tmp_path / "cmp"
-    assert main(["compare", "--track", "dlc", "--out", str(out), "--compensator", f"{path}:Flaky"]) == 0
+    assert main(["compare", "--track", "dlc", "--out", str(out), "--compensator", f"{path}:Flaky", "--seeds", "0"]) == 0
     captured = capsys.readouterr()
     assert "| delayed + flaky (plug-in) |" in captured.out
-    summary = json.loads((out / "compare.json").read_text())
-    assert set(summary) == {"no_delay", "baseline", "learned", "known_delay", "plugin"}
+    summary = json.loads((out / "compare.json").read_text())["per_seed"]["0"]
+    assert set(summary) == {"no_delay", "baseline", "retuned", "learned", "known_delay", "plugin"}
     n = len(read_log(out / "plugin.parquet"))
     assert summary["plugin"]["compensator_faults"] == sum(k % 10 in (0, 5) for k in range(1, n + 1))
     assert "warning: plug-in flaky:" in captured.err and "returned compensation nan" in captured.err

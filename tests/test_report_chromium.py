@@ -40,7 +40,7 @@ def test_report_renders_in_headless_chromium_with_figures_and_a_video_as_long_as
     assert main(["render", str(cmp / "baseline.parquet"), "-o", str(tmp_path / "run.mp4"), "--size", "320x180",
                  "--fps", str(fps)]) == 0
     summary = json.loads((cmp / "compare.json").read_text())
-    md = "\n".join(["# report", "", markdown_table(summary, "dlc"), "![Fig 11](compare/fig11_path.png)", "",
+    md = "\n".join(["# report", "", markdown_table(summary["median"], "dlc", summary["scenario"]["seeds"]), "![Fig 11](compare/fig11_path.png)", "",
                     "![Fig 12](compare/fig12_steering.png)", "", "![video](run.mp4)", ""])
     _, html_path = write_report(tmp_path, md, "test report")
     assert "<video controls" in html_path.read_text()

@@ -96,10 +96,11 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
 def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[int],
               speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS,
               strict: bool = False, plugin: str | None = None,
-              sim_options: dict[str, Any] | None = None) -> dict[int, dict[str, Any]]:
-    """run_comparison at each noise seed; {seed: {name: RunResult}}. The model is checked once, first."""
+              sim_options: dict[str, Any] | None = None, check_model: bool = True) -> dict[int, dict[str, Any]]:
+    """run_comparison at each noise seed; {seed: {name: RunResult}}. The model is checked once, first
+    (unless the caller already has: `check_model=False`)."""
     from simcar.experiments.drive import build_learned
-    if "learned" in runs:
+    if "learned" in runs and check_model:
         build_learned(model_dir, cfg, strict)
     retuned = resolve_retuned(cfg) if "retuned" in runs else None
     return {seed: run_comparison(track, cfg.replace("run", seed=seed), model_dir, speed_override_m_s,
@@ -267,10 +268,14 @@ def main_compare(args) -> int:
         raise SimcarError(f"--out {out} already holds a comparison; pass --force to replace it or choose another --out")
     model = Path(args.model or DEFAULT_MODEL)
     scene = scenario(track, cfg, args.speed, model.resolve())
-    build_learned(model, cfg, args.strict)   # a bad model fails here, in one line, before anything runs
+    build_learned(model, cfg, args.strict)   # a bad model or plug-in fails here, in one line, before anything runs
+    if args.compensator:
+        from simcar.integrations.plugins import build_compensator
+        build_compensator(args.compensator, cfg, track)
+    sim_options = gui_options(args, "compare")
     print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}", file=sys.stderr)
     per_seed = run_seeds(track, cfg, model, seeds, speed, strict=args.strict, plugin=args.compensator,
-                         sim_options=gui_options(args, "compare"))
+                         sim_options=sim_options, check_model=False)
     if PLUGIN in per_seed[seeds[0]]:
         from simcar.experiments.drive import warn_plugin_faults
         for results in per_seed.values():
@@ -284,7 +289,8 @@ def main_compare(args) -> int:
                     force=args.force)
     if mcap is not None:
         from simcar.integrations.mcap_export import export_mcap
-        export_mcap([out / f"{name}.parquet" for name in results], mcap, labels=list(results), force=args.force)
+        first = per_seed[seeds[0]]
+        export_mcap([out / f"{name}.parquet" for name in first], mcap, labels=list(first), force=args.force)
     if args.json:
         print(dumps(data))
     else:

@@ -19,7 +19,7 @@ delayed actuator, 0.2 s dead time by default):
   of the tick the action led to; a run that ends off the road, rolled over or stalled gets
   `failure_penalty` more.
 - terminated: completed, off_road, rolled_over or stalled; truncated: the config's
-  max_duration_s (timeout). `info` holds the tick's log row (less predicted_error), the status
+  max_duration_s (timeout). `info` holds the tick's log row (less the predictor's columns), the status
   and the nominal command.
 - seeds: `reset(seed=s)` runs with noise seed s (actuator disturbance and measurement noise);
   `reset()` with no seed draws one from the environment's generator.
@@ -49,9 +49,13 @@ FEATURES: tuple[str, ...] = FEATURE_PRESETS["default"]
 FAILURES = ("off_road", "rolled_over", "stalled")
 
 
+NO_PREDICTOR_COLUMNS = ("predicted_error", "predicted_error_spread", "compensation_authority")
+"""Log columns that are always NaN here (the agent predicts nothing), left out of `info`."""
+
+
 def _info_row(row: dict[str, float]) -> dict[str, float]:
-    """The tick's log row for `info`, less predicted_error (always NaN here: the agent predicts nothing)."""
-    return {k: v for k, v in row.items() if k != "predicted_error"}
+    """The tick's log row for `info`, less the predictor's columns (always NaN here)."""
+    return {k: v for k, v in row.items() if k not in NO_PREDICTOR_COLUMNS}
 
 
 class SteeringDelayEnv(gym.Env):

@@ -23,7 +23,8 @@ class PyBulletPlant:
 
     def __init__(self, track: Track, cfg: SimConfig, start_speed_m_s: float, *, mode: int = p.DIRECT,
                  visual: bool = False, options: str = "") -> None:
-        self.client = p.connect(mode, options=options)
+        # with options, pybullet prints 'argv[0]=' on stdout: pass them only when there are some
+        self.client = p.connect(mode, options=options) if options else p.connect(mode)
         try:
             c = self.client
             if mode == p.GUI:   # no drawing while the scene is built (minutes on a software renderer)
