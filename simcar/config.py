@@ -123,11 +123,12 @@ class ControlParams:
     control_period_s: float = 0.05
     physics_hz: float = 240.0
     lookahead_min_m: float = 3.0
-    lookahead_time_s: float = 0.5
+    lookahead_time_s: float = 1.0
     """Feedback preview distance Ld = max(lookahead_min_m, lookahead_time_s * v)."""
     curvature_preview_s: float = 0.1
     """The path curvature fed forward is read this far ahead (0: at the car's own position).
-    The three tracker defaults are the tracker rule's choice on the ideal actuator
+    The three tracker defaults are the tracker rule's choice on the ideal actuator among the settings
+    with which the delayed car completes every tuning run up to 0.3 s dead time
     (simcar/experiments/tuning.py, run by tools/tune_tracker.py on the RFS training roads), frozen."""
     yaw_rate_feedback_gain: float = 0.0
     """Dataspeed YawControl's optional feedback on measured yaw rate (rad of swa per rad/s)."""

@@ -1,16 +1,19 @@
-"""Runs the tracker rule of `simcar/experiments/tuning.py`: on the ideal actuator (the baseline
-tracker, then frozen by hand in config.py's ControlParams) and on the delayed actuator at each
-dead time the sweep studies (the tracker retuned for the delay). Writes
+"""Runs the tracker rule of `simcar/experiments/tuning.py`: on the delayed actuator at each dead
+time the sweep studies (the tracker retuned for the delay), and on the ideal actuator among the
+settings with which the delayed car completes every tuning run at every one of those dead times
+(the baseline tracker, then frozen by hand in config.py's ControlParams: the data the learned
+model needs come from the delayed car, which must stay on the road). Writes
 simcar/data/tuning/trackers.json, which `simcar compare` and `simcar sweep` read.
 Run: `.venv/bin/python tools/tune_tracker.py [--workers 2] [--config F.toml]`.
 """
 import argparse
 import json
+import math
 import time
 
 from simcar.config import load_config
 from simcar.experiments.tuning import (TRACKER_GRID, TRACKERS_FILE, TUNING_SEEDS,
-                                       TUNING_SPEED_SCALES, choose_tracker, plant_key, tuning_cases)
+                                       TUNING_SPEED_SCALES, plant_key, tracker_scores, tuning_cases)
 from simcar.logs import atomic_write_text
 from simcar.resources import data_dir
 
@@ -24,12 +27,19 @@ def main() -> None:
     args = parser.parse_args()
     cfg = load_config(args.config)
     t0 = time.perf_counter()
-    ideal = choose_tracker(cfg.replace("actuator", ideal=True), args.workers)
-    print(f"ideal actuator: {ideal}", flush=True)
-    retuned = {}
+    retuned, completes = {}, None
     for dead in DEAD_TIMES_S:
-        retuned[f"{dead:g}"] = choose_tracker(cfg.replace("actuator", dead_time_s=dead), args.workers)
+        scores = tracker_scores(cfg.replace("actuator", dead_time_s=dead), args.workers)
+        score, params = min(scores, key=lambda sp: (sp[0], sorted(sp[1].items())))
+        retuned[f"{dead:g}"] = {"params": params, "score": score}
+        ok = {json.dumps(g, sort_keys=True) for s, g in scores if math.isfinite(s)}
+        completes = ok if completes is None else completes & ok
         print(f"dead time {dead:g} s: {retuned[f'{dead:g}']}", flush=True)
+    ideal_scores = tracker_scores(cfg.replace("actuator", ideal=True), args.workers)
+    allowed = [(s, g) for s, g in ideal_scores if json.dumps(g, sort_keys=True) in completes]
+    score, params = min(allowed, key=lambda sp: (sp[0], sorted(sp[1].items())))
+    ideal = {"params": params, "score": score, "unconstrained": min(ideal_scores, key=lambda sp: sp[0])[1]}
+    print(f"ideal actuator (delayed car completes every tuning run): {ideal}", flush=True)
     table = {"rule": "simcar.experiments.tuning (tracker rule)", "grid": TRACKER_GRID,
              "speed_scales": TUNING_SPEED_SCALES, "seeds": TUNING_SEEDS,
              "cases": [list(c) for c in tuning_cases()], "plant": plant_key(cfg), "ideal": ideal,

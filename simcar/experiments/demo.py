@@ -28,6 +28,8 @@ from simcar.plant.tracks import load_track
 
 DEMO_TITLE = "dlc, 30 km/h, dead time 0.2 s"
 DEMO_SEEDS = [0, 1, 2, 3, 4]
+DEMO_TABLE2_ARCHS = ("tdnn", "narx", "bp")
+"""Table II networks in the demo (the LSTM's rows run with `simcar evaluate --table2`)."""
 """The headline is the median over these noise seeds."""
 """The demo's comparison: the built-in DLC at its own 30 km/h with the default 0.2 s dead time."""
 
@@ -85,7 +87,10 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
     sizes = (250, 1000, 4000) if fast else (250, 1000, 4000, 16000)
     learning = st.run("learning", learning_report, art, logs, work / "learning", sizes)
     atomic_write_text(work / "learning" / "learning.json", json.dumps(learning, indent=1))
-    t2 = None if fast else st.run("table2", table2, logs, ensemble=10, out_dir=work / "table2")
+    # the paper's Table II compares TDNN and NARX; the demo leaves out the LSTM rows (about 170 s of its
+    # 5-minute budget); `simcar evaluate --table2` runs all four networks
+    t2 = None if fast else st.run("table2", table2, logs, ensemble=10, out_dir=work / "table2",
+                                  archs=DEMO_TABLE2_ARCHS)
     track = load_track("dlc")
     per_seed = st.run("compare", run_seeds, track, cfg, work / "model", DEMO_SEEDS)
     roads = st.run("roads", check_roads, work / "model", cfg, workers=2)

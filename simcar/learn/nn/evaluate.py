@@ -111,18 +111,20 @@ def _plot_scatter(panels: list[tuple[str, np.ndarray, np.ndarray]], path: Path, 
 
 
 # ------------------------------------------------------------ Table II
-def _table2_networks(logs: list[Log]) -> list[tuple[str, str]]:
-    """(architecture, feature preset) per Table II row: the paper's four on its features, plus our
-    TDNN on the `default` preset when the logs hold those columns."""
-    nets = [(arch, "paper") for arch in TABLE2_ARCHS]
+def _table2_networks(logs: list[Log], archs: tuple[str, ...] = TABLE2_ARCHS) -> list[tuple[str, str]]:
+    """(architecture, feature preset) per Table II row: the paper's networks (`archs`) on its features,
+    plus our TDNN on the `default` preset when the logs hold those columns."""
+    nets = [(arch, "paper") for arch in archs]
     if all(f in lg.columns for lg in logs for f in FEATURE_PRESETS["default"]):
         nets.append(("tdnn", "default"))
     return nets
 
 
 def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | None = None,
-           out_dir: str | Path | None = None, progress: bool = False) -> dict[str, Any]:
-    """Train and score every Table II cell; with `out_dir`, write table2.md/json and Figs 8-9."""
+           out_dir: str | Path | None = None, progress: bool = False,
+           archs: tuple[str, ...] = TABLE2_ARCHS) -> dict[str, Any]:
+    """Train and score every Table II cell of the networks `archs` (default: BP, TDNN, NARX, LSTM);
+    with `out_dir`, write table2.md/json and Figs 8-9."""
     from simcar.learn.analysis import default_horizon_ticks
     from simcar.learn.nn.train import train_model
     horizon = default_horizon_ticks(logs)
@@ -130,7 +132,7 @@ def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | Non
     t_start = time.perf_counter()
     for case in TABLE2_CASES:
         for size in TABLE2_SIZES:
-            for arch, preset in _table2_networks(logs):
+            for arch, preset in _table2_networks(logs, archs):
                 t0 = time.perf_counter()
                 art = train_model(logs, arch, [preset], None, horizon, ensemble, seed,
                                   epochs or TABLE2_EPOCHS[arch], case=case, max_train_samples=size,
