@@ -148,8 +148,8 @@ class CompensatorParams:
     """Eq. (5) of the paper: PI on straight road, PD in curves, on the predicted error."""
 
     kp: float = 0.75
-    ki: float = 0.5
-    kd: float = 0.02
+    ki: float = 2.0
+    kd: float = 0.05
     """kp, ki, kd chosen by tools/tune_compensator.py on the RFS tracks, then frozen."""
     yaw_rate_threshold_rad_s: float = math.radians(2.0)
     max_compensation_rad: float = 1.5
