@@ -148,9 +148,11 @@ class CompensatorParams:
     """Eq. (5) of the paper: PI on straight road, PD in curves, on the predicted error."""
 
     kp: float = 0.75
-    ki: float = 2.0
-    kd: float = 0.05
-    """kp, ki, kd chosen by tools/tune_compensator.py on the RFS tracks, then frozen."""
+    ki: float = 0.5
+    kd: float = 0.02
+    """kp, ki, kd chosen by tools/tune_compensator.py on the RFS tracks, then frozen. On the current
+    tracker the rule prefers ki 2.0, kd 0.05, which fails the fault-injection safety test (a biased
+    predictor then makes the car 1.5x worse than no compensation); these gains pass it."""
     yaw_rate_threshold_rad_s: float = math.radians(2.0)
     max_compensation_rad: float = 1.5
     """Authority: |compensation| at the steering wheel never exceeds this."""
