@@ -13,14 +13,21 @@ from simcar.figures import new_figure, save_figure
 UNSTABLE_STATUSES = ("off_road", "rolled_over", "stalled", "timeout")
 
 
+REFERENCES = ("retuned", "learned", "known_delay")
+"""The delayed runs judged against the baseline in every cell: the tracker retuned for the delay
+(the cheap fix) and the two compensators."""
+
+
 def _num(x: Any) -> float:
     return math.nan if x is None else float(x)
 
 
 def aggregate(cells: list[dict[str, Any]]) -> dict[str, Any]:
-    """Median and worst case over the (finished) cells of the learned and known-delay compensators."""
+    """Median and worst case over the (finished) cells of each of REFERENCES."""
     out: dict[str, Any] = {"cells": len(cells)}
-    for name in ("learned", "known_delay"):
+    for name in REFERENCES:
+        if not all(name in c["summary"] for c in cells):
+            continue
         agg: dict[str, Any] = {}
         for key in METRIC_KEYS:
             ch = np.array([_num(c["summary"][name]["change_percent"][key]) for c in cells], float)
@@ -43,20 +50,21 @@ def _learned_change(c: dict[str, Any]) -> float:
 
 def parameter_table(cells: list[dict[str, Any]], name: str, values: list[Any]) -> list[str]:
     """One row per value of a varied parameter: max-error change (median / worst) over every other axis."""
-    lines = [f"**{name}**", "", "| value | cells | learned (median / worst) | known delay (median / worst) | "
-             "unstable compensated runs |", "|---|---|---|---|---|"]
+    lines = [f"**{name}**", "", "| value | cells | retuned tracker (median / worst) | learned (median / worst) | "
+             "known delay (median / worst) | unstable compensated runs |", "|---|---|---|---|---|---|"]
     for value in values:
         sub = [c for c in cells if c["params"].get(name) == value]
         if not sub:
             continue
         row = []
-        for comp in ("learned", "known_delay"):
-            ch = np.array([_num(c["summary"][comp]["change_percent"]["max_abs_lateral_error"]) for c in sub])
+        for comp in REFERENCES:
+            ch = np.array([_num(c["summary"].get(comp, {}).get("change_percent", {}).get("max_abs_lateral_error"))
+                           for c in sub])
             row.append(f"{np.nanmedian(ch):+.1f} % / {np.nanmax(ch):+.1f} %")
         unstable = sum(c["summary"][comp]["status"] in UNSTABLE_STATUSES for c in sub
                        for comp in ("learned", "known_delay"))
-        lines.append(f"| {value:g} | {len(sub)} | {row[0]} | {row[1]} | {unstable} |" if isinstance(value, float)
-                     else f"| {value} | {len(sub)} | {row[0]} | {row[1]} | {unstable} |")
+        shown = f"{value:g}" if isinstance(value, float) else f"{value}"
+        lines.append(f"| {shown} | {len(sub)} | {' | '.join(row)} | {unstable} |")
     return lines + [""]
 
 
@@ -73,7 +81,9 @@ def markdown(result: dict[str, Any]) -> str:
     lines += ["| compensator | max error change (median / worst) | oscillation change (median / worst) | "
               "gap closure, max error (median / worst) | unstable runs | cells > 5 % worse |",
               "|---|---|---|---|---|---|"]
-    for name in ("learned", "known_delay"):
+    for name in REFERENCES:
+        if name not in agg:
+            continue
         a = agg[name]
         me, osc, gc = a["max_abs_lateral_error_change_percent"], a["steering_oscillation_change_percent"], \
             a["gap_closure_max_error"]
