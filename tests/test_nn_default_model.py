@@ -1,7 +1,7 @@
-"""The committed default model: loads, matches its model.json, and (when the default collection
-it was trained on is present) reproduces its stored test metrics."""
+"""The committed default model: loads, matches its model.json, and is reproduced from nothing:
+the default collection, made afresh, is the one it was trained on, its stored test metrics come
+back on it, and training on it gives the committed weights byte for byte."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,9 +12,7 @@ from simcar.learn.nn.infer import load_predictor
 from simcar.learn.nn.synthetic import synth_columns
 from simcar.resources import default_model_dir
 
-ROOT = Path(__file__).resolve().parents[1]
 MODEL = default_model_dir()
-COLLECT = ROOT / "data" / "collect"
 pytestmark = pytest.mark.skipif(not (MODEL / "model.json").exists(), reason="models/tdnn not committed yet")
 
 
@@ -33,16 +31,33 @@ def test_default_model_loads_and_matches_its_json():
     assert np.all(np.isfinite(out[art.spec.span - 1:]))
 
 
-def test_default_model_reproduces_its_test_metrics_on_its_training_logs():
-    from simcar.learn.training_logs import load_logs, log_fingerprint, logs_fingerprint
+@pytest.fixture(scope="module")
+def default_collection(tmp_path_factory):
+    """`simcar collect` on its defaults, into a temporary folder (about 20 s on 2 cores)."""
+    from simcar.config import SimConfig
+    from simcar.experiments.collect import DEFAULT_MINUTES, DEFAULT_TRACKS, collect, runs_for_minutes
+    out = tmp_path_factory.mktemp("collect") / "c"
+    cfg = SimConfig()
+    collect(out, list(DEFAULT_TRACKS), runs_for_minutes(list(DEFAULT_TRACKS), DEFAULT_MINUTES,
+                                                        cfg.control.control_period_s), cfg, workers=2,
+            progress=False)
+    return out
+
+
+def test_default_model_reproduces_its_test_metrics_and_weights(default_collection, tmp_path):
+    from simcar.learn.nn.artifact import WEIGHTS_FILE, save_artifact
     from simcar.learn.nn.evaluate import evaluate_model
+    from simcar.learn.nn.train import train_model
+    from simcar.learn.training_logs import load_logs, log_fingerprint, logs_fingerprint
+    from simcar.logs import find_logs, read_log
     art = load_artifact(MODEL)
-    if not COLLECT.exists():
-        pytest.skip("data/collect not present")
     cols = art.training["fingerprint_columns"]
-    logs = load_logs([COLLECT], [c for c in cols if c != "t"])
-    if logs_fingerprint([log_fingerprint(lg, cols) for lg in logs]) != art.training["fingerprint"]:
-        pytest.skip("data/collect is not the collection models/tdnn was trained on")
+    logs = load_logs([default_collection], [c for c in cols if c != "t"])
+    assert logs_fingerprint([log_fingerprint(lg, cols) for lg in logs]) == art.training["fingerprint"], \
+        "the default collection no longer gives the logs the committed model was trained on: retrain it"
     result = evaluate_model(art, logs)["one_step"]["all"]
     assert result["n"] == art.metrics["test"]["all"]["n"]
     assert result["cc"] == pytest.approx(art.metrics["test"]["all"]["cc"], abs=1e-9)
+    retrained = train_model([read_log(p) for p in find_logs([default_collection])])
+    save_artifact(retrained, tmp_path / "m", force=True)
+    assert (tmp_path / "m" / WEIGHTS_FILE).read_bytes() == (MODEL / WEIGHTS_FILE).read_bytes()
