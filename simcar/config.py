@@ -279,20 +279,25 @@ def from_dict(data: dict[str, Any], base: SimConfig | None = None) -> SimConfig:
     return cfg
 
 
+def read_toml(path: str | Path, what: str = "config") -> dict[str, Any]:
+    """The tables of the TOML file at `path`; a missing, unreadable or malformed file is a one-line
+    SimcarError naming it as `what` ("config", "grid", ...)."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SimcarError(f"{what} file {path} does not exist; pass an existing .toml file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SimcarError(f"{what} file {path} is not valid TOML ({exc}); fix the syntax") from None
+    except IsADirectoryError:
+        raise SimcarError(f"{what} path {path} is a directory; pass a .toml file") from None
+
+
 def load_config(path: str | Path | None) -> SimConfig:
     """The defaults, overridden by the TOML file at `path` (if given)."""
     if path is None:
         return SimConfig()
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SimcarError(f"config file {path} does not exist; pass an existing .toml file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise SimcarError(f"config file {path} is not valid TOML ({exc}); fix the syntax") from None
-    except IsADirectoryError:
-        raise SimcarError(f"config path {path} is a directory; pass a .toml file") from None
-    return from_dict(data)
+    return from_dict(read_toml(path, "config"))
 
 
 def _toml_value(value: Any) -> str:

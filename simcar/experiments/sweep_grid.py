@@ -16,7 +16,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from simcar import __version__
-from simcar.config import SimConfig, from_dict
+from simcar.config import SimConfig, from_dict, read_toml
 from simcar.errors import SimcarError
 from simcar.experiments.collect import DEFAULT_MINUTES, DEFAULT_TRACKS, runs_for_minutes
 from simcar.plant.tracks import load_track
@@ -95,14 +94,7 @@ def load_grid_file(path: str | Path | None) -> dict[str, Any]:
     if path is None:
         return {}
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SimcarError(f"grid file {path} does not exist; pass an existing .toml file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise SimcarError(f"grid file {path} is not valid TOML ({exc}); fix the syntax") from None
-    except IsADirectoryError:
-        raise SimcarError(f"grid path {path} is a directory; pass a .toml file") from None
+    data = read_toml(path, "grid")
     if set(data) != {"sweep"} or not isinstance(data["sweep"], dict):
         raise SimcarError(f"grid file {path} must hold exactly one [sweep] table")
     table = data["sweep"]
