@@ -1,4 +1,4 @@
-"""A plug-in compensator for `simcar drive|compare|sweep --compensator examples/my_compensator.py:LeadCompensator`.
+"""A plug-in compensator for `simcar drive|compare --compensator examples/my_compensator.py:LeadCompensator`.
 
 Lead on the nominal command: over a dead time D the command moves by about
 (d cmd/dt)·D, so send that much of it early, u = gain · (d cmd/dt) · D. No model,

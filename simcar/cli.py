@@ -111,6 +111,9 @@ def _plugin_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--compensator", metavar="MODULE:CLASS",
                    help="your own compensator, module:Class or path/to/file.py:Class "
                         "(interface: simcar/integrations/plugins.py)")
+    p.add_argument("--tracker", metavar="MODULE:CLASS",
+                   help="your own path tracker (planning layer), module:Class or path/to/file.py:Class "
+                        "(interface: simcar/integrations/plugins.py)")
 
 
 def _gui_args(p: argparse.ArgumentParser) -> None:

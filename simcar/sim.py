@@ -57,7 +57,8 @@ class Simulation:
 
     def __init__(self, track: Track, cfg: SimConfig, *, speed_override_m_s: float | None = None,
                  speed_scale: float = 1.0, actuator_wrapper: Callable[[SteeringActuator], Any] | None = None,
-                 plant_factory: Callable[[Track, SimConfig, float], Plant] | None = None) -> None:
+                 plant_factory: Callable[[Track, SimConfig, float], Plant] | None = None,
+                 tracker_factory: Callable[..., Any] | None = None) -> None:
         self.track, self.cfg = track, cfg
         self.period_s = period = cfg.control.control_period_s
         rng = np.random.default_rng(cfg.run.seed)
@@ -71,7 +72,7 @@ class Simulation:
                 actuator = actuator_wrapper(actuator)
             actuator.reset(0.0)
             self.actuator = actuator
-            self.planner = PreviewTracker(track, cfg.control, speed_override_m_s, speed_scale)
+            self.planner = (tracker_factory or PreviewTracker)(track, cfg.control, speed_override_m_s, speed_scale)
             self.dbw = DbwSteering(cfg.vehicle, cfg.control)
             self.speed_pi = SpeedController(cfg.control)
         except BaseException:
@@ -205,17 +206,21 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
              extra_meta: dict[str, Any] | None = None,
              actuator_wrapper: Callable[[SteeringActuator], Any] | None = None,
              plant_factory: Callable[[Track, SimConfig, float], Plant] | None = None,
-             on_tick: Callable[[dict[str, float]], None] | None = None) -> RunResult:
+             on_tick: Callable[[dict[str, float]], None] | None = None,
+             tracker_factory: Callable[..., Any] | None = None) -> RunResult:
     """Drive `track` once with config `cfg`; returns the log and metrics. Deterministic in cfg.run.seed.
 
     `actuator_wrapper` (e.g. `simcar.plant.faults.actuator_wrapper`) wraps the actuator before the run;
     injected faults are listed in `meta["faults"]`. `plant_factory(track, cfg, start_speed_m_s)`
     builds the car (default: the PyBullet car, `PyBulletPlant`). `on_tick(row)` is called with each
     tick's finished log row, after its physics step (the live GUI draws and paces there).
+    `tracker_factory(track, control_params, speed_override_m_s, speed_scale)` builds the planning
+    layer (default: `PreviewTracker`; a plug-in: `simcar.integrations.plugins.tracker_factory`).
     """
     period = cfg.control.control_period_s
     with Simulation(track, cfg, speed_override_m_s=speed_override_m_s, speed_scale=speed_scale,
-                    actuator_wrapper=actuator_wrapper, plant_factory=plant_factory) as sim:
+                    actuator_wrapper=actuator_wrapper, plant_factory=plant_factory,
+                    tracker_factory=tracker_factory) as sim:
         if compensator is not None:
             compensator.reset()
         while sim.status is None:
@@ -240,12 +245,17 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
         metrics["injected_faults"] = sum(f["count"] for f in faults)
     if getattr(compensator, "faults", None) is not None:
         metrics["compensator_faults"] = int(compensator.faults)
+    tracker_fault = None
+    if getattr(sim.planner, "faults", None) is not None:   # a plug-in tracker behind its guard
+        metrics["tracker_faults"] = int(sim.planner.faults)
+        tracker_fault = sim.planner.fault_summary()
     meta = {
         "simcar_version": __version__, "track": track.name, "track_source": track.source,
         "track_fingerprint": track.fingerprint, "track_file_text": track.source_text, "seed": cfg.run.seed, "config": cfg.to_dict(),
         "control_period_s": period, "status": status, "label": label,
         "speed_override_m_s": speed_override_m_s, "speed_scale": speed_scale,
         "compensator": compensator.name if compensator is not None else None,
+        "tracker": getattr(sim.planner, "name", "preview tracker"), "tracker_fault": tracker_fault,
         "actuator_effective_delay_s": 0.0 if cfg.actuator.ideal else actuator.effective_delay_s,
         "actuator_rejected_commands": actuator.rejected_commands,
         "faults": faults, "metrics": metrics,

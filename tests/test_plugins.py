@@ -11,7 +11,7 @@ from simcar.cli import main
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.integrations.plugins import GuardedCompensator, build_compensator, load_class
-from simcar.logs import read_log
+from simcar.logs import read_log, read_meta
 from simcar.plant.tracks import load_track
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "my_compensator.py"
@@ -135,3 +135,42 @@ def test_cli_import_error_is_one_line_exit_2(tmp_path, capsys):
     assert not (tmp_path / "c").exists()
     assert main(["drive", "--track", "dlc", "--compensate", "--compensator", f"{EXAMPLE}:LeadCompensator"]) == 2
     assert sys.modules.get("no_such_module_xyz") is None
+
+
+# ---- plug-in trackers
+
+def test_the_example_tracker_drives_and_compare_runs_it_beside_the_references(tmp_path, capsys):
+    example = Path(__file__).resolve().parents[1] / "examples" / "my_tracker.py"
+    out = tmp_path / "cmp"
+    assert main(["compare", "--track", "dlc", "--out", str(out), "--seeds", "0", "--tracker",
+                 f"{example}:PurePursuit", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)["per_seed"]["0"]
+    assert {"retuned", "tracker_plugin"} <= set(doc)
+    plug, base = read_log(out / "tracker_plugin.parquet"), read_log(out / "baseline.parquet")
+    assert doc["tracker_plugin"]["status"] == "completed" and doc["tracker_plugin"]["tracker_faults"] == 0
+    # another tracker really drove: another command history, on the same delayed actuator and noise
+    n = min(len(plug), len(base))
+    assert np.abs(plug["steering_wheel_angle_cmd"][:n] - base["steering_wheel_angle_cmd"][:n]).max() > 0.05
+    assert read_meta(out / "tracker_plugin.parquet")["label"] == "delayed, tracker PurePursuit (plug-in)"
+
+
+def test_a_failing_tracker_falls_back_to_the_built_in_one_tick_by_tick_and_says_so(tmp_path, capsys):
+    path = _write(tmp_path, "class Flaky:\n    def __init__(self):\n        self.k = 0\n"
+                            "    def plan(self, s, e_y, e_psi, v):\n        self.k += 1\n"
+                            "        if self.k % 4 == 0:\n            raise RuntimeError('no plan')\n"
+                            "        return (math.nan, 0.0) if self.k % 4 == 2 else (8.0, 0.0)\n")
+    out = tmp_path / "run.parquet"
+    assert main(["drive", "--track", "dlc", "--tracker", f"{path}:Flaky", "--out", str(out)]) in (0, 1)
+    err = capsys.readouterr().err
+    assert "warning: tracker plug-in Flaky:" in err and "used the built-in tracker" in err and "Traceback" not in err
+    meta = read_meta(out)
+    n = len(read_log(out))
+    assert meta["metrics"]["tracker_faults"] == sum(k % 4 in (0, 2) for k in range(1, n + 1))
+
+
+def test_a_tracker_without_plan_or_with_a_bad_constructor_is_one_line_exit_2(tmp_path, capsys):
+    path = _write(tmp_path, "class NoPlan:\n    pass\n\nclass NeedsX:\n    def __init__(self, x):\n        pass\n")
+    for cls, words in (("NoPlan", "has no plan() method"), ("NeedsX", "the constructor needs x")):
+        assert main(["drive", "--track", "dlc", "--tracker", f"{path}:{cls}"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err

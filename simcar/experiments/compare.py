@@ -37,6 +37,9 @@ LABELS = {"no_delay": "no delay", "baseline": "delayed baseline",
           "learned_paper": "delayed + learned, paper-faithful (swa, torque, vx)"}
 PLUGIN = "plugin"
 """The run of a user's plug-in compensator (`--compensator`), beside the references."""
+TRACKER_PLUGIN = "tracker_plugin"
+"""The run of a user's plug-in tracker (`--tracker`): delayed actuator, no compensation, like `retuned`."""
+PLUGINS = (PLUGIN, TRACKER_PLUGIN)
 METRIC_KEYS = ("max_abs_lateral_error", "rms_lateral_error", "steering_oscillation")
 REPORTED_KEYS = METRIC_KEYS + ("steering_oscillation_true", "oscillation_floor")
 PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
@@ -57,11 +60,12 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
                    speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
                    retuned_params: dict[str, float] | None = None, strict: bool = False,
                    check_model: bool = True, plugin: str | None = None,
-                   sim_options: dict[str, Any] | None = None) -> dict[str, Any]:
+                   sim_options: dict[str, Any] | None = None, tracker: str | None = None) -> dict[str, Any]:
     """The runs of one comparison at cfg's seed; returns {name: RunResult}. `check_model` compares the
     model's training actuator with cfg's (a warning, or an error with `strict`). `plugin` (`module:Class`
     or `file.py:Class`) adds a delayed run with that compensator under the name PLUGIN; `sim_options`
-    go to every `simulate` (the live GUI's plant_factory and on_tick)."""
+    go to every `simulate` (the live GUI's plant_factory and on_tick). `tracker` adds a delayed,
+    uncompensated run with that plug-in tracker under the name TRACKER_PLUGIN."""
     from simcar.experiments.drive import build_learned
     from simcar.control.compensators import KnownDelayCompensator
     from simcar.sim import simulate
@@ -73,6 +77,10 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
         from simcar.integrations.plugins import build_compensator
         user = build_compensator(plugin, cfg, track)
         runs = tuple(runs) + (PLUGIN,)
+    if tracker is not None:
+        from simcar.integrations.plugins import tracker_factory
+        user_tracker = tracker_factory(tracker, cfg)
+        runs = tuple(runs) + (TRACKER_PLUGIN,)
     results = {}
     for name in runs:
         run_cfg = cfg.replace("actuator", ideal=True) if name == "no_delay" else cfg
@@ -81,9 +89,12 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
         comp = {"learned": learned,
                 "known_delay": KnownDelayCompensator(track, cfg, speed_override_m_s, speed_scale)
                 if name == "known_delay" else None, PLUGIN: user if plugin is not None else None}.get(name)
-        label = f"delayed + {user.name} (plug-in)" if name == PLUGIN else LABELS[name]
+        label = {PLUGIN: lambda: f"delayed + {user.name} (plug-in)",
+                 TRACKER_PLUGIN: lambda: f"delayed, tracker {tracker.rpartition(':')[2]} (plug-in)"}.get(
+                     name, lambda: LABELS[name])()
         result = simulate(track, run_cfg, speed_override_m_s=speed_override_m_s, speed_scale=speed_scale,
-                          compensator=comp, label=label, extra_meta={"compare_run": name}, **(sim_options or {}))
+                          compensator=comp, label=label, extra_meta={"compare_run": name},
+                          tracker_factory=user_tracker if name == TRACKER_PLUGIN else None, **(sim_options or {}))
         if comp is not None:
             result.metrics["compensator_faults"] = comp.faults
             result.meta["metrics"] = result.metrics
@@ -96,7 +107,8 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
 def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[int],
               speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS,
               strict: bool = False, plugin: str | None = None,
-              sim_options: dict[str, Any] | None = None, check_model: bool = True) -> dict[int, dict[str, Any]]:
+              sim_options: dict[str, Any] | None = None, check_model: bool = True,
+              tracker: str | None = None) -> dict[int, dict[str, Any]]:
     """run_comparison at each noise seed; {seed: {name: RunResult}}. The model is checked once, first
     (unless the caller already has: `check_model=False`)."""
     from simcar.experiments.drive import build_learned
@@ -105,7 +117,7 @@ def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[i
     retuned = resolve_retuned(cfg) if "retuned" in runs else None
     return {seed: run_comparison(track, cfg.replace("run", seed=seed), model_dir, speed_override_m_s,
                                  runs=runs, retuned_params=retuned, strict=strict, check_model=False,
-                                 plugin=plugin, sim_options=sim_options)
+                                 plugin=plugin, sim_options=sim_options, tracker=tracker)
             for seed in seeds}
 
 
@@ -160,7 +172,7 @@ def _cell(stat: dict[str, float], fmt: str = "{:.3f}", unit: str = "") -> str:
 
 def run_labels(results: dict[str, Any]) -> dict[str, str]:
     """LABELS, plus the label of a plug-in run taken from its metadata."""
-    return dict(LABELS, **{n: r.meta["label"] for n, r in results.items() if n == PLUGIN})
+    return dict(LABELS, **{n: r.meta["label"] for n, r in results.items() if n in PLUGINS})
 
 
 def markdown_table(medians: dict[str, Any], title: str, seeds: list[int], labels: dict[str, str] | None = None) -> str:
@@ -173,7 +185,7 @@ def markdown_table(medians: dict[str, Any], title: str, seeds: list[int], labels
              "|---|---|---|---|---|---|---|---|---|"]
     pct = "{:+.1f}"
     labels = labels or LABELS
-    for name in list(RUNS) + ["learned_paper", PLUGIN]:
+    for name in list(RUNS) + ["learned_paper", *PLUGINS]:
         if name not in medians:
             continue
         m = medians[name]
@@ -197,7 +209,7 @@ def markdown_table(medians: dict[str, Any], title: str, seeds: list[int], labels
 def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> list[Path]:
     """Fig 11 (path and lateral error) and Fig 12 (steering-wheel angle)."""
     colours = {"no_delay": "0.4", "baseline": "tab:red", "retuned": "tab:orange", "learned": "tab:blue",
-               "known_delay": "tab:green", PLUGIN: "tab:purple"}
+               "known_delay": "tab:green", PLUGIN: "tab:purple", TRACKER_PLUGIN: "tab:brown"}
     labels = run_labels(results)
     fig = new_figure(9, 6)
     ax1, ax2 = fig.subplots(2, 1)
@@ -248,7 +260,7 @@ def write_comparison(per_seed: dict[int, dict[str, Any]], track: Track, out_dir:
     atomic_write_text(out_dir / "compare.json", dumps(data, indent=1))
     first = per_seed[seeds[0]]
     atomic_write_text(out_dir / "compare.md", markdown_table(medians, title, seeds, run_labels(first)))
-    plot_comparison({name: first[name] for name in RUNS + (PLUGIN,) if name in first}, track, out_dir)
+    plot_comparison({name: first[name] for name in RUNS + PLUGINS if name in first}, track, out_dir)
     return data
 
 
@@ -272,14 +284,21 @@ def main_compare(args) -> int:
     if args.compensator:
         from simcar.integrations.plugins import build_compensator
         build_compensator(args.compensator, cfg, track)
+    if args.tracker:
+        from simcar.integrations.plugins import tracker_factory
+        tracker_factory(args.tracker, cfg)(track, cfg.control, speed, 1.0)
     sim_options = gui_options(args, "compare")
     print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}", file=sys.stderr)
     per_seed = run_seeds(track, cfg, model, seeds, speed, strict=args.strict, plugin=args.compensator,
-                         sim_options=sim_options, check_model=False)
+                         sim_options=sim_options, check_model=False, tracker=args.tracker)
     if PLUGIN in per_seed[seeds[0]]:
         from simcar.experiments.drive import warn_plugin_faults
         for results in per_seed.values():
             warn_plugin_faults(results[PLUGIN].meta["compensator_fault"], "compare")
+    if TRACKER_PLUGIN in per_seed[seeds[0]]:
+        from simcar.experiments.drive import warn_plugin_faults
+        for results in per_seed.values():
+            warn_plugin_faults(results[TRACKER_PLUGIN].meta["tracker_fault"], "compare")
     title = comparison_title(track, args.speed, cfg)
     data = write_comparison(per_seed, track, out, title, scene)
     if video is not None:

@@ -139,6 +139,10 @@ def main(args) -> int:
             raise SimcarError("--compensator replaces the learned compensator; give it without --compensate/--paper")
         from simcar.integrations.plugins import build_compensator
         compensator = build_compensator(args.compensator, cfg, track)
+    tracker = None
+    if getattr(args, "tracker", None):
+        from simcar.integrations.plugins import tracker_factory
+        tracker = tracker_factory(args.tracker, cfg)
     from simcar.sim import simulate
 
     kind = "paper-faithful compensator" if args.paper else "learned compensator" if args.model is None \
@@ -147,8 +151,11 @@ def main(args) -> int:
         kind = f"{compensator.name} (plug-in)"
     label = ("no-delay" if args.no_delay else "delayed") + (f" + {kind}" if compensator else "")
     sc = scenario(track, cfg, args.speed, model.resolve() if model else None)
+    if tracker is not None:
+        label += f", tracker {args.tracker.rpartition(':')[2]} (plug-in)"
     result = simulate(track, cfg, speed_override_m_s=speed, compensator=compensator, label=label,
-                      **gui_options(args, "drive"))
+                      tracker_factory=tracker, **gui_options(args, "drive"))
+    warn_plugin_faults(result.meta.get("tracker_fault"), "drive")
     if compensator is not None:
         result.metrics["compensator_faults"] = compensator.faults
         result.meta["metrics"] = result.metrics

@@ -1,4 +1,7 @@
-"""Plug-in compensators: `--compensator module:Class` or `--compensator path/to/file.py:Class`.
+"""Plug-in compensators and trackers: `--compensator module:Class` / `--tracker module:Class`
+(or `path/to/file.py:Class`).
+
+Compensators:
 
 The interface (the `simcar.control.compensators.CommandCompensator` protocol):
 
@@ -20,6 +23,18 @@ The guard (`GuardedCompensator`) treats a plug-in like the learned model: an exc
 malformed return or a NaN/inf compensation gives zero compensation for that tick and is
 counted; every output passes the config's authority (`[compensator]` max_compensation_rad
 and max_compensation_rate_rad_s). Import and construction errors are a `SimcarError`.
+
+Trackers (the planning layer, in place of `simcar.control.tracker.PreviewTracker`):
+
+- The class is constructed once per run; its constructor may take `track`, `cfg`,
+  `speed_override_m_s` (m/s or None: the track's profile) and `speed_scale`, by those names.
+- `plan(s_m, lateral_error_m, heading_error_rad, speed_m_s)` is called once per 20 Hz tick
+  with the rear axle's arc length along the path (m), its signed lateral error (m, + left of
+  the path), heading error (rad) and measured speed (m/s). It returns
+  `(v_des_m_s, yaw_rate_des_rad_s)`: the commanded speed and yaw rate, which drive-by-wire
+  turns into the nominal steering command `swa = ratio atan(L w_d / v)`.
+- The guard (`GuardedTracker`): an exception, a malformed or non-finite return gives that
+  tick the built-in tracker's command instead, and is counted.
 """
 from __future__ import annotations
 
@@ -30,10 +45,11 @@ import math
 import numbers
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from simcar.config import SimConfig
 from simcar.control.feedforward import limit_authority
+from simcar.control.tracker import PlanCommand, PreviewTracker
 from simcar.errors import SimcarError
 from simcar.plant.tracks import Track
 
@@ -161,3 +177,46 @@ def build_compensator(spec: str, cfg: SimConfig, track: Track) -> GuardedCompens
     """Load, construct and guard the plug-in named by `spec` for runs on `track` with `cfg`."""
     cls = load_class(spec)
     return GuardedCompensator(instantiate(cls, spec, cfg=cfg, track=track), cfg)
+
+
+class GuardedTracker:
+    """A user's tracker with the built-in one as the fallback for a tick it fails (counted in `faults`)."""
+
+    def __init__(self, inner: Any, fallback: PreviewTracker) -> None:
+        if not callable(getattr(inner, "plan", None)):
+            raise SimcarError(f"tracker plug-in {type(inner).__name__} has no plan() method; see the interface "
+                              "in simcar/integrations/plugins.py")
+        self.inner, self.fallback = inner, fallback
+        self.name = str(getattr(inner, "name", "") or type(inner).__name__)
+        self.faults = 0
+        self.first_fault: str | None = None
+
+    def plan(self, s_m: float, lateral_error_m: float, heading_error_rad: float, speed_m_s: float) -> PlanCommand:
+        try:
+            v_des, w_des = (float(x) for x in self.inner.plan(s_m, lateral_error_m, heading_error_rad, speed_m_s))
+            if not (math.isfinite(v_des) and math.isfinite(w_des)):
+                raise ValueError(f"returned ({v_des}, {w_des})")
+        except Exception as exc:   # a broken tracker gets the built-in one's command for this tick
+            self.faults += 1
+            if self.first_fault is None:
+                self.first_fault = f"at s = {s_m:.1f} m: plan() {_describe(exc)}"
+            return self.fallback.plan(s_m, lateral_error_m, heading_error_rad, speed_m_s)
+        return PlanCommand(v_des, w_des, w_des / max(v_des, 0.1))
+
+    def fault_summary(self) -> str | None:
+        """One line for the user when the tracker faulted, else None."""
+        if not self.faults:
+            return None
+        return f"tracker plug-in {self.name}: {self.faults} tick(s) used the built-in tracker; first {self.first_fault}"
+
+
+def tracker_factory(spec: str, cfg: SimConfig) -> Callable[..., GuardedTracker]:
+    """A `Simulation` tracker factory that builds the plug-in named by `spec` for each run (the class
+    is loaded now, so a bad spec fails before any driving)."""
+    cls = load_class(spec, "--tracker")
+
+    def build(track: Track, control: Any, speed_override_m_s: float | None, speed_scale: float) -> GuardedTracker:
+        inner = instantiate(cls, spec, "--tracker", track=track, cfg=cfg, speed_override_m_s=speed_override_m_s,
+                            speed_scale=speed_scale)
+        return GuardedTracker(inner, PreviewTracker(track, control, speed_override_m_s, speed_scale))
+    return build
