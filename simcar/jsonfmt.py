@@ -15,8 +15,9 @@ import numpy as np
 SIGNIFICANT_DIGITS = 6
 
 
-def rounded(obj: Any, digits: int = SIGNIFICANT_DIGITS) -> Any:
-    """The same structure with floats rounded to `digits` significant digits, NaN/inf as None."""
+def rounded(obj: Any, digits: int | None = SIGNIFICANT_DIGITS) -> Any:
+    """The same structure as plain JSON types: floats rounded to `digits` significant digits (None:
+    full precision), NaN/inf as None, NumPy scalars as Python ones, paths as text."""
     if isinstance(obj, dict):
         return {k: rounded(v, digits) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -25,7 +26,9 @@ def rounded(obj: Any, digits: int = SIGNIFICANT_DIGITS) -> Any:
         return bool(obj)
     if isinstance(obj, (float, np.floating)):
         x = float(obj)
-        return float(f"{x:.{digits}g}") if math.isfinite(x) else None
+        if not math.isfinite(x):
+            return None
+        return x if digits is None else float(f"{x:.{digits}g}")
     if isinstance(obj, np.integer):
         return int(obj)
     if isinstance(obj, Path):
@@ -33,6 +36,6 @@ def rounded(obj: Any, digits: int = SIGNIFICANT_DIGITS) -> Any:
     return obj
 
 
-def dumps(obj: Any, indent: int | None = None) -> str:
-    """Strict JSON of `obj` with rounded floats."""
-    return json.dumps(rounded(obj), indent=indent, allow_nan=False)
+def dumps(obj: Any, indent: int | None = None, digits: int | None = SIGNIFICANT_DIGITS) -> str:
+    """Strict JSON of `obj`, floats rounded to `digits` significant digits (None: full precision)."""
+    return json.dumps(rounded(obj, digits), indent=indent, allow_nan=False)

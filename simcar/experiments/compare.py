@@ -321,16 +321,3 @@ def main_compare(args) -> int:
     if failed:
         print(f"simcar compare: {len(failed)} runs did not complete ({', '.join(failed)})", file=sys.stderr)
     return 1 if failed else 0
-
-
-def json_clean(obj: Any) -> Any:
-    """The same structure with NaN/inf as None (strict JSON)."""
-    if isinstance(obj, dict):
-        return {k: json_clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_clean(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj

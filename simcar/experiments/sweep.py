@@ -28,7 +28,8 @@ from tqdm import tqdm
 from simcar.config import SimConfig, load_config
 from simcar.errors import SimcarError
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
-from simcar.experiments.compare import json_clean, run_comparison, summarise
+from simcar.experiments.compare import run_comparison, summarise
+from simcar.jsonfmt import dumps, rounded
 from simcar.experiments.sweep_backends import make_backend
 from simcar.experiments.sweep_grid import Grid, load_grid_file, make_grid, plan, plan_text
 from simcar.experiments.sweep_report import aggregate, markdown, plot_heatmap
@@ -197,7 +198,7 @@ def sweep(out_dir: str | Path, grid: Grid, cfg: SimConfig, backend: str = "local
         with open(jsonl, "a") as sink, tqdm(total=len(p.cells), initial=len(finished), desc="sweep", unit="cell",
                                             disable=not progress, file=sys.stderr) as bar:
             def record(rec: dict[str, Any]) -> None:
-                rec = json.loads(json.dumps(json_clean(rec)))
+                rec = json.loads(json.dumps(rounded(rec, digits=None)))
                 sink.write(json.dumps(rec) + "\n")
                 sink.flush()
                 os.fsync(sink.fileno())
@@ -222,7 +223,7 @@ def _write(out: Path, p, done: dict[str, dict[str, Any]], partial: bool) -> dict
               "speeds_kmh": list(p.grid.speeds_kmh), "seeds": p.grid.seeds, "tracks": list(p.grid.tracks),
               "partial": partial, "failed_cells": len(cells) - len(ok), "cells": cells,
               "aggregate": aggregate(ok) if ok else {}}
-    atomic_write_text(out / "sweep.json", json.dumps(json_clean(result), indent=1))
+    atomic_write_text(out / "sweep.json", dumps(result, indent=1, digits=None))
     if not partial:
         atomic_write_text(out / "sweep.md", markdown(result))
         if ok:
