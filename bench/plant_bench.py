@@ -1,10 +1,14 @@
-"""Plant speed: the DLC (simulate) with the first landing's car ("contact" + "dead_time"), the tyre
-car ("fiala" + "dead_time") and the full plant ("fiala" + "eps"), against bare stepSimulation of
-the same world, in one process pinned to one core. Run: python bench/plant_bench.py"""
+"""Section "plant": the DLC (simulate) with the first landing's car ("contact" + "dead_time"), the tyre
+car ("fiala" + "dead_time") and the full plant ("fiala" + "eps", the default config), against bare
+stepSimulation of the same world, in one process pinned to one core; and where the full plant's
+time goes (cProfile, by function). Targets (issue 13): the full plant >= 80x real time and at
+most 1.5x the friction-only car's wall time. Run alone: python bench/plant_bench.py"""
 from __future__ import annotations
 
+import cProfile
 import json
 import os
+import pstats
 import statistics
 import sys
 import time
@@ -16,9 +20,20 @@ from simcar.plant.pybullet_plant import PyBulletPlant
 from simcar.plant.tracks import load_track
 from simcar.sim import simulate
 
-PRESETS = {"contact": SimConfig(),
-           "fiala+dead_time": SimConfig().replace("vehicle", tyre_model="fiala"),
-           "fiala+eps": SimConfig().replace("vehicle", tyre_model="fiala").replace("actuator", model="eps")}
+RTF_TARGET_FULL = 80.0
+COST_TARGET_FULL_OVER_CONTACT = 1.5
+FIRST_LANDING = SimConfig().replace("vehicle", tyre_model="contact").replace("actuator", model="dead_time",
+                                                                              dead_time_s=0.2)
+PRESETS = {"contact": FIRST_LANDING,
+           "fiala+dead_time": FIRST_LANDING.replace("vehicle", tyre_model="fiala"),
+           "fiala+eps": SimConfig()}
+WHERE = {"stepSimulation (Bullet)": ("stepSimulation",),
+         "tyre forces (Python)": ("physics_step",),
+         "link states + applyExternalForce": ("getLinkStates", "applyExternalForce"),
+         "contact normal loads": ("_read_contacts", "getContactPoints"),
+         "EPS column": ("eps.py",),
+         "steering joints": ("_set_steer", "setJointMotorControlArray", "ackermann_angles")}
+"""Groups of profiled functions (by name, or by file for the EPS), self time only."""
 
 
 def bare_s(track, cfg, n_steps: int) -> float:
@@ -29,13 +44,31 @@ def bare_s(track, cfg, n_steps: int) -> float:
         return time.perf_counter() - t0
 
 
-def bench_plant(reps: int = 3) -> dict:
+def where_time_goes(track, cfg) -> dict[str, float]:
+    """Self time per group as a share of one profiled run (the profiler's own cost inflates Python)."""
+    prof = cProfile.Profile()
+    prof.enable()
+    simulate(track, cfg)
+    prof.disable()
+    stats = pstats.Stats(prof).stats
+    total = sum(v[2] for v in stats.values())
+    shares = {}
+    for group, names in WHERE.items():
+        t = sum(v[2] for (path, _, fn), v in stats.items()
+                if any(n == fn or (n.endswith(".py") and path.endswith(n)) for n in names))
+        shares[group] = round(t / total, 3)
+    shares["the rest (control, logging, Python glue)"] = round(1.0 - sum(shares.values()), 3)
+    return shares
+
+
+def bench_plant(quick: bool = False) -> dict:
+    reps = 2 if quick else 5
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})
     track = load_track("dlc")
     out = {}
     for name, cfg in PRESETS.items():
-        walls, sim_s = [], 0.0
+        walls, sim_s, run = [], 0.0, None
         for _ in range(reps):
             t0 = time.perf_counter()
             run = simulate(track, cfg)
@@ -46,9 +79,11 @@ def bench_plant(reps: int = 3) -> dict:
         out[name] = {"status": run.status, "sim_s": sim_s, "wall_s": round(wall, 4),
                      "real_time_factor": round(sim_s / wall, 1), "ratio_to_bare_stepping": round(wall / bare, 2)}
     out["full_over_contact"] = round(out["fiala+eps"]["wall_s"] / out["contact"]["wall_s"], 2)
+    out["targets"] = {"real_time_factor_full": RTF_TARGET_FULL, "full_over_contact": COST_TARGET_FULL_OVER_CONTACT}
+    out["full_plant_time_shares"] = where_time_goes(track, PRESETS["fiala+eps"])
     return out
 
 
 if __name__ == "__main__":
-    json.dump(bench_plant(int(sys.argv[1]) if len(sys.argv) > 1 else 3), sys.stdout, indent=1)
+    json.dump(bench_plant("--quick" in sys.argv), sys.stdout, indent=1)
     print()

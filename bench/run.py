@@ -6,6 +6,8 @@ Sections (each figure the median of several repetitions):
 1. simulation: `simulate()` on the DLC (what `simcar drive --track dlc` runs) against bare
    `stepSimulation` on the same world, car, time step and number of physics steps, pinned to one
    core: real-time factors and their ratio (issue 2 targets: within 25 % of bare, >= 200x real time);
+   plant: the full plant (Fiala tyres + EPS) against the first landing's car and bare stepping,
+   and where its time goes (bench/plant_bench.py; issue 13 targets: >= 80x real time, <= 1.5x);
 2. collect: throughput of `collect` with 1 and 2 workers on the same small plan (target ratio >= 1.8);
 3. training: vectorised vs looped ensemble training (bench/train_bench.py);
 4. predictor: per-tick latency NumPy vs torch (bench/predictor_bench.py);
@@ -33,12 +35,13 @@ from typing import Any, Callable
 
 from common import RESULTS, ROOT, SECTIONS, _loadavg, _optional, atomic_write_json, machine
 from collect_bench import bench_collect
+from plant_bench import bench_plant
 from sections import bench_demo, bench_predictor, bench_rendering, bench_training
 from simulation_bench import bench_simulation
 from table import table
 
 BENCHES: dict[str, Callable[[bool], dict[str, Any]]] = {
-    "simulation": bench_simulation, "collect": bench_collect, "training": bench_training,
+    "simulation": bench_simulation, "plant": bench_plant, "collect": bench_collect, "training": bench_training,
     "predictor": bench_predictor, "rendering": bench_rendering, "demo": bench_demo,
     "sweep": lambda quick: _optional("sweep_bench")[0].measure_sweep(),   # bench/sweep_bench.py
 }

@@ -34,6 +34,17 @@ def table(results: dict[str, Any]) -> str:
         cli = s.get("cli", {})
         if "wall_s" in cli:
             rows.append(("", "`simcar drive --track dlc` wall (process start incl.)", _fmt(cli["wall_s"], " s")))
+    pl = results.get("plant", {})
+    if "full_over_contact" in pl:
+        for name in ("contact", "fiala+dead_time", "fiala+eps"):
+            r = pl[name]
+            rows.append(("plant" if name == "contact" else "", f"DLC, {name}: real-time factor, 1 core; / bare stepping",
+                         f"{_fmt(r['real_time_factor'], 'x')}; {_fmt(r['ratio_to_bare_stepping'])}"))
+        tg = pl["targets"]
+        rows.append(("", f"full plant wall / contact car (target <= {tg['full_over_contact']}; "
+                         f"full plant RTF target >= {tg['real_time_factor_full']:.0f}x)", _fmt(pl["full_over_contact"])))
+        rows.append(("", "full plant's time: " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in
+                                                          pl["full_plant_time_shares"].items()), ""))
     c = results.get("collect", {})
     if "throughput_ratio" in c:
         rows += [("collect", "--workers 1", f"{_fmt(c['workers_1']['samples_per_s'])} samples/s, "

@@ -39,10 +39,10 @@ class VehicleParams:
     """Coulomb friction coefficient, tyre on road (dry asphalt ~1.0); also the tyre model's mu."""
     steer_joint_force_nm: float = 4000.0
     """Torque the steering joints' position motors may use to follow the steering."""
-    tyre_model: str = "contact"
-    """Default "contact" until the full plant is calibrated (with "fiala" + "eps", `simcar analyze`
-    finds tau_hat 0.26 s, not the paper's 0.2 s). "fiala": lateral tyre forces from slip (simcar.plant.tyres), the contact carries only the
-    longitudinal force; "contact": the first landing's car, PyBullet's Coulomb contact does it all."""
+    tyre_model: str = "fiala"
+    """"fiala" (default): lateral tyre forces from slip (simcar.plant.tyres), the contact carries only
+    the longitudinal force; "contact": the first landing's car, PyBullet's Coulomb contact does it all
+    (a no-slip car: understeer ~0 deg/g)."""
     cornering_stiffness_front_n_rad: float = 1.2e5
     """Front axle cornering stiffness (both tyres). Mid-size sedan values are 1e5-1.6e5 N/rad per
     axle (Rajamani, Vehicle Dynamics and Control, 2nd ed., ch. 2-3); Apollo's MKZ lateral
@@ -68,23 +68,28 @@ class VehicleParams:
 class ActuatorParams:
     """The delayed steering actuator: steering-wheel angle command in, angle out.
 
-    Dead time, then a rate limit, a first-order lag, backlash, an angle limit;
-    a coloured (Ornstein-Uhlenbeck) disturbance on the output and white noise
-    on the measurement. `ideal = true` (`--no-delay`) removes all of it.
-    Defaults are calibrated so that `simcar analyze` on the default collection
-    finds the paper's figures (tau_hat ~0.2 s, ~70 % of the error due to delay).
+    A dead time, then (model "eps") the EPS column against the tyres' aligning moment, or
+    (model "dead_time") a rate limit, a first-order lag, backlash; an angle limit; a coloured
+    (Ornstein-Uhlenbeck) disturbance and white measurement noise. `ideal = true`
+    (`--no-delay`) removes all of it. Defaults are calibrated so that `simcar analyze` on
+    the default collection finds the paper's figures (tau_hat 0.20 s, ~71 % of the error
+    due to the delay, the rest ~90 % deterministic EPS behaviour, ~10 % random).
     """
 
-    model: str = "dead_time"
-    """"eps": after the dead time, an electric power steering (simcar.plant.eps) moves the column
-    against the front tyres' aligning moment (needs `[vehicle] tyre_model = "fiala"`); rate limit,
-    lag and backlash are then unused. "dead_time": the first landing's actuator, dead time -> rate
-    limit -> lag -> backlash, no load."""
-    dead_time_s: float = 0.2
+    model: str = "eps"
+    """"eps" (default): after the dead time, an electric power steering (simcar.plant.eps) moves the
+    column against the front tyres' aligning moment (needs `[vehicle] tyre_model = "fiala"`); lag and
+    backlash are then unused, the rate limit caps the column speed. "dead_time": the first landing's
+    actuator, dead time -> rate limit -> lag -> backlash, no load (with dead_time_s = 0.2 and
+    `[vehicle] tyre_model = "contact"` it reproduces the first landing)."""
+    dead_time_s: float = 0.14
+    """Pure transport delay before the actuator (s). 0.14 s plus the EPS's lag and compliance is what
+    `simcar analyze` measures as the paper's tau_hat = 0.20 s (71.6 % of the command/measurement
+    error explained by the delay); the "dead_time" model needs 0.2 s for the same tau_hat."""
     lag_tau_s: float = 0.0
     rate_limit_rad_s: float = 7.0
-    """Steering-wheel rate limit of the "dead_time" model; Apollo's MKZ vehicle_param gives
-    max_steer_angle_rate 6.98 rad/s (400 deg/s)."""
+    """Steering-wheel rate limit (the "eps" model: the assist motor's top column speed); Apollo's
+    MKZ vehicle_param gives max_steer_angle_rate 6.98 rad/s (400 deg/s)."""
     max_swa_rad: float = 8.2
     backlash_rad: float = 0.0
     disturbance_std_rad: float = 0.04
@@ -94,23 +99,25 @@ class ActuatorParams:
     substeps: int = 4
     """Steps per control period of the dead-time FIFO (and the "dead_time" lag and rate limit)."""
     ideal: bool = False
-    eps_disturbance_std_rad: float = 0.02
+    eps_disturbance_std_rad: float = 0.01
     """Std of the "eps" model's OU disturbance, added to the EPS's reference (the random part
     of the error; the EPS's own tracking error is the deterministic part)."""
     eps_column_inertia_kg_m2: float = 0.06
     """Column inertia at the steering wheel: wheel ~0.03-0.04 kg m^2 plus the assist motor's rotor
     through its worm gear."""
-    eps_damping_nms_rad: float = 5.4
-    """Column damping at the steering wheel, mostly the motor's back-EMF through the gear; with the
-    torque limit it sets the unloaded top rate (5.4: ~7 rad/s, Apollo's MKZ max_steer_angle_rate)."""
-    eps_coulomb_friction_nm: float = 1.5
+    eps_damping_nms_rad: float = 2.0
+    """Column damping at the steering wheel, mostly the motor's back-EMF through the gear (with
+    kp and the inertia: a damping ratio of ~0.4; the lag it adds is about b (1 - assist) / kp)."""
+    eps_coulomb_friction_nm: float = 2.0
     """Column and rack Coulomb friction at the steering wheel (~1-2 N m in column EPS systems)."""
     eps_max_torque_nm: float = 8.0
     """Limit of the position loop's torque demand (Dataspeed dbw_mkz SteeringCmd torque range
     +-8 N m); the column gets it divided by (1 - power_assist_ratio)."""
-    eps_kp_nm_rad: float = 60.0
-    """Position loop: torque demand per rad of steering-wheel angle error."""
-    eps_ki_nm_rad_s: float = 100.0
+    eps_kp_nm_rad: float = 20.0
+    """Position loop: torque demand per rad of steering-wheel angle error; with the assist, the column
+    stiffness kp / (1 - assist) = 100 N m/rad against the aligning moment (~0.09 rad of steering-wheel
+    deflection at 3000 N of front lateral force)."""
+    eps_ki_nm_rad_s: float = 0.0
     """Position loop: torque demand per rad s of integrated error (held while saturated)."""
     eps_kd_nms_rad: float = 0.0
     """Position loop: torque demand per rad/s of column rate (on the measured rate)."""
@@ -125,7 +132,7 @@ class ControlParams:
     lookahead_min_m: float = 3.0
     lookahead_time_s: float = 1.0
     """Feedback preview distance Ld = max(lookahead_min_m, lookahead_time_s * v)."""
-    curvature_preview_s: float = 0.1
+    curvature_preview_s: float = 0.2
     """The path curvature fed forward is read this far ahead (0: at the car's own position).
     The three tracker defaults are the tracker rule's choice on the ideal actuator among the settings
     with which the delayed car completes every tuning run up to 0.3 s dead time
@@ -147,12 +154,11 @@ class ControlParams:
 class CompensatorParams:
     """Eq. (5) of the paper: PI on straight road, PD in curves, on the predicted error."""
 
-    kp: float = 0.75
+    kp: float = 0.5
     ki: float = 0.5
     kd: float = 0.02
-    """kp, ki, kd chosen by tools/tune_compensator.py on the RFS tracks, then frozen. On the current
-    tracker the rule prefers ki 2.0, kd 0.05, which fails the fault-injection safety test (a biased
-    predictor then makes the car 1.5x worse than no compensation); these gains pass it."""
+    """kp, ki, kd chosen by tools/tune_compensator.py (the gain rule of simcar/experiments/tuning.py
+    on the RFS training roads, default plant and model; score 1.839, 2.0 = no change), then frozen."""
     yaw_rate_threshold_rad_s: float = math.radians(2.0)
     max_compensation_rad: float = 1.5
     """Authority: |compensation| at the steering wheel never exceeds this."""

@@ -218,3 +218,21 @@ def test_oscillation_floor_is_what_disturbance_and_noise_alone_give():
     rate_rms = float(np.sqrt(np.mean((np.diff(measured) / T) ** 2)))
     assert rate_rms == pytest.approx(oscillation_floor_rad_s(params, T), rel=0.03)
     assert oscillation_floor_rad_s(ActuatorParams(ideal=True), T) == 0.0
+
+
+def test_eps_oscillation_floor_is_the_noise_when_friction_holds_the_column_against_the_disturbance():
+    """The EPS column at rest, its reference the OU disturbance alone: the sensor sees ~only its noise."""
+    from simcar.config import VehicleParams
+    from simcar.plant.eps import EpsColumn
+    from simcar.plant.steering_actuator import oscillation_floor_rad_s
+    params = _ActuatorParams()
+    assert params.model == "eps"
+    eps, rng = EpsColumn(params, VehicleParams(), T / 12), np.random.default_rng(0)
+    keep, d, out = math.exp(-T / params.disturbance_corr_time_s), 0.0, []
+    for _ in range(4000):
+        d = keep * d + params.eps_disturbance_std_rad * math.sqrt(1 - keep * keep) * rng.standard_normal()
+        for _ in range(12):
+            angle = eps.step(d, 0.0)
+        out.append(angle + params.measurement_noise_std_rad * rng.standard_normal())
+    rate_rms = float(np.sqrt(np.mean((np.diff(out) / T) ** 2)))
+    assert rate_rms == pytest.approx(oscillation_floor_rad_s(params, T), rel=0.1)

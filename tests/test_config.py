@@ -91,3 +91,13 @@ def test_physics_steps_per_tick(period, hz, n):
 def test_period_not_a_multiple_of_the_step_is_an_error(period, hz):
     with pytest.raises(SimcarError, match="whole number"):
         physics_steps_per_tick(period, hz)
+
+
+def test_first_landing_preset_is_the_old_plant_and_differs_from_the_default_only_there():
+    from pathlib import Path
+    preset = load_config(Path(__file__).parents[1] / "examples" / "first_landing_plant.toml")
+    assert (preset.vehicle.tyre_model, preset.actuator.model, preset.actuator.dead_time_s) == ("contact", "dead_time", 0.2)
+    default = SimConfig()
+    assert (default.vehicle.tyre_model, default.actuator.model) == ("fiala", "eps")
+    assert preset.replace("vehicle", tyre_model="fiala").replace(
+        "actuator", model="eps", dead_time_s=default.actuator.dead_time_s) == default

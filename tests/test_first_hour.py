@@ -77,17 +77,17 @@ def test_training_records_the_actuator_and_tracker(tiny_model):
 def test_committed_models_record_the_default_config():
     for name in ("tdnn", "tdnn_paper"):
         meta = json.loads((default_model_dir().parent / name / "model.json").read_text())
-        assert meta["trained_on"]["actuator"]["dead_time_s"] == 0.2
+        assert meta["trained_on"]["actuator"] == SimConfig().to_dict()["actuator"]
 
 
 def test_model_on_another_dead_time_warns_once_and_strict_refuses(work, capsys):
     rc, out, err = run_cli(capsys, "drive", "--track", "short.toml", "--compensate", "--dead-time", "0.3")
     assert rc == 0
     warnings = [line for line in err.splitlines() if line.startswith("warning:")]
-    assert warnings == ["warning: model simcar/data/models/tdnn was trained with [actuator] dead_time_s = 0.2, "
+    assert warnings == ["warning: model simcar/data/models/tdnn was trained with [actuator] dead_time_s = 0.14, "
                         "this run uses 0.3; pass --strict to refuse"]
     rc, _, err = run_cli(capsys, "drive", "--track", "short.toml", "--compensate", "--dead-time", "0.3", "--strict")
-    one_line_error(rc, err, "drive", "dead_time_s = 0.2, this run uses 0.3", "drop --strict")
+    one_line_error(rc, err, "drive", "dead_time_s = 0.14, this run uses 0.3", "drop --strict")
     rc, _, err = run_cli(capsys, "drive", "--track", "short.toml", "--compensate")
     assert rc == 0 and "warning" not in err
 
@@ -171,7 +171,7 @@ def test_json_is_rounded_and_drive_states_the_scenario(work, capsys):
     doc = json.loads(out)
     sc = doc["scenario"]
     assert sc["track"] == "short" and sc["track_source"] == str(work / "short.toml")
-    assert (sc["speed_kmh"], sc["dead_time_s"], sc["seed"]) == (25.0, 0.2, 3)
+    assert (sc["speed_kmh"], sc["dead_time_s"], sc["seed"]) == (25.0, SimConfig().actuator.dead_time_s, 3)
     assert sc["model"] == str(default_model_dir())
     assert all(len(repr(v).replace("-", "").replace(".", "").lstrip("0")) <= 8
                for v in doc.values() if isinstance(v, float))

@@ -8,6 +8,7 @@ import pytest
 
 from simcar.config import SimConfig
 from simcar.control.drive_by_wire import SpeedController
+from simcar.experiments.skidpad import skidpad_understeer
 from simcar.plant.pybullet_plant import PyBulletPlant
 from simcar.plant.tracks import load_track
 from simcar.plant.tyres import understeer_gradient_rad_per_m_s2
@@ -137,3 +138,19 @@ def test_the_full_plant_holds_and_climbs_the_6_percent_slope():
             car.step()
         end = car.read_state().position_m
     assert math.dist(start[:2], end[:2]) < 0.05
+
+
+def test_skidpad_in_closed_loop_understeers_0_5_to_6_deg_per_g_and_a_softer_rear_turns_it_towards_oversteer():
+    """Measured from outside, as a test engineer would: the default plant and tracker on the 50 m circle."""
+    cfg = SimConfig()
+    default = {kmh: skidpad_understeer(cfg, kmh) for kmh in (30.0, 40.0, 50.0, 60.0)}
+    soft = {kmh: skidpad_understeer(cfg.replace("vehicle", cornering_stiffness_rear_n_rad=6.0e4), kmh)
+            for kmh in (30.0, 40.0, 50.0)}
+    for kmh in (30.0, 40.0, 50.0):
+        assert default[kmh]["status"] == "completed" and abs(default[kmh]["radius_m"] - 50.0) < 2.0
+        assert 0.5 <= default[kmh]["understeer_deg_per_g"] <= 6.0, default
+        assert soft[kmh]["understeer_deg_per_g"] <= default[kmh]["understeer_deg_per_g"] - 1.0, (default, soft)
+    # past the linear range the gradient grows smoothly with a_y (the tyres saturate progressively)
+    gradients = [default[kmh]["understeer_deg_per_g"] for kmh in (30.0, 40.0, 50.0, 60.0)]
+    assert all(b > a for a, b in zip(gradients, gradients[1:])) and gradients[-1] < 2 * gradients[0]
+    assert default[60.0]["status"] == "completed" and default[60.0]["ay_m_s2"] > 5.0

@@ -1,5 +1,5 @@
 """Runs the tracker rule of `simcar/experiments/tuning.py`: on the delayed actuator at each dead
-time the sweep studies (the tracker retuned for the delay), and on the ideal actuator among the
+time the sweep studies and at the config's default dead time (the tracker retuned for the delay), and on the ideal actuator among the
 settings with which the delayed car completes every tuning run at every one of those dead times
 (the baseline tracker, then frozen by hand in config.py's ControlParams: the data the learned
 model needs come from the delayed car, which must stay on the road). Writes
@@ -14,10 +14,12 @@ import time
 from simcar.config import load_config
 from simcar.experiments.tuning import (TRACKER_GRID, TRACKERS_FILE, TUNING_SEEDS,
                                        TUNING_SPEED_SCALES, plant_key, tracker_scores, tuning_cases)
+from simcar.experiments.sweep_grid import DEFAULTS as SWEEP_DEFAULTS
 from simcar.logs import atomic_write_text
 from simcar.resources import data_dir
 
-DEAD_TIMES_S = (0.1, 0.2, 0.3)
+SWEEP_DEAD_TIMES_S = tuple(SWEEP_DEFAULTS["axes"]["actuator.dead_time_s"])
+"""The sweep's dead times; the config's own default is tuned for as well (compare uses it)."""
 
 
 def main() -> None:
@@ -28,7 +30,7 @@ def main() -> None:
     cfg = load_config(args.config)
     t0 = time.perf_counter()
     retuned, completes = {}, None
-    for dead in DEAD_TIMES_S:
+    for dead in sorted({*SWEEP_DEAD_TIMES_S, cfg.actuator.dead_time_s}):
         scores = tracker_scores(cfg.replace("actuator", dead_time_s=dead), args.workers)
         score, params = min(scores, key=lambda sp: (sp[0], sorted(sp[1].items())))
         retuned[f"{dead:g}"] = {"params": params, "score": score}

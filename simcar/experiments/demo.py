@@ -26,12 +26,12 @@ from simcar.experiments.report import write_report
 from simcar.plant.tracks import load_track
 
 
-DEMO_TITLE = "dlc, 30 km/h, dead time 0.2 s"
+DEMO_TITLE = f"dlc, 30 km/h, dead time {SimConfig().actuator.dead_time_s:g} s + EPS"
+"""The demo's comparison: the built-in DLC at its own 30 km/h with the default plant."""
 DEMO_SEEDS = [0, 1, 2, 3, 4]
+"""The headline is the median over these noise seeds."""
 DEMO_TABLE2_ARCHS = ("tdnn", "narx", "bp")
 """Table II networks in the demo (the LSTM's rows run with `simcar evaluate --table2`)."""
-"""The headline is the median over these noise seeds."""
-"""The demo's comparison: the built-in DLC at its own 30 km/h with the default 0.2 s dead time."""
 
 
 class Stages:

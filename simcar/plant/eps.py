@@ -5,7 +5,7 @@ column angle theta is the steering-wheel angle, the road-wheel angle is
 theta / steering_ratio.
 
     demand  T_d = clip(kp e + ki integral(e) - kd omega, +-eps_max_torque_nm),  e = reference - theta
-    column  J domega/dt = T_d / (1 - assist) - T_load - b omega - T_c sign(omega)
+    column  J domega/dt = T_d / (1 - assist) - T_load - b omega - T_c sign(omega),  |omega| <= rate_limit
     load    T_load = trail * F_y,front / steering_ratio
 
 T_d is what the drive-by-wire sends the EPS in place of a driver's torque (the
@@ -13,16 +13,19 @@ T_d is what the drive-by-wire sends the EPS in place of a driver's torque (the
 1 / (1 - power_assist_ratio). F_y,front is the front axle's lateral force
 (positive to the left), so the aligning moment turns the wheels back towards
 the straight. The integrator holds while the demand saturates (anti-windup).
-Coulomb friction sticks: at rest the column stays put while the other torques
+The assist motor's top speed caps the column rate at `rate_limit_rad_s`. Coulomb friction sticks: at rest the column stays put while the other torques
 are within T_c. Semi-implicit Euler with the damping implicit, one step per
 physics step (240 Hz by default).
 
 What this makes of the tracking error, beyond the dead time: a step of the
-reference is followed at the top rate (T_max / (1 - assist) - T_c - T_load) / b,
-then settles with the loop's bandwidth; a cornering load T_load costs a transient
-error of about T_load (1 - assist) / kp, which the integrator removes over
-about kp / ki seconds. Both are deterministic functions of the reference history
-and of the load, that is of speed and cornering.
+reference is followed at the top rate min(rate_limit, (T_max / (1 - assist) - T_c - T_load) / b),
+then settles with the loop's bandwidth (a lag of about b (1 - assist) / kp); a
+cornering load T_load deflects the column by about T_load (1 - assist) / kp (the
+compliance of the loop; with ki > 0 the integrator removes it over about kp / ki
+seconds, the default ki = 0 keeps it, as a column EPS's angle loop without an
+integrator does); Coulomb friction leaves a dead band of T_c (1 - assist) / kp.
+All are deterministic functions of the reference history and of the load, that
+is of speed and cornering.
 """
 from __future__ import annotations
 
@@ -45,6 +48,7 @@ class EpsColumn:
                                         float(actuator.eps_kd_nms_rad))
         self._boost = 1.0 / (1.0 - float(vehicle.power_assist_ratio))
         self._max_angle = float(actuator.max_swa_rad)
+        self._max_rate = float(actuator.rate_limit_rad_s)
         self._load_per_n = float(vehicle.trail_m) / float(vehicle.steering_ratio)
         self.reset(0.0)
 
@@ -79,6 +83,10 @@ class EpsColumn:
             new = (omega + dt * (drive - friction) / self._j) / (1.0 + dt * self._b / self._j)
             # friction stops the column; it does not reverse it
             omega = 0.0 if new * omega < 0.0 else new
+            if omega > self._max_rate:
+                omega = self._max_rate
+            elif omega < -self._max_rate:
+                omega = -self._max_rate
         theta += omega * dt
         lim = self._max_angle
         if theta > lim or theta < -lim:

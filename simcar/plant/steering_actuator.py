@@ -22,9 +22,9 @@ With `model = "eps"` the actuator is only the dead time and the random part:
 `step` returns the delayed command at the period's end plus the OU disturbance
 (`eps_disturbance_std_rad`), the reference of the plant's EPS column
 (simcar.plant.eps, which runs at the physics rate and takes the FIFO's switch
-point within the period from `dead_time_substeps`); rate limit, lag and
-backlash are unused, and `measure` adds the sensor noise to the angle the EPS
-reached.
+point within the period from `dead_time_substeps`); lag and backlash are
+unused, the rate limit is the EPS motor's top speed, and `measure` adds the
+sensor noise to the angle the EPS reached.
 
 Commands beyond the angle limit are saturated on entry (the actuator's own
 target limit, which also keeps the state finite for any finite command); a
@@ -189,9 +189,16 @@ def oscillation_floor_rad_s(params: ActuatorParams, control_period_s: float) -> 
     sensor, sampled every `control_period_s`: the part of the paper's oscillation figure that no
     controller can change. For the discrete OU disturbance d (std s_d, keep a = exp(-T / tau)) and
     white noise (std s_n): Var(d_k - d_k-1) = 2 s_d^2 (1 - a), Var(n_k - n_k-1) = 2 s_n^2. 0 when ideal.
+    With model "eps" the disturbance enters the EPS's reference, and the column's Coulomb friction
+    holds it against changes smaller than its dead band (0.02 rad by default, twice the
+    disturbance's std), so how much of it reaches the sensor depends on the driving; the floor
+    is then the measurement noise's part alone.
     """
     if params.ideal:
         return 0.0
+    noise_var = 2.0 * params.measurement_noise_std_rad ** 2
+    if params.model == "eps":
+        return math.sqrt(noise_var) / control_period_s
     keep = math.exp(-control_period_s / params.disturbance_corr_time_s)
-    var = 2.0 * params.disturbance_std_rad ** 2 * (1.0 - keep) + 2.0 * params.measurement_noise_std_rad ** 2
+    var = 2.0 * params.disturbance_std_rad ** 2 * (1.0 - keep) + noise_var
     return math.sqrt(var) / control_period_s

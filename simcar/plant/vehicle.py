@@ -147,6 +147,7 @@ class Vehicle:
         # the delayed reference switches to this tick's value r = D mod substeps substeps into the period
         self._switch_step = (d % cfg.actuator.substeps) * per_sub
         self._ref_prev = self._ref_new = 0.0
+        self._steer_sent = (math.nan, math.nan)
         self._tick_step = 0
 
     def reset_pose(self, axle_xyz: np.ndarray, quaternion_xyzw, speed_m_s: float) -> None:
@@ -250,6 +251,12 @@ class Vehicle:
         p.stepSimulation(physicsClientId=c)
 
     def _set_steer(self, swa_rad: float) -> None:
+        """The joints' targets for the EPS column's angle; skipped while the column stands still
+        (Coulomb friction holds it), when the motors already hold that target."""
+        sent = (swa_rad, self.eps.rate_rad_s)
+        if sent == self._steer_sent and sent[1] == 0.0:
+            return
+        self._steer_sent = sent
         ratio = self.params.steering_ratio
         delta = max(-MAX_ROAD_WHEEL_ANGLE_RAD, min(MAX_ROAD_WHEEL_ANGLE_RAD, swa_rad / ratio))
         left, right = ackermann_angles(delta, self.params.wheelbase_m, self.params.track_m)
