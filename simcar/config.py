@@ -84,7 +84,7 @@ class ActuatorParams:
     `[vehicle] tyre_model = "contact"` it reproduces the first landing)."""
     dead_time_s: float = 0.14
     """Pure transport delay before the actuator (s). 0.14 s plus the EPS's lag and compliance is what
-    `simcar analyze` measures as the paper's tau_hat = 0.20 s (71.6 % of the command/measurement
+    `simcar analyze` measures as the paper's tau_hat = 0.20 s (69.5 % of the command/measurement
     error explained by the delay); the "dead_time" model needs 0.2 s for the same tau_hat."""
     lag_tau_s: float = 0.0
     rate_limit_rad_s: float = 7.0
@@ -155,10 +155,12 @@ class CompensatorParams:
     """Eq. (5) of the paper: PI on straight road, PD in curves, on the predicted error."""
 
     kp: float = 0.5
-    ki: float = 0.5
-    kd: float = 0.02
+    ki: float = 0.0
+    kd: float = 0.0
     """kp, ki, kd chosen by tools/tune_compensator.py (the gain rule of simcar/experiments/tuning.py
-    on the RFS training roads, default plant and model; score 1.839, 2.0 = no change), then frozen."""
+    on the RFS training roads, default plant and model), then frozen: score 1.839 (2.0 = no change);
+    the grid is flat there (kp 0.5-0.75 with any ki, kd scores 1.839-1.848), so the integral and
+    derivative terms buy nothing on this plant."""
     yaw_rate_threshold_rad_s: float = math.radians(2.0)
     max_compensation_rad: float = 1.5
     """Authority: |compensation| at the steering wheel never exceeds this."""

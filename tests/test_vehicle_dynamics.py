@@ -21,10 +21,10 @@ L = CFG.vehicle.wheelbase_m
 DEG_PER_G = math.degrees(1.0) * 9.81
 
 
-def drive(cfg, delta_of_t, v_m_s, seconds):
+def drive(cfg, delta_of_t, v_m_s, seconds, track="rfs_straight"):
     """Road-wheel angle delta_of_t(t), speed held by the PI; rows (t, x, y, vx, wz, delta) per control tick."""
     period = cfg.control.control_period_s
-    with PyBulletPlant(load_track("rfs_straight"), cfg, v_m_s) as car:
+    with PyBulletPlant(load_track(track), cfg, v_m_s) as car:
         pi = SpeedController(cfg.control)
         rows, last = [], None
         for k in range(int(round(seconds / period))):
@@ -111,6 +111,29 @@ def test_steering_held_straight_drifts_less_than_0_1_m_over_100_m():
     run, _ = drive(CFG, lambda t: 0.0, v, 100 / v + 0.5)
     assert run[-1, 1] - run[0, 1] >= 100.0
     assert np.max(np.abs(run[:, 2])) < 0.1
+
+
+GRADE_TOML = """[track]
+name = "grade"
+[[segment]]
+kind = "straight"
+length_m = 30.0
+[[segment]]
+kind = "straight"
+length_m = 150.0
+grade = 0.05
+"""
+
+
+def test_steering_held_straight_up_a_5_percent_grade_on_the_mesh_road_drifts_less_than_0_2_m(tmp_path):
+    """The triangle-mesh road carries the car nearly as the plane does (its contact is impulsive: see
+    simcar.plant.road.COLLISION_STRIPS and simcar.plant.vehicle.TYRE_LOAD_FILTER_S). Measured:
+    0.15 m, most of it at the abrupt grade change; 0.29 m before the mesh and load fixes."""
+    (tmp_path / "grade.toml").write_text(GRADE_TOML)
+    v = 40 / 3.6
+    run, _ = drive(CFG, lambda t: 0.0, v, 130 / v, track=str(tmp_path / "grade.toml"))
+    assert run[-1, 1] - run[0, 1] >= 125.0
+    assert np.max(np.abs(run[:, 2])) < 0.2
 
 
 def test_the_full_plant_holds_and_climbs_the_6_percent_slope():

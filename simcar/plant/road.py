@@ -51,6 +51,13 @@ class World:
     visual_ids: list[int]
 
 
+COLLISION_STRIPS = 12
+"""The collision mesh of a road with height is this many strips across (cells ~0.5 m x 1.1 m on a
+9 m road with shoulders): one strip of long, thin triangles across the whole width made the sphere
+wheels bounce between triangles (the car drifted 0.27 m over 100 m of a straight 5 % grade with
+the steering held straight; 12 strips: 0.01 m)."""
+
+
 def _strip(track: Track, left_m: float, right_m: float, z_lift_m: float, step: int = 4,
            mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Vertices and triangle indices of a strip between offsets `right_m` and `left_m` of the path."""
@@ -129,9 +136,10 @@ def _build(client: int, track: Track, friction: float, meshes: _MeshFolder | Non
     visual_ids: list[int] = []
     if has_height(track):
         # the road and its shoulders as one collision mesh, a plane far below as a backstop
-        verts, tris = _strip(track, half + SHOULDER_M, -half - SHOULDER_M, 0.0, step=2)
+        edges = np.linspace(-half - SHOULDER_M, half + SHOULDER_M, COLLISION_STRIPS + 1)
+        verts, tris = _merge([_strip(track, hi, lo, 0.0, step=2) for lo, hi in zip(edges[:-1], edges[1:])])
         col = p.createCollisionShape(p.GEOM_MESH, vertices=verts.tolist(), indices=tris.tolist(),
-                                     flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=client)
+                                     flags=p.GEOM_FORCE_CONCAVE_TRIMESH | p.GEOM_CONCAVE_INTERNAL_EDGE, physicsClientId=client)
         # pictured: the shoulders only, beside (not under) the road's picture
         vis = meshes.visual(*_merge([_strip(track, half + SHOULDER_M, half, 0.0, step=1),
                                      _strip(track, -half, -half - SHOULDER_M, 0.0, step=1)]),

@@ -46,6 +46,11 @@ TRACTION_MARGIN_M_S = 0.5
 """Traction control: extra wheel speed allowed at a standstill (m/s at the rim)."""
 NORMAL_LOAD_EVERY = 4
 """The "fiala" tyres read normal and longitudinal contact forces every this many physics steps."""
+TYRE_LOAD_FILTER_S = 0.03
+"""Time constant (s) of the low-pass on those forces: the tyre's load as the carcass and suspension
+carry it. On a triangle-mesh road PyBullet's sphere contact is impulsive (a wheel reports no contact
+in 27-43 % of the steps while carrying the right mean load); unfiltered, the tyre loses its lateral
+force in those steps and the car skates sideways (0.29 m over 100 m of a straight 5 % grade)."""
 
 
 def ackermann_angles(delta_rad: float, wheelbase_m: float, track_m: float) -> tuple[float, float]:
@@ -126,6 +131,7 @@ class Vehicle:
         self._c_wheel = [params.cornering_stiffness_front_n_rad / 2] * 2 + [params.cornering_stiffness_rear_n_rad / 2] * 2
         self._link_index = {j: i for i, j in enumerate(self.wheel_joints)}
         self._dt_s = 1.0 / cfg.control.physics_hz
+        self._load_keep = math.exp(-NORMAL_LOAD_EVERY * self._dt_s / TYRE_LOAD_FILTER_S)
         self._step_count = 0
 
     def _yaw_inertia(self, mass_kg: float) -> float:
@@ -283,7 +289,9 @@ class Vehicle:
             f1, d1, f2, d2 = cp[10], cp[11], cp[12], cp[13]
             fz[i] += cp[9]
             fx[i] += ((f1 * d1[0] + f2 * d2[0]) * ly - (f1 * d1[1] + f2 * d2[1]) * lx) / n
-        self._fz, self._fx = fz, fx
+        keep = self._load_keep
+        self._fz = [keep * a + (1.0 - keep) * b for a, b in zip(self._fz, fz)]
+        self._fx = [keep * a + (1.0 - keep) * b for a, b in zip(self._fx, fx)]
 
     def read_state(self) -> VehicleState:
         c = self.client
