@@ -72,7 +72,7 @@ class ActuatorParams:
     (model "dead_time") a rate limit, a first-order lag, backlash; an angle limit; a coloured
     (Ornstein-Uhlenbeck) disturbance and white measurement noise. `ideal = true`
     (`--no-delay`) removes all of it. Defaults are calibrated so that `simcar analyze` on
-    the default collection finds the paper's figures (tau_hat 0.20 s, ~71 % of the error
+    the default collection finds the paper's figures (tau_hat 0.22 s, 71.3 % of the error
     due to the delay, the rest ~90 % deterministic EPS behaviour, ~10 % random).
     """
 
@@ -82,10 +82,10 @@ class ActuatorParams:
     backlash are then unused, the rate limit caps the column speed. "dead_time": the first landing's
     actuator, dead time -> rate limit -> lag -> backlash, no load (with dead_time_s = 0.2 and
     `[vehicle] tyre_model = "contact"` it reproduces the first landing)."""
-    dead_time_s: float = 0.14
-    """Pure transport delay before the actuator (s). 0.14 s plus the EPS's lag and compliance is what
-    `simcar analyze` measures as the paper's tau_hat = 0.20 s (69.5 % of the command/measurement
-    error explained by the delay); the "dead_time" model needs 0.2 s for the same tau_hat."""
+    dead_time_s: float = 0.15
+    """Pure transport delay before the actuator (s; 3 control ticks, 12 FIFO substeps). With the EPS's
+    lag and compliance it is what `simcar analyze` measures as the paper's delay (tau_hat 0.2 s);
+    the "dead_time" model needs 0.2 s for the same tau_hat."""
     lag_tau_s: float = 0.0
     rate_limit_rad_s: float = 7.0
     """Steering-wheel rate limit (the "eps" model: the assist motor's top column speed); Apollo's
@@ -158,8 +158,8 @@ class CompensatorParams:
     ki: float = 0.0
     kd: float = 0.0
     """kp, ki, kd chosen by tools/tune_compensator.py (the gain rule of simcar/experiments/tuning.py
-    on the RFS training roads, default plant and model), then frozen: score 1.839 (2.0 = no change);
-    the grid is flat there (kp 0.5-0.75 with any ki, kd scores 1.839-1.848), so the integral and
+    on the RFS training roads, default plant and model), then frozen: score 1.815 (2.0 = no change);
+    the grid is flat there (kp 0.5-0.75 with any ki, kd scores 1.815-1.837), so the integral and
     derivative terms buy nothing on this plant."""
     yaw_rate_threshold_rad_s: float = math.radians(2.0)
     max_compensation_rad: float = 1.5

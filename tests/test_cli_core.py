@@ -141,7 +141,7 @@ def test_drive_text_output(work, capsys):
     rc, out, _ = run_cli(capsys, "drive", "--track", "rfs_straight", "--speed", "20")
     assert rc == 0
     scenario, result = out.splitlines()
-    assert scenario.startswith("scenario: track rfs_straight (") and "speed 20 km/h, dead time 0.14 s" in scenario
+    assert scenario.startswith("scenario: track rfs_straight (") and "speed 20 km/h, dead time 0.15 s" in scenario
     assert "seed 0, no compensator; errors in m" in scenario
     assert result.startswith("rfs_straight (delayed): max |lateral error|")
     assert "RMS lateral error" in result and "steering oscillation" in result and "completed" in result

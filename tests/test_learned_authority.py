@@ -42,7 +42,7 @@ def test_predictions_inside_the_deadband_give_no_compensation():
     u, _ = _settled_u(_Fixed(0.3))
     kp = SimConfig().compensator.kp
     assert u == pytest.approx(kp * (0.3 - SimConfig().compensator.prediction_deadband_rad), rel=1e-6)
-    assert _settled_u(_Fixed(0.039), prediction_deadband_rad=0.0)[0] > 0.02
+    assert _settled_u(_Fixed(0.039), prediction_deadband_rad=0.0)[0] == pytest.approx(kp * 0.039, rel=1e-6)
 
 
 def test_low_pass_delays_a_step_in_the_prediction():

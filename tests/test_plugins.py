@@ -103,7 +103,7 @@ def test_drive_with_the_example_plugin_logs_its_compensation(tmp_path, capsys):
     log = read_log(out)
     assert log.meta["compensator"] == "lead" and log.meta["label"] == "delayed + lead (plug-in)"
     cmd = log["steering_wheel_angle_cmd_nominal"]
-    expected = 0.8 * np.diff(cmd, prepend=cmd[0]) / 0.05 * 0.2
+    expected = 0.8 * np.diff(cmd, prepend=cmd[0]) / 0.05 * SimConfig().actuator.dead_time_s
     np.testing.assert_allclose(log["compensation"], expected, atol=1e-9)   # well inside the authority here
 
 

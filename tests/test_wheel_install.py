@@ -59,5 +59,7 @@ def test_wheel_installs_and_drives_outside_the_checkout(tmp_path):
     result = json.loads(proc.stdout)
     print(f"installed wheel {wheels[0].name}: drive --track dlc --compensate -> {proc.stdout.strip()}")
     assert result["status"] == "completed"
-    assert result["max_abs_lateral_error"] < 0.15
+    # the installed package drives exactly as the checkout does (same model, data and plant)
+    here = _run([sys.executable, "-m", "simcar", "drive", "--track", "dlc", "--compensate", "--json"])
+    assert result["max_abs_lateral_error"] == json.loads(here.stdout)["max_abs_lateral_error"] < 0.2
     assert list(cwd.iterdir()) == []

@@ -12,9 +12,12 @@ Scored per iteration: the held-out prediction scores (the collection's test
 runs, uncompensated, which no iteration trains on), the training roads'
 closed-loop score (mean over the fixed runs of max|e_y| / baseline +
 oscillation / baseline, as the gain rule; lower is better) and the DLC metrics.
-Stopping: the loop ends after `iterations`, or as soon as the training roads'
-score is no better than the best so far; the model kept (`OUT/model`) is the
-iteration with the best training-road score. The DLC never enters a decision.
+Stopping: an iteration is accepted when its training-road score beats the best
+so far and none of the fixed training-road runs has a max error more than
+NO_WORSE_THAN_FIRST_PERCENT above the same run with the first model (do no
+harm, judged on the training roads); the loop ends after `iterations`, or at
+the first iteration not accepted. The model kept (`OUT/model`) is the last
+accepted one. The DLC and the evaluation tracks never enter a decision.
 Writes OUT/iter_<i>/{model,closed_loop}, iterations.json, iterations.md and
 iterations.png.
 """
@@ -38,6 +41,9 @@ from simcar.logs import atomic_write_text, read_log, write_log
 from simcar.plant.tracks import load_track
 
 MAX_ITERATIONS = 20
+NO_WORSE_THAN_FIRST_PERCENT = 5.0
+"""An iteration whose model makes any training-road run's max error worse than this against the first
+model's is not accepted."""
 REPORT_TRACK = "dlc"
 """Reported each iteration, never used to decide anything."""
 
@@ -72,6 +78,13 @@ def road_score(metrics: list[dict[str, Any]], baseline: list[dict[str, Any]]) ->
     return float(np.mean(scores))
 
 
+def worst_change_percent(metrics: list[dict[str, Any]], first: list[dict[str, Any]]) -> float:
+    """Largest change (%) of a run's max error against the same run with the first model (inf if one fails)."""
+    return float(max(np.inf if m["status"] != "completed" else
+                     100.0 * (m["max_abs_lateral_error"] / f["max_abs_lateral_error"] - 1.0)
+                     for m, f in zip(metrics, first)))
+
+
 def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cfg: SimConfig, runs: int = 6,
            ensemble: int = 10, epochs: int | None = None, seed: int = 0, workers: int = 1,
            tracks: tuple[str, ...] = DEFAULT_TRACKS, progress: bool = False, early_stop: bool = True) -> dict[str, Any]:
@@ -101,6 +114,7 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
     dlc_base = closed_loop_run(RunSpec(REPORT_TRACK, 0, cfg.run.seed, 1.0), cfg, None, None)
     rows: list[dict[str, Any]] = []
     best = (np.inf, -1)
+    first: list[dict[str, Any]] = []
     for i in range(iterations + 1):
         t0 = time.perf_counter()
         it_dir = out / f"iter_{i}"
@@ -110,21 +124,27 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
         cl_dir.mkdir(parents=True, exist_ok=True)
         metrics = _map(closed_loop_run, [(s, cfg, str(model), str(cl_dir)) for s in specs], workers)
         score = road_score(metrics, baseline)
+        first = first or metrics
+        worst = worst_change_percent(metrics, first)
         d = closed_loop_run(RunSpec(dlc.name, 0, cfg.run.seed, 1.0), cfg, str(model), None)
         test = art.metrics["test"]
         rows.append({"iteration": i, "train_samples": art.training["n_train"], "logs": len(pool),
                      "heldout_cc": test["all"]["cc"], "heldout_ce": test["all"]["ce"],
                      "heldout_curve_cc": test["curve"]["cc"], "heldout_curve_ce": test["curve"]["ce"],
-                     "training_road_score": score, "dlc_max_abs_lateral_error": d["max_abs_lateral_error"],
+                     "training_road_score": score, "worst_run_change_vs_first_percent": worst,
+                     "dlc_max_abs_lateral_error": d["max_abs_lateral_error"],
                      "dlc_steering_oscillation": d["steering_oscillation"], "dlc_status": d["status"],
                      "seconds": round(time.perf_counter() - t0, 1)})
         if progress:
-            print(f"[refine] iteration {i}: training-road score {score:.3f}, held-out CC {test['all']['cc']:.3f}, "
-                  f"DLC max {d['max_abs_lateral_error']:.3f} m", file=sys.stderr, flush=True)
-        if score < best[0]:
+            print(f"[refine] iteration {i}: training-road score {score:.3f}, worst run vs first model "
+                  f"{worst:+.1f} %, held-out CC {test['all']['cc']:.3f}, DLC max {d['max_abs_lateral_error']:.3f} m",
+                  file=sys.stderr, flush=True)
+        accepted = score < best[0] and worst <= NO_WORSE_THAN_FIRST_PERCENT
+        rows[-1]["accepted"] = accepted
+        if accepted:
             best = (score, i)
-        elif i > 0 and early_stop:
-            break   # no better than the best so far: stop
+        elif early_stop:
+            break   # not accepted: stop
         if i < iterations:
             pool = pool + [read_log(p) for p in sorted(cl_dir.glob("*.parquet"))]
     final = out / "model"
@@ -132,7 +152,8 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
         shutil.rmtree(final)
     shutil.copytree(out / f"iter_{best[1]}" / "model", final)
     result = {"iterations": rows, "kept_iteration": best[1], "runs_per_road": runs, "tracks": list(tracks),
-              "speed_scales": list(TRAIN_SPEED_SCALES), "stop_rule": "training-road score no better than the best",
+              "speed_scales": list(TRAIN_SPEED_SCALES), "stop_rule": ("accepted while the training-road score beats the best so far and no training-road run's "
+                            f"max error is more than {NO_WORSE_THAN_FIRST_PERCENT:g} % above the first model's"),
               "dlc_baseline": {k: dlc_base[k] for k in ("max_abs_lateral_error", "steering_oscillation")},
               "target": "nominal - measured + compensation(t - dead time)"}
     atomic_write_text(out / "iterations.json", json.dumps(result, indent=1))
@@ -151,15 +172,19 @@ def iterations_markdown(result: dict[str, Any]) -> str:
              f"Each iteration drives the training roads ({', '.join(result['tracks'])}, {result['runs_per_road']} "
              "runs each) with the previous model in the loop, adds those logs and retrains. Held-out: the "
              "collection's test runs (uncompensated). Training-road score: mean of max error / baseline + "
-             "oscillation / baseline (2.0 = no change; decides when to stop). DLC: reported only "
+             "oscillation / baseline (2.0 = no change); worst run: the largest change of a training-road run's "
+             "max error against the first model. An iteration is accepted when it beats the best score and no "
+             f"run is more than {NO_WORSE_THAN_FIRST_PERCENT:g} % worse; the first one not accepted stops the loop. DLC: reported only "
              f"(uncompensated: max {b['max_abs_lateral_error']:.3f} m, oscillation {b['steering_oscillation']:.3f} "
              f"rad/s). Kept: iteration {result['kept_iteration']}.", "",
              "| iteration | logs | train samples | held-out CC | CE | curve CC | curve CE | training-road score | "
-             "DLC max error (m) | DLC oscillation (rad/s) |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "worst run vs first | accepted | DLC max error (m) | DLC oscillation (rad/s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["iterations"]:
         lines.append(f"| {r['iteration']} | {r['logs']} | {r['train_samples']} | {_f(r['heldout_cc'])} | "
                      f"{_f(r['heldout_ce'])} | {_f(r['heldout_curve_cc'])} | {_f(r['heldout_curve_ce'])} | "
-                     f"{r['training_road_score']:.3f} | {r['dlc_max_abs_lateral_error']:.3f} | "
+                     f"{r['training_road_score']:.3f} | {r['worst_run_change_vs_first_percent']:+.1f} % | "
+                     f"{'yes' if r['accepted'] else 'no'} | {r['dlc_max_abs_lateral_error']:.3f} | "
                      f"{r['dlc_steering_oscillation']:.3f} |")
     return "\n".join(lines + [""])
 

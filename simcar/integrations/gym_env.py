@@ -5,7 +5,7 @@ Importing this module registers it (`gymnasium.make("simcar/SteeringDelay-v0")`,
 Needs the 'gym' extra.
 
 One step is one 20 Hz control tick of `simcar.sim.Simulation` (the PyBullet car with the
-delayed actuator: by default a 0.14 s dead time and the EPS):
+delayed actuator: by default a 0.15 s dead time and the EPS):
 
 - action (`action="compensation"`, default): the compensation added to the tracker's nominal
   steering-wheel command, rad, Box [-max_compensation_rad, max_compensation_rad]
