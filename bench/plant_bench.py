@@ -22,8 +22,8 @@ from simcar.sim import simulate
 
 RTF_TARGET_FULL = 80.0
 COST_TARGET_FULL_OVER_CONTACT = 1.5
-FIRST_LANDING = SimConfig().replace("vehicle", tyre_model="contact").replace("actuator", model="dead_time",
-                                                                              dead_time_s=0.2)
+FIRST_LANDING = SimConfig().replace("actuator", model="dead_time", dead_time_s=0.2).replace("vehicle",
+                                                                                            tyre_model="contact")
 PRESETS = {"contact": FIRST_LANDING,
            "fiala+dead_time": FIRST_LANDING.replace("vehicle", tyre_model="fiala"),
            "fiala+eps": SimConfig()}
@@ -55,7 +55,8 @@ def where_time_goes(track, cfg) -> dict[str, float]:
     shares = {}
     for group, names in WHERE.items():
         t = sum(v[2] for (path, _, fn), v in stats.items()
-                if any(n == fn or (n.endswith(".py") and path.endswith(n)) for n in names))
+                if any(fn in (n, f"<built-in method pybullet.{n}>") or (n.endswith(".py") and path.endswith(n))
+                       for n in names))
         shares[group] = round(t / total, 3)
     shares["the rest (control, logging, Python glue)"] = round(1.0 - sum(shares.values()), 3)
     return shares

@@ -155,7 +155,8 @@ def _report_markdown(analysis, summary, t2, seconds, cfg, fast, has_video, analy
                   "![Fig 8](table2/fig8_predictions.png)", "", "![Fig 9](table2/fig9_scatter.png)", ""]
     lines += ["## Stage timings", "", "| stage | seconds |", "|---|---|"]
     lines += [f"| {k} | {v:.1f} |" for k, v in seconds.items()]
-    lines += ["", "## Config", "", "Built-in defaults (`simcar/config.py`); actuator dead time "
+    lines += ["", "## Config", "", f"Built-in defaults (`simcar/config.py`); tyres \"{cfg.vehicle.tyre_model}\", "
+              f"actuator \"{cfg.actuator.model}\" with dead time "
               f"{cfg.actuator.dead_time_s} s, lag {cfg.actuator.lag_tau_s} s, rate limit "
               f"{cfg.actuator.rate_limit_rad_s} rad/s; compensator kp {cfg.compensator.kp}, ki {cfg.compensator.ki}, "
               f"kd {cfg.compensator.kd}, threshold {cfg.compensator.yaw_rate_threshold_rad_s:.4f} rad/s.", ""]
