@@ -8,7 +8,7 @@ import pytest
 
 from simcar.config import SimConfig
 from simcar.control.drive_by_wire import SpeedController
-from simcar.experiments.skidpad import skidpad_understeer
+from simcar.experiments.skidpad import DEG_PER_G, skidpad_understeer, understeer_deg_per_g
 from simcar.plant.pybullet_plant import PyBulletPlant
 from simcar.plant.tracks import load_track
 from simcar.plant.tyres import understeer_gradient_rad_per_m_s2
@@ -18,7 +18,6 @@ from simcar.sim import simulate
 CFG = SimConfig().replace("actuator", model="dead_time", ideal=True).replace("vehicle", tyre_model="fiala")
 FULL = SimConfig().replace("vehicle", tyre_model="fiala").replace("actuator", model="eps")   # tyres + EPS
 L = CFG.vehicle.wheelbase_m
-DEG_PER_G = math.degrees(1.0) * 9.81
 
 
 def drive(cfg, delta_of_t, v_m_s, seconds, track="rfs_straight"):
@@ -42,14 +41,14 @@ def drive(cfg, delta_of_t, v_m_s, seconds, track="rfs_straight"):
     return np.array(rows), geometry
 
 
-def understeer_deg_per_g(cfg, kmh, radius_m=50.0):
+def constant_steer_understeer(cfg, kmh, radius_m=50.0):
     """Steer beyond L/R for the radius actually driven, per lateral acceleration (deg/g)."""
     v = kmh / 3.6
     delta = L / radius_m + 0.003 * v * v / radius_m
     run, geometry = drive(cfg, lambda t: delta, v, 9.0)
     steady = run[run[:, 0] > 5.0]
     radius = steady[:, 3].mean() / steady[:, 4].mean()
-    return (delta - L / radius) / (v * v / radius) * DEG_PER_G, geometry
+    return understeer_deg_per_g(delta, radius, v, L), geometry
 
 
 @pytest.mark.parametrize("rear_n_rad", [1.4e5, 6.0e4])
@@ -57,7 +56,7 @@ def test_understeer_gradient_on_a_50_m_circle_matches_the_single_track_model(rea
     cfg = CFG.replace("vehicle", cornering_stiffness_rear_n_rad=rear_n_rad)
     measured = {}
     for kmh in (25, 35, 45):
-        measured[kmh], (mass, com, _) = understeer_deg_per_g(cfg, kmh)
+        measured[kmh], (mass, com, _) = constant_steer_understeer(cfg, kmh)
         linear = understeer_gradient_rad_per_m_s2(mass, L, com, cfg.vehicle.cornering_stiffness_front_n_rad,
                                                   rear_n_rad) * DEG_PER_G
         assert measured[kmh] == pytest.approx(linear, rel=0.2), (kmh, measured, linear)

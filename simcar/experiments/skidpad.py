@@ -15,11 +15,17 @@ import numpy as np
 
 from simcar.config import SimConfig
 from simcar.plant.tracks import load_track
+from simcar.plant.vehicle import GRAVITY_M_S2
 from simcar.sim import simulate
 
-DEG_PER_G = math.degrees(1.0) * 9.81
+DEG_PER_G = math.degrees(1.0) * GRAVITY_M_S2
 STEADY_FRACTION = (0.55, 0.9)
 """The part of the run (by time) taken as steady cornering."""
+
+
+def understeer_deg_per_g(delta_rad: float, radius_m: float, speed_m_s: float, wheelbase_m: float) -> float:
+    """Road-wheel angle beyond L / R per lateral acceleration v^2 / R, in deg/g."""
+    return (delta_rad - wheelbase_m / radius_m) / (speed_m_s * speed_m_s / radius_m) * DEG_PER_G
 
 
 def skidpad_understeer(cfg: SimConfig, speed_kmh: float) -> dict[str, Any]:
@@ -33,5 +39,5 @@ def skidpad_understeer(cfg: SimConfig, speed_kmh: float) -> dict[str, Any]:
     delta = float(np.mean(c["steering_wheel_angle"][steady])) / cfg.vehicle.steering_ratio
     ay = vx * vx / radius
     return {"speed_kmh": speed_kmh, "status": run.status, "radius_m": radius, "ay_m_s2": ay,
-            "understeer_deg_per_g": (delta - cfg.vehicle.wheelbase_m / radius) / ay * DEG_PER_G,
+            "understeer_deg_per_g": understeer_deg_per_g(delta, radius, vx, cfg.vehicle.wheelbase_m),
             "max_lateral_error_m": float(np.max(np.abs(c["lateral_error"])))}
