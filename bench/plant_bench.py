@@ -15,15 +15,15 @@ import time
 
 import pybullet as p
 
-from simcar.config import SimConfig
+from common import ROOT
+from simcar.config import SimConfig, load_config
 from simcar.plant.pybullet_plant import PyBulletPlant
 from simcar.plant.tracks import load_track
 from simcar.sim import simulate
 
 RTF_TARGET_FULL = 80.0
 COST_TARGET_FULL_OVER_CONTACT = 1.5
-FIRST_LANDING = SimConfig().replace("actuator", model="dead_time", dead_time_s=0.2).replace("vehicle",
-                                                                                            tyre_model="contact")
+FIRST_LANDING = load_config(ROOT / "examples" / "first_landing_plant.toml")
 PRESETS = {"contact": FIRST_LANDING,
            "fiala+dead_time": FIRST_LANDING.replace("vehicle", tyre_model="fiala"),
            "fiala+eps": SimConfig()}

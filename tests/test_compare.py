@@ -1,11 +1,12 @@
 """The compensator in the loop: drive --compensate, the loop compensators, compare's outputs."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from simcar.cli import main
-from simcar.config import SimConfig
+from simcar.config import SimConfig, load_config
 from simcar.control.compensators import KnownDelayCompensator
 from simcar.logs import read_log, read_meta
 from simcar.sim import simulate
@@ -42,7 +43,7 @@ def test_known_delay_compensator_does_nothing_without_delay_and_helps_with_it():
     ideal = SimConfig().replace("actuator", ideal=True)
     r = simulate(track, ideal, compensator=KnownDelayCompensator(track, ideal))
     assert np.max(np.abs(r.columns["compensation"])) < 1e-9
-    cfg = SimConfig().replace("actuator", model="dead_time", dead_time_s=0.2).replace("vehicle", tyre_model="contact")
+    cfg = load_config(Path(__file__).parents[1] / "examples" / "first_landing_plant.toml")
     base = simulate(track, cfg).metrics["max_abs_lateral_error"]
     known = simulate(track, cfg, compensator=KnownDelayCompensator(track, cfg)).metrics["max_abs_lateral_error"]
     assert known < 0.75 * base   # measured: 0.132 -> 0.094 m
