@@ -1,5 +1,5 @@
-"""Two models side by side on the sweep's cells at the default plant: every evaluation track x
-speeds 20/30/40 km/h x seeds 0-2, the learned compensator with each model, against the same
+"""Two models side by side on the sweep's cells at the default plant (the sweep's default tracks,
+speeds and seeds: simcar.experiments.sweep_grid.DEFAULTS), the learned compensator with each model, against the same
 delayed baseline. Prints each cell's max |lateral error| and how much the second model is worse
 than the first, and the count of cells more than 5 % worse (issue 14's check of closed-loop
 retraining: a later iteration must never be worse than the first model by more than that).
@@ -10,10 +10,9 @@ import itertools
 from concurrent.futures import ProcessPoolExecutor
 
 from simcar.config import SimConfig
-from simcar.plant.tracks import builtin_names_by_role, load_track
+from simcar.experiments.sweep_grid import DEFAULTS as SWEEP_DEFAULTS
+from simcar.plant.tracks import load_track
 
-SPEEDS_KMH = (20.0, 30.0, 40.0)
-SEEDS = (0, 1, 2)
 WORSE_PERCENT = 5.0
 
 
@@ -32,7 +31,8 @@ def main() -> None:
     parser.add_argument("second")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    cells = list(itertools.product(builtin_names_by_role("evaluation"), SPEEDS_KMH, SEEDS))
+    cells = list(itertools.product(SWEEP_DEFAULTS["tracks"], SWEEP_DEFAULTS["speeds_kmh"],
+                                   range(SWEEP_DEFAULTS["seeds"])))
     with ProcessPoolExecutor(args.workers) as pool:
         first = list(pool.map(cell, [(*c, args.first) for c in cells]))
         second = list(pool.map(cell, [(*c, args.second) for c in cells]))
