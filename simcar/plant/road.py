@@ -53,9 +53,13 @@ class World:
 
 COLLISION_STRIPS = 12
 """The collision mesh of a road with height is this many strips across (cells ~0.5 m x 1.1 m on a
-9 m road with shoulders): one strip of long, thin triangles across the whole width made the sphere
-wheels bounce between triangles (the car drifted 0.27 m over 100 m of a straight 5 % grade with
-the steering held straight; 12 strips: 0.01 m)."""
+9 m road with shoulders), built with Bullet's internal-edge correction (GEOM_CONCAVE_INTERNAL_EDGE).
+One strip of long, thin triangles across the whole width made the sphere wheels bounce between
+triangles. Measured with the tyre-load filter on, steering held straight, 10 s at 40 km/h up a
+straight 5 % grade: lateral offset at the end 0.27 m with 1 strip, 0.09 m with 4, 0.007 m with 12
+(the largest offset on the way, at the abrupt grade change, is 0.15 m: tests/test_vehicle_dynamics.py).
+The internal-edge flag alone, without strips or filter, left crest_road's no-delay max error at
+0.36 m (0.43 m without it); its share in the final figures was not measured apart."""
 
 
 def _strip(track: Track, left_m: float, right_m: float, z_lift_m: float, step: int = 4,
@@ -139,7 +143,8 @@ def _build(client: int, track: Track, friction: float, meshes: _MeshFolder | Non
         edges = np.linspace(-half - SHOULDER_M, half + SHOULDER_M, COLLISION_STRIPS + 1)
         verts, tris = _merge([_strip(track, hi, lo, 0.0, step=2) for lo, hi in zip(edges[:-1], edges[1:])])
         col = p.createCollisionShape(p.GEOM_MESH, vertices=verts.tolist(), indices=tris.tolist(),
-                                     flags=p.GEOM_FORCE_CONCAVE_TRIMESH | p.GEOM_CONCAVE_INTERNAL_EDGE, physicsClientId=client)
+                                     flags=p.GEOM_FORCE_CONCAVE_TRIMESH | p.GEOM_CONCAVE_INTERNAL_EDGE,
+                                     physicsClientId=client)
         # pictured: the shoulders only, beside (not under) the road's picture
         vis = meshes.visual(*_merge([_strip(track, half + SHOULDER_M, half, 0.0, step=1),
                                      _strip(track, -half, -half - SHOULDER_M, 0.0, step=1)]),
