@@ -128,10 +128,11 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
         worst = worst_change_percent(metrics, first)
         d = closed_loop_run(RunSpec(dlc.name, 0, cfg.run.seed, 1.0), cfg, str(model), None)
         test = art.metrics["test"]
+        accepted = score < best[0] and worst <= NO_WORSE_THAN_FIRST_PERCENT
         rows.append({"iteration": i, "train_samples": art.training["n_train"], "logs": len(pool),
                      "heldout_cc": test["all"]["cc"], "heldout_ce": test["all"]["ce"],
                      "heldout_curve_cc": test["curve"]["cc"], "heldout_curve_ce": test["curve"]["ce"],
-                     "training_road_score": score, "worst_run_change_vs_first_percent": worst,
+                     "training_road_score": score, "worst_run_change_vs_first_percent": worst, "accepted": accepted,
                      "dlc_max_abs_lateral_error": d["max_abs_lateral_error"],
                      "dlc_steering_oscillation": d["steering_oscillation"], "dlc_status": d["status"],
                      "seconds": round(time.perf_counter() - t0, 1)})
@@ -139,8 +140,6 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
             print(f"[refine] iteration {i}: training-road score {score:.3f}, worst run vs first model "
                   f"{worst:+.1f} %, held-out CC {test['all']['cc']:.3f}, DLC max {d['max_abs_lateral_error']:.3f} m",
                   file=sys.stderr, flush=True)
-        accepted = score < best[0] and worst <= NO_WORSE_THAN_FIRST_PERCENT
-        rows[-1]["accepted"] = accepted
         if accepted:
             best = (score, i)
         elif early_stop:
