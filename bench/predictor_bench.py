@@ -1,5 +1,6 @@
-"""Per-tick latency of the online predictor: NumPy `OnlinePredictor.step` versus a
-torch forward pass of the same ensemble on the same window (one thread).
+"""Per-tick latency of the online predictor: NumPy `OnlinePredictor.step` (with the members' spread,
+and without it) versus a torch forward pass of the same ensemble on the same window (one thread).
+Target: <= 10 us per step with the spread for the 10-member TDNN (one core).
 
 `measure_latency()` returns a dict; `python bench/predictor_bench.py` prints it as JSON.
 Uses models/tdnn when it exists, otherwise a 10-member TDNN trained briefly on synthetic logs.
@@ -36,12 +37,15 @@ def measure_latency(model_dir: str | Path = DEFAULT_MODEL, n_steps: int = 5000) 
     art, source = _artifact(Path(model_dir))
     cols = synth_columns(n_steps, seed=3)
     rows = [{name: float(cols[name][k]) for name in cols} for k in range(n_steps)]
-    pred = OnlinePredictor(art)
-    numpy_us = np.empty(n_steps)
-    for k, row in enumerate(rows):
-        t0 = time.perf_counter_ns()
-        pred.step(row)
-        numpy_us[k] = (time.perf_counter_ns() - t0) / 1e3
+    def step_us(pred) -> np.ndarray:
+        out = np.empty(n_steps)
+        for k, row in enumerate(rows):
+            t0 = time.perf_counter_ns()
+            pred.step(row)
+            out[k] = (time.perf_counter_ns() - t0) / 1e3
+        return out
+    numpy_us = step_us(OnlinePredictor(art))
+    no_spread_us = step_us(OnlinePredictor(art, spread=False))
     params = {k: torch.as_tensor(v) for k, v in art.params.items()}
     norm, spec = art.normalisation, art.spec
     data = np.stack([cols[f] for f in art.features], axis=1)
@@ -59,6 +63,7 @@ def measure_latency(model_dir: str | Path = DEFAULT_MODEL, n_steps: int = 5000) 
     return {"model": source, "arch": spec.arch, "members": art.ensemble_size, "steps": n_steps,
             "numpy_median_us": round(float(np.median(steady)), 2),
             "numpy_p99_us": round(float(np.percentile(steady, 99)), 2),
+            "numpy_no_spread_median_us": round(float(np.median(no_spread_us[spec.span:])), 2),
             "torch_median_us": round(float(np.median(torch_us)), 2),
             "torch_p99_us": round(float(np.percentile(torch_us, 99)), 2)}
 

@@ -10,7 +10,9 @@ Sections (each figure the median of several repetitions):
    and where its time goes (bench/plant_bench.py; issue 13 targets: >= 80x real time, <= 1.5x);
 2. collect: throughput of `collect` with 1 and 2 workers on the same small plan (target ratio >= 1.8);
 3. training: vectorised vs looped ensemble training (bench/train_bench.py);
-4. predictor: per-tick latency NumPy vs torch (bench/predictor_bench.py);
+4. predictor: per-tick latency NumPy (with and without the members' spread) vs torch
+   (bench/predictor_bench.py; target <= 10 us with the spread); mpc: the delay-aware MPC's time per
+   tick on the DLC (bench/mpc_bench.py; target <= 2 ms);
 5. rendering: EGL and TinyRenderer frames per second (bench/render_bench.py);
 6. demo: wall time per stage, from runs/demo/timings.json.
 
@@ -43,6 +45,7 @@ from table import table
 BENCHES: dict[str, Callable[[bool], dict[str, Any]]] = {
     "simulation": bench_simulation, "plant": bench_plant, "collect": bench_collect, "training": bench_training,
     "predictor": bench_predictor, "rendering": bench_rendering, "demo": bench_demo,
+    "mpc": lambda quick: _optional("mpc_bench")[0].measure_mpc(),   # bench/mpc_bench.py
     "sweep": lambda quick: _optional("sweep_bench")[0].measure_sweep(),   # bench/sweep_bench.py
 }
 

@@ -61,9 +61,15 @@ def table(results: dict[str, Any]) -> str:
                  ("", "loop / vectorised", _fmt(t.get("loop_over_vectorised"), "x"))]
     pr = results.get("predictor", {})
     if "numpy_median_us" in pr:
-        rows += [("predictor", "NumPy per tick (median)", _fmt(pr["numpy_median_us"], " us")),
+        rows += [("predictor", "NumPy per tick with the spread (median, target <= 10 us)",
+                  _fmt(pr["numpy_median_us"], " us")),
+                 ("", "NumPy per tick without the spread", _fmt(pr.get("numpy_no_spread_median_us"), " us")),
                  ("", "torch per tick (median)", _fmt(pr["torch_median_us"], " us")),
                  ("", "torch / NumPy", _fmt(pr.get("torch_over_numpy"), "x"))]
+    mp = results.get("mpc", {})
+    if "median_us" in mp:
+        rows += [("mpc", "per tick on the DLC (median, target <= 2000 us)", _fmt(mp["median_us"], " us")),
+                 ("", "per tick, 99th percentile", _fmt(mp["p99_us"], " us"))]
     r = results.get("rendering", {})
     if "tiny_fps_1280x720" in r:
         rows += [("rendering", "EGL fps, 1280x720", _fmt(r.get("egl_fps_1280x720"))),

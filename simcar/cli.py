@@ -39,6 +39,7 @@ EXAMPLES = {
     "import": "simcar import drive.bag ros2_drive/ drive.mcap --out logs/car --topic imu=/xsens/imu/data",
     "export-model": "simcar export-model simcar/data/models/tdnn_paper --onnx tdnn_paper.onnx --check logs/car",
     "roads": "simcar roads --out runs/roads --workers 2",
+    "identify": "simcar identify data/collect --out runs/actuator.json --force",
     "refine": "simcar refine data/collect --iterations 2 --out runs/refine",
 }
 """One example per sub-command, shown at the end of its --help."""
@@ -153,6 +154,17 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_actuator_args(p)
     _common_run_args(p)
 
+    p = sub.add_parser("identify", help="fit the steering actuator (dead time, lag, gain) from logs",
+                       description="Fit the steering actuator from command to measured steering-wheel angle as a "
+                                   "dead time (whole ticks and a sub-tick remainder), a first-order lag and a gain, "
+                                   "by least squares over a grid of dead times, each scored by its simulation's RMSE; "
+                                   "prints the fit beside the pure-delay fit and the [mpc] lines that tell the "
+                                   "delay-aware MPC (`[control] tracker = \"mpc\"`) this model. Of a collection "
+                                   "folder only the training-split runs are used. Works on imported bags too.")
+    p.add_argument("logs", nargs="+", metavar="LOGS", help="log files or folders (.parquet)")
+    _add_out_force(p, "actuator.json", "F.json", "where to write the fit")
+    p.add_argument("--max-logs", type=int, metavar="N", help="use only the first N logs (sorted by name)")
+
     p = sub.add_parser("drive", help="one run on one track; prints tracking metrics",
                        description="Drive one track once and print max/RMS lateral error, steering oscillation, "
                                    "duration and status. --compensate puts the learned feedforward compensator "
@@ -215,10 +227,12 @@ def _build_parser() -> argparse.ArgumentParser:
                    "(default 100, LSTM 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first member for --table2 (default 0)")
 
-    p = sub.add_parser("compare", help="no delay vs delayed vs retuned tracker vs learned vs known-delay compensator",
-                       description="The same scenario five ways (no delay; delayed baseline; delayed with the "
-                                   "tracker retuned for the delay; delayed + learned compensator; delayed + "
-                                   "known-delay compensator) over several noise seeds; writes every log, "
+    p = sub.add_parser("compare", help="no delay vs delayed vs retuned tracker vs compensators vs delay-aware MPC",
+                       description="The same scenario every way (no delay; EPS without dead time; delayed baseline; "
+                                   "the tracker retuned for the delay, delayed and ideal; delayed + learned "
+                                   "compensator; delayed + model-based compensator told the dead time, or the "
+                                   "identified actuator; the delay-aware MPC told the identified actuator, ideal "
+                                   "and delayed; MPC + learned compensator) over several noise seeds; writes every log, "
                                    "compare.md and compare.json (medians over the seeds with min-max) and the "
                                    "paper's Figs 11-12.")
     p.add_argument("--track", default="dlc", help="track (default dlc)")
@@ -390,6 +404,7 @@ HANDLERS = {
     "compare": ("simcar.experiments.compare", "main_compare"),
     "sweep": ("simcar.experiments.sweep", "main"),
     "roads": ("simcar.experiments.roads", "main"),
+    "identify": ("simcar.experiments.identify", "main"),
     "refine": ("simcar.experiments.refine", "main"),
     "render": ("simcar.render.replay", "main"),
     "demo": ("simcar.experiments.demo", "main"),

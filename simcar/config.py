@@ -18,6 +18,7 @@ from typing import Any
 from simcar.errors import SimcarError
 
 TYRE_MODELS = ("fiala", "contact")
+TRACKERS = ("preview", "mpc")
 ACTUATOR_MODELS = ("eps", "dead_time")
 
 
@@ -148,6 +149,46 @@ class ControlParams:
     speed_preview_s: float = 1.0
     """The speed target is read this far ahead along the path."""
     min_speed_for_yaw_m_s: float = 0.5
+    tracker: str = "preview"
+    """The planning layer: "preview" (the preview tracker, a yaw-rate command through drive-by-wire) or
+    "mpc" (simcar.control.mpc: a steering-wheel command from a delay-aware MPC, `[mpc]`)."""
+    understeer_feedforward: bool = False
+    """true: the preview tracker's curvature feedforward includes the understeer term, asking for the
+    curvature kappa (1 + K_us v^2 / L), so that the kinematic drive-by-wire steers L kappa + K_us v^2 kappa
+    (K_us from `[vehicle]` and `[mpc] cg_to_rear_axle_m`). false (default): the kinematic feedforward
+    alone, as the Dataspeed stack and the paper's car have it, the tracker the rule chose and froze."""
+
+
+@dataclass(frozen=True)
+class MpcParams:
+    """The delay-aware MPC tracker (`[control] tracker = "mpc"`): a linear MPC on the dynamic-bicycle
+    path-error model (simcar.control.lateral_model) behind the actuator model it is told."""
+
+    horizon_ticks: int = 25
+    """Prediction horizon after the dead time, in control ticks (25: 1.25 s)."""
+    q_lateral: float = 1.0
+    """Weight of the squared lateral error (per m^2), each predicted tick."""
+    q_heading: float = 1.0
+    """Weight of the squared heading error (per rad^2), each predicted tick."""
+    r_rate: float = 0.01
+    """Weight of the squared change of the steering-wheel command per tick (per rad^2)."""
+    r_reference: float = 0.001
+    """Weight of the squared distance of the command from the steady-state steering for the path's
+    curvature (per rad^2 of steering-wheel angle)."""
+    cg_to_rear_axle_m: float = 1.62
+    """The model's centre of mass ahead of the rear axle (the URDF body's 1.62 m)."""
+    yaw_inertia_kg_m2: float = 3000.0
+    """The model's yaw moment of inertia (the URDF's body 2773 kg m^2 plus the wheels and knuckles)."""
+    actuator_dead_time_s: float = 0.1
+    """The actuator model the MPC is told: dead time (rounded to whole control ticks)."""
+    actuator_lag_tau_s: float = 0.109171
+    """... first-order lag time constant (s)."""
+    actuator_gain: float = 0.975411
+    """... static gain (measured angle per commanded angle). The three defaults are `simcar identify
+    data/collect`'s fit on the default collection's training runs (1.75 ticks of dead time, rounded to 2,
+    a 0.109 s lag and a gain of 0.975: RMSE 0.0208 rad against 0.0353 for the best pure delay, 3 ticks);
+    the EPS's compliance and lag trade against part of the 0.15 s dead time. On the ideal actuator the
+    MPC is told the ideal model."""
 
 
 @dataclass(frozen=True)
@@ -216,6 +257,7 @@ class SimConfig:
     control: ControlParams = field(default_factory=ControlParams)
     compensator: CompensatorParams = field(default_factory=CompensatorParams)
     run: RunParams = field(default_factory=RunParams)
+    mpc: MpcParams = field(default_factory=MpcParams)
 
     @property
     def physics_steps_per_tick(self) -> int:
@@ -241,9 +283,8 @@ def physics_steps_per_tick(control_period_s: float, physics_hz: float) -> int:
     return int(round(n))
 
 
-_SECTIONS = {f.name: f.type for f in dataclasses.fields(SimConfig)}
 _CLASSES = {"vehicle": VehicleParams, "actuator": ActuatorParams, "control": ControlParams,
-            "compensator": CompensatorParams, "run": RunParams}
+            "compensator": CompensatorParams, "run": RunParams, "mpc": MpcParams}
 
 
 def _coerce(section: str, key: str, value: Any, default: Any) -> Any:
@@ -376,6 +417,16 @@ def validate(cfg: SimConfig) -> None:
     for key in ("max_lateral_error_m", "max_roll_pitch_rad", "max_duration_s", "stall_time_s"):
         positive("run", key)
     choice("vehicle", "tyre_model", TYRE_MODELS)
+    choice("control", "tracker", TRACKERS)
+    if cfg.mpc.horizon_ticks < 1 or cfg.mpc.horizon_ticks > 200:
+        raise SimcarError(f"config [mpc] horizon_ticks = {cfg.mpc.horizon_ticks} must be between 1 and 200")
+    for key in ("q_lateral", "q_heading", "r_reference", "actuator_dead_time_s", "actuator_lag_tau_s"):
+        positive("mpc", key, allow_zero=True)
+    for key in ("r_rate", "cg_to_rear_axle_m", "yaw_inertia_kg_m2", "actuator_gain"):
+        positive("mpc", key)
+    if cfg.mpc.cg_to_rear_axle_m >= cfg.vehicle.wheelbase_m:
+        raise SimcarError(f"config [mpc] cg_to_rear_axle_m = {cfg.mpc.cg_to_rear_axle_m} must be below the "
+                          f"wheelbase ({cfg.vehicle.wheelbase_m} m)")
     choice("actuator", "model", ACTUATOR_MODELS)
     if cfg.actuator.model == "eps" and cfg.vehicle.tyre_model != "fiala":
         raise SimcarError('config [actuator] model = "eps" needs the tyre forces of [vehicle] tyre_model = '

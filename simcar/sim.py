@@ -18,7 +18,8 @@ from simcar import __version__
 from simcar.config import SimConfig
 from simcar.control.compensators import CommandCompensator
 from simcar.control.drive_by_wire import DbwSteering, SpeedController, clamp
-from simcar.control.tracker import PreviewTracker
+from simcar.control.mpc import MpcTracker
+from simcar.control.tracker import PreviewTracker, Tracker
 from simcar.logs import EXTRA_COLUMNS, PREVIEW_TIME_S, REQUIRED_COLUMNS
 from simcar.metrics import steering_oscillation, tracking_metrics
 from simcar.plant.faults import fault_records
@@ -30,6 +31,13 @@ from simcar.plant.vehicle import steering_wheel_torque_nm
 
 COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + EXTRA_COLUMNS
 STATUSES = ("completed", "off_road", "rolled_over", "stalled", "timeout")
+
+
+def default_tracker(track: Track, cfg: SimConfig, speed_override_m_s: float | None = None,
+                    speed_scale: float = 1.0) -> Tracker:
+    """The planning layer `[control] tracker` names: the preview tracker or the delay-aware MPC."""
+    cls = MpcTracker if cfg.control.tracker == "mpc" else PreviewTracker
+    return cls(track, cfg, speed_override_m_s, speed_scale)
 
 
 @dataclass
@@ -72,7 +80,7 @@ class Simulation:
                 actuator = actuator_wrapper(actuator)
             actuator.reset(0.0)
             self.actuator = actuator
-            self.planner = (tracker_factory or PreviewTracker)(track, cfg.control, speed_override_m_s, speed_scale)
+            self.planner: Tracker = (tracker_factory or default_tracker)(track, cfg, speed_override_m_s, speed_scale)
             self.dbw = DbwSteering(cfg.vehicle, cfg.control)
             self.speed_pi = SpeedController(cfg.control)
         except BaseException:
@@ -89,6 +97,7 @@ class Simulation:
         self._slow_since: float | None = None
         self._curvature = track.curvature_1_m.tolist()
         self._row: dict[str, float] | None = None
+        self._last_cmd: float | None = None   # the steering-wheel command sent on the last tick
         self._eps = getattr(self.plant, "eps", None)   # the EPS column after the dead time, or None
         if self._max_ticks <= 0:
             self.status = "timeout"
@@ -116,9 +125,16 @@ class Simulation:
         self._s_hint = s
         heading_err = (state.yaw_rad - path_heading + math.pi) % (2 * math.pi) - math.pi
         speed = math.hypot(vx, vy)
-        plan = self.planner.plan(s, lat_err, heading_err, vx)
-        nominal = self.dbw.nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s, vx, wz)
         swa_meas, swa_true = self._swa_meas, self._swa_true
+        obs = {"t": t, "x": x, "y": y, "yaw": state.yaw_rad, "vx": vx, "vy": vy, "wz": wz, "ax": ax, "ay": ay,
+               "s": s, "lateral_error": lat_err, "heading_error": heading_err, "speed": speed,
+               "steering_wheel_angle": swa_meas,
+               "steering_wheel_angle_cmd_prev": swa_meas if self._last_cmd is None else self._last_cmd}
+        plan = self.planner.command(obs)
+        if plan.swa_cmd_rad is None:
+            nominal = self.dbw.nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s, vx, wz)
+        else:
+            nominal = clamp(plan.swa_cmd_rad, cfg.vehicle.max_swa_rad)
         if self._eps is not None:
             torque = self._eps.torque_nm
         else:
@@ -168,6 +184,7 @@ class Simulation:
         else:
             cmd = nominal
         self.rows.append(row)
+        self._last_cmd = cmd
         t, s, speed = row["t"], row["s"], row["speed"]
         # end conditions, judged on this tick's state
         if s >= self.track.length_m - 1.0:
@@ -214,8 +231,9 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
     injected faults are listed in `meta["faults"]`. `plant_factory(track, cfg, start_speed_m_s)`
     builds the car (default: the PyBullet car, `PyBulletPlant`). `on_tick(row)` is called with each
     tick's finished log row, after its physics step (the live GUI draws and paces there).
-    `tracker_factory(track, control_params, speed_override_m_s, speed_scale)` builds the planning
-    layer (default: `PreviewTracker`; a plug-in: `simcar.integrations.plugins.tracker_factory`).
+    `tracker_factory(track, cfg, speed_override_m_s, speed_scale)` builds the planning layer
+    (default: `default_tracker`, what `[control] tracker` names; a plug-in:
+    `simcar.integrations.plugins.tracker_factory`).
     """
     period = cfg.control.control_period_s
     with Simulation(track, cfg, speed_override_m_s=speed_override_m_s, speed_scale=speed_scale,

@@ -7,7 +7,8 @@ import pytest
 
 from simcar.cli import main
 from simcar.config import SimConfig, load_config
-from simcar.control.compensators import KnownDelayCompensator
+from simcar.control.compensators import ModelBasedCompensator
+from simcar.control.lateral_model import ActuatorModel
 from simcar.logs import read_log, read_meta
 from simcar.sim import simulate
 from simcar.plant.tracks import load_track
@@ -36,25 +37,26 @@ def test_compensate_on_an_ideal_actuator_is_allowed(capsys):
     assert json.loads(capsys.readouterr().out)["status"] == "completed"
 
 
-def test_known_delay_compensator_does_nothing_without_delay_and_helps_with_it():
-    """On the plant its model describes (a pure dead time, no-slip tyres) it cuts the error; on the
-    default plant it is told only the dead time and nothing of the EPS or the tyres' slip."""
+def test_model_based_compensator_does_nothing_without_delay_and_helps_with_it():
+    """Without delay it adds nothing; on a pure dead-time plant with tyres that slip, told that dead time,
+    its dynamic-bicycle rollout takes the delayed run back towards the no-delay one."""
     track = load_track("dlc")
     ideal = SimConfig().replace("actuator", ideal=True)
-    r = simulate(track, ideal, compensator=KnownDelayCompensator(track, ideal))
+    r = simulate(track, ideal, compensator=ModelBasedCompensator(track, ideal, ActuatorModel(3)))
     assert np.max(np.abs(r.columns["compensation"])) < 1e-9
-    cfg = load_config(Path(__file__).parents[1] / "examples" / "first_landing_plant.toml")
+    cfg = SimConfig().replace("actuator", model="dead_time", dead_time_s=0.2, disturbance_std_rad=0.0)
     base = simulate(track, cfg).metrics["max_abs_lateral_error"]
-    known = simulate(track, cfg, compensator=KnownDelayCompensator(track, cfg)).metrics["max_abs_lateral_error"]
-    assert known < 0.75 * base   # measured: 0.132 -> 0.094 m
+    told = simulate(track, cfg, compensator=ModelBasedCompensator(track, cfg, ActuatorModel(4))).metrics
+    no_delay = simulate(track, ideal).metrics["max_abs_lateral_error"]
+    assert told["max_abs_lateral_error"] < base - 0.5 * (base - no_delay)
 
 
-def test_compare_writes_five_runs_over_seeds_with_medians(tmp_path, capsys):
+def test_compare_writes_every_run_over_seeds_with_medians(tmp_path, capsys):
     out = tmp_path / "cmp"
     assert main(["compare", "--track", "dlc", "--out", str(out), "--seeds", "0-2", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["scenario"]["seeds"] == [0, 1, 2]
-    for name in ("no_delay", "baseline", "retuned", "learned", "known_delay"):
+    for name in ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned", "model_based_dead_time", "model_based", "mpc_no_delay", "mpc", "mpc_learned"):
         assert read_meta(out / f"{name}.parquet")["compare_run"] == name
         for seed in (0, 1, 2):
             assert read_meta(out / "seeds" / str(seed) / f"{name}.parquet")["seed"] == seed

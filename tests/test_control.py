@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from simcar.config import ControlParams, VehicleParams
+from simcar.config import ControlParams, SimConfig, VehicleParams
 from simcar.control.drive_by_wire import DbwSteering, SpeedController, clamp
 from simcar.control.tracker import PreviewTracker
 from simcar.plant.tracks import load_track
@@ -28,7 +28,7 @@ angle_deg = {angle_deg}
 
 
 def steer(track, s, v, lat=0.0, head=0.0, speed=None, params=CTL):
-    planner = PreviewTracker(track, params, speed_override_m_s=v)
+    planner = PreviewTracker(track, SimConfig(control=params), speed_override_m_s=v)
     plan = planner.plan(s, lat, head, v if speed is None else speed)
     swa = DbwSteering(VEH, params).nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s,
                                                    v if speed is None else speed, plan.yaw_rate_des_rad_s)
@@ -72,17 +72,17 @@ def test_lateral_and_heading_errors_steer_back_towards_the_path():
 
 
 def test_lookahead_has_a_floor():
-    planner = PreviewTracker(load_track("rfs_straight"), CTL)
+    planner = PreviewTracker(load_track("rfs_straight"), SimConfig())
     assert planner.lookahead_m(0.0) == CTL.lookahead_min_m
     assert planner.lookahead_m(20.0) == pytest.approx(CTL.lookahead_time_s * 20.0)
 
 
 def test_target_speed_follows_the_profile_scaled_or_overridden():
     track = load_track("rfs_straight")   # 30 km/h then 40 km/h from s = 150 m
-    assert PreviewTracker(track, CTL).target_speed_m_s(10.0, 8.0) == pytest.approx(30 / 3.6)
-    assert PreviewTracker(track, CTL).target_speed_m_s(200.0, 8.0) == pytest.approx(40 / 3.6)
-    assert PreviewTracker(track, CTL, speed_scale=1.2).target_speed_m_s(10.0, 8.0) == pytest.approx(1.2 * 30 / 3.6)
-    assert PreviewTracker(track, CTL, speed_override_m_s=5.0).target_speed_m_s(200.0, 8.0) == 5.0
+    assert PreviewTracker(track, SimConfig()).target_speed_m_s(10.0, 8.0) == pytest.approx(30 / 3.6)
+    assert PreviewTracker(track, SimConfig()).target_speed_m_s(200.0, 8.0) == pytest.approx(40 / 3.6)
+    assert PreviewTracker(track, SimConfig(), speed_scale=1.2).target_speed_m_s(10.0, 8.0) == pytest.approx(1.2 * 30 / 3.6)
+    assert PreviewTracker(track, SimConfig(), speed_override_m_s=5.0).target_speed_m_s(200.0, 8.0) == 5.0
 
 
 def test_dbw_formula_uses_commanded_speed_below_half_a_metre_per_second():

@@ -66,8 +66,7 @@ def test_compare_is_deterministic(tmp_path, tiny_model):
                      "--out", str(tmp_path / name)]) == 0
         outs.append(tmp_path / name)
     a, b = (_logs(o) for o in outs)
-    assert sorted(a) == ["baseline.parquet", "known_delay.parquet", "learned.parquet", "no_delay.parquet",
-                         "retuned.parquet"]
+    assert sorted(a) == sorted(f"{name}.parquet" for name in ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned", "model_based_dead_time", "model_based", "mpc_no_delay", "mpc", "mpc_learned"))
     assert a == b
     assert [json.loads((o / "compare.json").read_text()) for o in outs][0] == json.loads(
         (outs[1] / "compare.json").read_text())

@@ -7,7 +7,6 @@ import pytest
 
 from subproc import child_env, simcar_cmd
 
-pytestmark = pytest.mark.slow
 
 
 def test_gui_without_a_display_is_one_line_naming_xvfb_run(tmp_path, monkeypatch, capsys):

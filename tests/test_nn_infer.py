@@ -1,8 +1,8 @@
 """NumPy inference: equals the torch networks, the online predictor equals batch prediction,
-it runs without torch, and a 10-member TDNN step is fast."""
+it runs without torch, and its step allocates nothing per member (speed: `make bench`)."""
+import math
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -50,14 +50,31 @@ def test_infer_does_not_import_torch():
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
-def test_ten_member_tdnn_step_is_fast():
-    art10 = train_model(LOGS, "tdnn", ensemble=10, max_epochs=1, horizon=4)
-    pred = OnlinePredictor(art10)
-    cols = synth_columns(3000, seed=9)
-    rows = [{f: float(cols[f][k]) for f in art10.features} for k in range(3000)]
-    times = np.empty(3000)
-    for k, row in enumerate(rows):
-        t0 = time.perf_counter_ns()
-        pred.step(row)
-        times[k] = time.perf_counter_ns() - t0
-    assert np.median(times[20:]) / 1e3 < 50.0
+def test_online_step_allocates_nothing_that_grows_with_the_members():
+    """The ensemble's step is three dense products into preallocated buffers: tracemalloc's peak over
+    many steps is the same small amount for 10 and for 40 members (no per-member array)."""
+    import tracemalloc
+    cols = synth_columns(400, seed=9)
+    peaks = []
+    for members in (10, 40):
+        pred = OnlinePredictor(train_model(LOGS, "tdnn", ensemble=members, max_epochs=1, horizon=4))
+        rows = [{f: float(cols[f][k]) for f in pred.features} for k in range(400)]
+        for row in rows[:50]:
+            pred.step(row)
+        tracemalloc.start()
+        for row in rows[50:]:
+            pred.step(row)
+            assert math.isfinite(pred.last_spread_rad)
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+    assert peaks[1] < peaks[0] + 1024 and peaks[0] < 8 * 1024
+
+
+def test_spread_is_the_members_population_std():
+    art = train_model(LOGS, "tdnn", ensemble=5, max_epochs=1, horizon=4)
+    pred = OnlinePredictor(art)
+    log = LOGS[0]
+    for k in range(len(log)):
+        pred.step({c: log.columns[c][k] for c in log.columns})
+    members = pred._members
+    assert pred.last_spread_rad == pytest.approx(float(np.std(members)), rel=1e-9, abs=1e-15)

@@ -117,7 +117,7 @@ def test_compare_runs_the_plugin_beside_the_references_and_a_faulty_one_warns(tm
     captured = capsys.readouterr()
     assert "| delayed + flaky (plug-in) |" in captured.out
     summary = json.loads((out / "compare.json").read_text())["per_seed"]["0"]
-    assert set(summary) == {"no_delay", "baseline", "retuned", "learned", "known_delay", "plugin"}
+    assert set(summary) == {*("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned", "model_based_dead_time", "model_based", "mpc_no_delay", "mpc", "mpc_learned"), "plugin"}
     n = len(read_log(out / "plugin.parquet"))
     assert summary["plugin"]["compensator_faults"] == sum(k % 10 in (0, 5) for k in range(1, n + 1))
     assert "warning: plug-in flaky:" in captured.err and "returned compensation nan" in captured.err

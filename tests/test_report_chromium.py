@@ -12,7 +12,6 @@ from simcar.experiments.compare import markdown_table
 from simcar.experiments.report import write_report
 from simcar.logs import read_log
 
-pytestmark = pytest.mark.slow
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 PROBE = """<!doctype html><html><body><pre id="result">pending</pre>

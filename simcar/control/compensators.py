@@ -5,10 +5,11 @@
   PI/PD stage turns the prediction into a feedforward term added to the
   nominal command. Any model fault, and any stretch where the predictions stop
   matching what happens, gives zero compensation and is counted.
-- `KnownDelayCompensator`: the model-based reference that is told the true dead
-  time. Like Autoware's MPC it predicts the car's state over the dead time with
-  a kinematic bicycle driven by the commands already in the actuator's
-  pipeline, and sends now what the tracker would command at that future state.
+- `ModelBasedCompensator`: the model-based reference. It predicts the car's
+  state over the dead time with a dynamic bicycle (linear tyres, measured
+  lateral velocity and yaw rate) driven by the commands already in the
+  actuator's pipeline through the actuator model it is told, and sends now what
+  the tracker would command at that future state.
 """
 from __future__ import annotations
 
@@ -16,8 +17,10 @@ import math
 from collections import deque
 from typing import Protocol
 
-from simcar.control.feedforward import FeedforwardCompensator
 from simcar.config import SimConfig
+from simcar.control.feedforward import FeedforwardCompensator
+from simcar.control.lateral_model import (E_PSI, E_Y, ActuatorModel, CarModel, LateralModel, measured_state,
+                                          roll_through_pipeline)
 from simcar.control.drive_by_wire import DbwSteering
 from simcar.control.tracker import PreviewTracker
 from simcar.plant.tracks import Track
@@ -100,9 +103,10 @@ class LearnedCompensator:
         self.last_spread_rad = spread
         if self._spread_zero > 0 and math.isfinite(spread):
             target = min(max((self._spread_zero - spread) / (self._spread_zero - self._spread_full), 0.0), 1.0)
-        excess = float(getattr(self.predictor, "last_range_excess", 0.0))
-        if self._range_margin > 0 and excess > 0:
-            target *= max(1.0 - excess / self._range_margin, 0.0)
+        if self._range_margin > 0:
+            excess = float(getattr(self.predictor, "last_range_excess", 0.0))
+            if excess > 0:
+                target *= max(1.0 - excess / self._range_margin, 0.0)
         return target
 
     def _monitor(self, row: dict[str, float]) -> bool:
@@ -165,19 +169,29 @@ class LearnedCompensator:
         return self.stage.faults + self.model_faults + self.monitor_faults
 
 
-class KnownDelayCompensator:
-    """Send now the nominal command for the state the car will be in after the dead time."""
+class ModelBasedCompensator:
+    """Send now the nominal command for the state the car will be in once this command acts.
 
-    name = "known_delay"
+    Each tick the measured state (path errors, lateral velocity, yaw rate, measured steering angle)
+    is rolled forward through the commands still in the actuator's pipeline with the controllers'
+    dynamic bicycle (`simcar.control.lateral_model`: linear tyres) behind the actuator model it is
+    told, and the tracker's command at that predicted state is sent now. Told the true dead time
+    only (`ActuatorModel(d)`: no lag, gain 1) or the identified model (dead time, lag, gain).
+    """
 
-    def __init__(self, track: Track, cfg: SimConfig, speed_override_m_s: float | None = None,
-                 speed_scale: float = 1.0) -> None:
+    def __init__(self, track: Track, cfg: SimConfig, actuator: ActuatorModel, name: str = "model_based",
+                 speed_override_m_s: float | None = None, speed_scale: float = 1.0) -> None:
+        self.name = name
         self.cfg = cfg
+        self.actuator = ActuatorModel.ideal() if cfg.actuator.ideal else actuator
+        self.delay_ticks = self.actuator.dead_time_ticks
         self.period_s = cfg.control.control_period_s
-        self.delay_ticks = 0 if cfg.actuator.ideal else int(round(cfg.actuator.dead_time_s / self.period_s))
         self.track = track
-        self.tracker = PreviewTracker(track, cfg.control, speed_override_m_s, speed_scale)
+        self.car = CarModel.from_config(cfg)
+        self.model = LateralModel(self.car, self.actuator, self.period_s)
+        self.tracker = PreviewTracker(track, cfg, speed_override_m_s, speed_scale)
         self.dbw = DbwSteering(cfg.vehicle, cfg.control)
+        self._curvature = track.curvature_1_m.tolist()
         self.sent: deque[float] = deque(maxlen=max(self.delay_ticks, 1))
         self.faults = 0
 
@@ -185,22 +199,18 @@ class KnownDelayCompensator:
         self.sent.clear()
 
     def compensate(self, row: dict[str, float]) -> tuple[float, float]:
-        v = self.cfg.vehicle
-        x, y, yaw, speed = row["x"], row["y"], row["yaw"], max(row["vx"], 0.0)
-        # commands in the pipeline: the oldest reaches the wheels first; before the buffer
-        # fills, the wheels hold the measured angle
-        pending = list(self.sent) + [row["steering_wheel_angle"]] * (self.delay_ticks - len(self.sent))
-        for swa in pending[:self.delay_ticks]:
-            yaw_rate = speed * math.tan(swa / v.steering_ratio) / v.wheelbase_m
-            yaw_mid = yaw + 0.5 * yaw_rate * self.period_s
-            x += speed * math.cos(yaw_mid) * self.period_s
-            y += speed * math.sin(yaw_mid) * self.period_s
-            yaw += yaw_rate * self.period_s
-        s, lat, path_heading = self.track.project(x, y, row["s"])
-        heading_err = (yaw - path_heading + math.pi) % (2 * math.pi) - math.pi
-        plan = self.tracker.plan(s, lat, heading_err, speed)
+        d, period = self.delay_ticks, self.period_s
+        speed = max(row["vx"], 0.0)
+        # commands in the pipeline, oldest first; before the buffer fills the wheels hold the measured angle
+        pending = [row["steering_wheel_angle"]] * (d - len(self.sent)) + list(self.sent)
+        s = row["s"]
+        kappas = [self._curvature[self.track.index_at(s + speed * period * (j + 0.5))] for j in range(d)]
+        self.model.discretise(speed)
+        z = roll_through_pipeline(self.model, measured_state(row, self.car), pending[-d:] if d else [], kappas)
+        s_future = s + speed * period * d
+        plan = self.tracker.plan(s_future, float(z[E_Y]), float(z[E_PSI]), speed)
         future = self.dbw.nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s, speed, row["wz"])
         u = future - row["steering_wheel_angle_cmd_nominal"]
-        if self.delay_ticks:
+        if d:
             self.sent.append(row["steering_wheel_angle_cmd_nominal"] + u)
         return u, math.nan

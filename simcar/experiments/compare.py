@@ -1,13 +1,17 @@
-"""`simcar compare`: one scenario, five ways, over several noise seeds.
+"""`simcar compare`: one scenario, every reference, over several noise seeds (RUNS, in order):
 
-- no_delay: the ideal actuator with the baseline tracker (the strong no-delay reference);
+- no_delay: the ideal actuator with the baseline tracker;
+- eps_no_dead_time: the EPS without the dead time, baseline tracker (what the EPS alone costs);
 - baseline: the delayed actuator, same tracker, no compensation;
-- retuned: the delayed actuator with the tracker retuned for the delay by the same rule
-  (the cheap fix a practitioner tries first), no compensation;
-- learned: the delayed actuator, baseline tracker, the paper's TDNN + eq. (5) compensator;
-- known_delay: the delayed actuator, baseline tracker, a model-based compensator told the
-  true dead time.
-Headline figures are medians over the seeds with their min-max spread. Writes every run's
+- retuned / retuned_no_delay: the tracker retuned for the delay by the same rule (the cheap fix a
+  practitioner tries first), on the delayed and on the ideal actuator;
+- learned: baseline tracker + the paper's TDNN + eq. (5) compensator;
+- model_based_dead_time / model_based: baseline tracker + the model-based compensator (a dynamic
+  bicycle rolled through the pipeline), told the true dead time only / the identified actuator;
+- mpc / mpc_no_delay: the delay-aware MPC told the identified actuator / on the ideal actuator;
+- mpc_learned: the MPC + the learned compensator.
+Changes are against the delayed baseline; gap closure against the same tracker's no-delay run
+(NO_DELAY_OF). Headline figures are medians over the seeds with their min-max spread. Writes every run's
 log (`<run>.parquet` for the first seed, `seeds/<seed>/<run>.parquet` for all), compare.md,
 compare.json and the paper's Fig 11 (path) and Fig 12 (steering-wheel angle) for the first seed.
 """
@@ -30,16 +34,28 @@ from simcar.experiments.run_options import (actuator_overrides, config_from_args
 from simcar.jsonfmt import dumps
 from simcar.plant.tracks import Track, load_track
 
-RUNS = ("no_delay", "baseline", "retuned", "learned", "known_delay")
-LABELS = {"no_delay": "no delay", "baseline": "delayed baseline",
+RUNS = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned",
+        "model_based_dead_time", "model_based", "mpc_no_delay", "mpc", "mpc_learned")
+LABELS = {"no_delay": "no delay (baseline tracker, ideal actuator)",
+          "eps_no_dead_time": "EPS without dead time (baseline tracker)", "baseline": "delayed baseline",
+          "retuned_no_delay": "tracker retuned for the delay, ideal actuator",
           "retuned": "delayed, tracker retuned for the delay", "learned": "delayed + learned compensator",
-          "known_delay": "delayed + known-delay compensator",
+          "model_based_dead_time": "delayed + model-based compensator told the dead time",
+          "model_based": "delayed + model-based compensator told the identified actuator",
+          "mpc_no_delay": "MPC, ideal actuator", "mpc": "delayed, MPC told the identified actuator",
+          "mpc_learned": "delayed, MPC + learned compensator",
           "learned_paper": "delayed + learned, paper-faithful (swa, torque, vx)"}
+NO_DELAY_OF = {"eps_no_dead_time": "no_delay", "baseline": "no_delay", "learned": "no_delay",
+               "model_based_dead_time": "no_delay", "model_based": "no_delay", "learned_paper": "no_delay",
+               "retuned": "retuned_no_delay", "mpc": "mpc_no_delay", "mpc_learned": "mpc_no_delay"}
+"""Each run's gap end: the same tracker's run on the ideal actuator (plug-ins: the baseline tracker's)."""
 PLUGIN = "plugin"
 """The run of a user's plug-in compensator (`--compensator`), beside the references."""
 TRACKER_PLUGIN = "tracker_plugin"
 """The run of a user's plug-in tracker (`--tracker`): delayed actuator, no compensation, like `retuned`."""
 PLUGINS = (PLUGIN, TRACKER_PLUGIN)
+FIGURE_RUNS = ("no_delay", "baseline", "retuned", "learned", "model_based", "mpc", "mpc_learned")
+"""The runs Figs 11-12 draw (the others are in the table)."""
 METRIC_KEYS = ("max_abs_lateral_error", "rms_lateral_error", "steering_oscillation")
 REPORTED_KEYS = METRIC_KEYS + ("steering_oscillation_true", "oscillation_floor")
 PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
@@ -67,11 +83,11 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
     go to every `simulate` (the live GUI's plant_factory and on_tick). `tracker` adds a delayed,
     uncompensated run with that plug-in tracker under the name TRACKER_PLUGIN."""
     from simcar.experiments.drive import build_learned
-    from simcar.control.compensators import KnownDelayCompensator
     from simcar.sim import simulate
 
-    learned = build_learned(model_dir, cfg, strict, check_model) if "learned" in runs else None   # fail first
-    if "retuned" in runs and retuned_params is None:
+    wants_model = "learned" in runs or "mpc_learned" in runs
+    learned = build_learned(model_dir, cfg, strict, check_model) if wants_model else None   # fail first
+    if ("retuned" in runs or "retuned_no_delay" in runs) and retuned_params is None:
         retuned_params = resolve_retuned(cfg)
     if plugin is not None:
         from simcar.integrations.plugins import build_compensator
@@ -83,18 +99,18 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
         runs = tuple(runs) + (TRACKER_PLUGIN,)
     results = {}
     for name in runs:
-        run_cfg = cfg.replace("actuator", ideal=True) if name == "no_delay" else cfg
-        if name == "retuned":
-            run_cfg = cfg.replace("control", **retuned_params)
-        comp = {"learned": learned,
-                "known_delay": KnownDelayCompensator(track, cfg, speed_override_m_s, speed_scale)
-                if name == "known_delay" else None, PLUGIN: user if plugin is not None else None}.get(name)
+        run_cfg, comp, tracker_factory = contender(name, track, cfg, retuned_params, speed_override_m_s,
+                                                   speed_scale, learned)
+        if name == PLUGIN:
+            comp = user
+        if name == TRACKER_PLUGIN:
+            tracker_factory = user_tracker
         label = {PLUGIN: lambda: f"delayed + {user.name} (plug-in)",
                  TRACKER_PLUGIN: lambda: f"delayed, tracker {tracker.rpartition(':')[2]} (plug-in)"}.get(
                      name, lambda: LABELS[name])()
         result = simulate(track, run_cfg, speed_override_m_s=speed_override_m_s, speed_scale=speed_scale,
                           compensator=comp, label=label, extra_meta={"compare_run": name},
-                          tracker_factory=user_tracker if name == TRACKER_PLUGIN else None, **(sim_options or {}))
+                          tracker_factory=tracker_factory, **(sim_options or {}))
         if comp is not None:
             result.metrics["compensator_faults"] = comp.faults
             result.meta["metrics"] = result.metrics
@@ -102,6 +118,32 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
             result.meta["compensator_fault"] = user.fault_summary()
         results[name] = result
     return results
+
+
+def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str, float] | None,
+              speed_override_m_s: float | None, speed_scale: float, learned: Any) -> tuple[SimConfig, Any, Any]:
+    """(run config, compensator or None, tracker factory or None) of the named run of RUNS."""
+    from simcar.control.compensators import ModelBasedCompensator
+    from simcar.control.lateral_model import ActuatorModel, dead_time_ticks
+    from simcar.control.mpc import told_actuator
+    from simcar.experiments.tuning import mpc_weights
+    ideal = cfg.replace("actuator", ideal=True)
+    mpc = cfg.replace("control", tracker="mpc")
+    mpc_ideal = mpc.replace("actuator", ideal=True)
+    mpc = mpc.replace("mpc", **(mpc_weights(mpc) or {}))
+    mpc_ideal = mpc_ideal.replace("mpc", **(mpc_weights(mpc_ideal) or {}))
+    if name in ("retuned", "retuned_no_delay"):
+        base = ideal if name == "retuned_no_delay" else cfg
+        return base.replace("control", **retuned_params), None, None
+    if name == "model_based_dead_time":
+        told = ActuatorModel(dead_time_ticks(cfg.actuator.dead_time_s, cfg.control.control_period_s))
+        return cfg, ModelBasedCompensator(track, cfg, told, name, speed_override_m_s, speed_scale), None
+    if name == "model_based":
+        return cfg, ModelBasedCompensator(track, cfg, told_actuator(cfg), name, speed_override_m_s, speed_scale), None
+    configs = {"no_delay": ideal, "eps_no_dead_time": cfg.replace("actuator", dead_time_s=0.0),
+               "mpc_no_delay": mpc_ideal, "mpc": mpc, "mpc_learned": mpc}
+    comp = learned if name in ("learned", "mpc_learned") else None
+    return configs.get(name, cfg), comp, None
 
 
 def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[int],
@@ -112,9 +154,9 @@ def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[i
     """run_comparison at each noise seed; {seed: {name: RunResult}}. The model is checked once, first
     (unless the caller already has: `check_model=False`)."""
     from simcar.experiments.drive import build_learned
-    if "learned" in runs and check_model:
+    if ("learned" in runs or "mpc_learned" in runs) and check_model:
         build_learned(model_dir, cfg, strict)
-    retuned = resolve_retuned(cfg) if "retuned" in runs else None
+    retuned = resolve_retuned(cfg) if ("retuned" in runs or "retuned_no_delay" in runs) else None
     return {seed: run_comparison(track, cfg.replace("run", seed=seed), model_dir, speed_override_m_s,
                                  runs=runs, retuned_params=retuned, strict=strict, check_model=False,
                                  plugin=plugin, sim_options=sim_options, tracker=tracker)
@@ -122,16 +164,18 @@ def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[i
 
 
 def summarise(results: dict[str, Any]) -> dict[str, Any]:
-    """One seed: each run's metrics, plus changes against the baseline and gap closure against no delay."""
+    """One seed: each run's metrics, plus changes against the delayed baseline and gap closure against the
+    same tracker's no-delay run (NO_DELAY_OF; a plug-in against the baseline tracker's)."""
     out: dict[str, Any] = {name: dict(r.metrics) for name, r in results.items()}
-    base, ideal = out.get("baseline"), out.get("no_delay")
+    base = out.get("baseline")
     for name in out:
-        if name in ("baseline", "no_delay") or base is None:
+        if name == "baseline" or name.endswith("no_delay") or base is None:
             continue
         m = out[name]
         ok = m["status"] == base["status"] == "completed"   # a change means something only then
         m["change_percent"] = {k: change_percent(base[k], m[k]) if ok else None for k in METRIC_KEYS}
-        if ideal is not None:
+        ideal = out.get(NO_DELAY_OF.get(name, "no_delay"))
+        if ideal is not None and name != "eps_no_dead_time":
             ok = ok and ideal["status"] == "completed"
             m["gap_closure_percent"] = {k: 100.0 * gap_closure(base[k], m[k], ideal[k]) if ok else None
                                         for k in METRIC_KEYS}
@@ -199,8 +243,8 @@ def markdown_table(medians: dict[str, Any], title: str, seeds: list[int], labels
     floor = medians.get("baseline", {}).get("oscillation_floor", {}).get("median", math.nan)
     lines += ["", f"Oscillation floor: the actuator's disturbance and sensor noise alone give {floor:.3f} rad/s of "
               "measured steering rate, which no controller can remove (the no-delay run has none). Gap closure "
-              "is (baseline - run) / (baseline - no delay): 100 % closes the whole gap the delay opened, above "
-              "100 % beats the no-delay tracker.", "",
+              "is (baseline - run) / (baseline - the same tracker's no-delay run): 100 % gives back what the "
+              "delay costs that tracker, above 100 % beats that tracker on the ideal actuator.", "",
               f"Paper (section V), against its baseline: max path-tracking error {PAPER['max_abs_lateral_error']} %, "
               f"steering oscillation {PAPER['steering_oscillation']} %.", ""]
     return "\n".join(lines)
@@ -209,7 +253,8 @@ def markdown_table(medians: dict[str, Any], title: str, seeds: list[int], labels
 def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> list[Path]:
     """Fig 11 (path and lateral error) and Fig 12 (steering-wheel angle)."""
     colours = {"no_delay": "0.4", "baseline": "tab:red", "retuned": "tab:orange", "learned": "tab:blue",
-               "known_delay": "tab:green", PLUGIN: "tab:purple", TRACKER_PLUGIN: "tab:brown"}
+               "model_based": "tab:green", "mpc": "tab:purple", "mpc_learned": "tab:cyan",
+               PLUGIN: "tab:pink", TRACKER_PLUGIN: "tab:brown"}
     labels = run_labels(results)
     fig = new_figure(9, 6)
     ax1, ax2 = fig.subplots(2, 1)
@@ -260,7 +305,7 @@ def write_comparison(per_seed: dict[int, dict[str, Any]], track: Track, out_dir:
     atomic_write_text(out_dir / "compare.json", dumps(data, indent=1))
     first = per_seed[seeds[0]]
     atomic_write_text(out_dir / "compare.md", markdown_table(medians, title, seeds, run_labels(first)))
-    plot_comparison({name: first[name] for name in RUNS + PLUGINS if name in first}, track, out_dir)
+    plot_comparison({name: first[name] for name in FIGURE_RUNS + PLUGINS if name in first}, track, out_dir)
     return data
 
 
@@ -286,7 +331,7 @@ def main_compare(args) -> int:
         build_compensator(args.compensator, cfg, track)
     if args.tracker:
         from simcar.integrations.plugins import tracker_factory
-        tracker_factory(args.tracker, cfg)(track, cfg.control, speed, 1.0)
+        tracker_factory(args.tracker, cfg)(track, cfg, speed, 1.0)
     sim_options = gui_options(args, "compare")
     print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}", file=sys.stderr)
     per_seed = run_seeds(track, cfg, model, seeds, speed, strict=args.strict, plugin=args.compensator,

@@ -13,9 +13,12 @@ from simcar.figures import new_figure, save_figure
 UNSTABLE_STATUSES = ("off_road", "rolled_over", "stalled", "timeout")
 
 
-REFERENCES = ("retuned", "learned", "known_delay")
+REFERENCES = ("retuned", "learned", "model_based", "mpc", "mpc_learned")
 """The delayed runs judged against the baseline in every cell: the tracker retuned for the delay
-(the cheap fix) and the two compensators."""
+(the cheap fix), the two compensators, the delay-aware MPC told the identified actuator, and the
+MPC with the learned compensator on top."""
+SHORT = {"retuned": "retuned tracker", "learned": "learned", "model_based": "model-based",
+         "mpc": "MPC", "mpc_learned": "MPC + learned"}
 
 
 def _num(x: Any) -> float:
@@ -50,8 +53,9 @@ def _learned_change(c: dict[str, Any]) -> float:
 
 def parameter_table(cells: list[dict[str, Any]], name: str, values: list[Any]) -> list[str]:
     """One row per value of a varied parameter: max-error change (median / worst) over every other axis."""
-    lines = [f"**{name}**", "", "| value | cells | retuned tracker (median / worst) | learned (median / worst) | "
-             "known delay (median / worst) | unstable compensated runs |", "|---|---|---|---|---|---|"]
+    heads = " | ".join(f"{SHORT[r]} (median / worst)" for r in REFERENCES)
+    lines = [f"**{name}**", "", f"| value | cells | {heads} | unstable compensated runs |",
+             "|---|---|" + "---|" * len(REFERENCES) + "---|"]
     for value in values:
         sub = [c for c in cells if c["params"].get(name) == value]
         if not sub:
@@ -62,7 +66,7 @@ def parameter_table(cells: list[dict[str, Any]], name: str, values: list[Any]) -
                            for c in sub])
             row.append(f"{np.nanmedian(ch):+.1f} % / {np.nanmax(ch):+.1f} %")
         unstable = sum(c["summary"][comp]["status"] in UNSTABLE_STATUSES for c in sub
-                       for comp in ("learned", "known_delay"))
+                       for comp in REFERENCES if comp != "retuned" and comp in c["summary"])
         shown = f"{value:g}" if isinstance(value, float) else f"{value}"
         lines.append(f"| {shown} | {len(sub)} | {' | '.join(row)} | {unstable} |")
     return lines + [""]

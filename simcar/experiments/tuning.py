@@ -45,6 +45,14 @@ TRACKER_GRID: dict[str, tuple[float, ...]] = {
 feedback lookahead Ld = max(lookahead_min_m, lookahead_time_s * v), which sets both feedback gains
 (2 / Ld^2 on lateral error, 2 / Ld on heading error)."""
 TRACKERS_FILE = "tuning/trackers.json"
+MPC_GRID: dict[str, tuple[float, ...]] = {
+    "q_heading": (0.3, 1.0, 3.0),
+    "r_rate": (0.003, 0.01, 0.03),
+    "r_reference": (0.001, 0.01),
+}
+"""What the tracker rule tunes in the MPC (`[mpc]`; q_lateral = 1 sets the scale): the heading-error
+weight, the command-rate weight and the pull towards the steady-state steering."""
+MPC_FILE = "tuning/mpc.json"
 
 
 def tuning_cases() -> list[tuple[str, float, int]]:
@@ -88,10 +96,12 @@ def relative_score(runs: list[dict], references: list[dict]) -> float:
     return float(np.mean(scores))
 
 
-def tracker_scores(cfg: SimConfig, workers: int = 1) -> list[tuple[float, dict[str, float]]]:
-    """(score, tracker params) for every TRACKER_GRID point on cfg's actuator; 2.0 = a median setting."""
-    grid = [dict(zip(TRACKER_GRID, values)) for values in itertools.product(*TRACKER_GRID.values())]
-    metrics = _case_metrics([cfg.replace("control", **g) for g in grid], None, workers)
+def tracker_scores(cfg: SimConfig, workers: int = 1, section: str = "control",
+                   grid_axes: dict[str, tuple[float, ...]] = TRACKER_GRID) -> list[tuple[float, dict[str, float]]]:
+    """(score, params) for every point of `grid_axes` (keys of `[section]`) on cfg's actuator; 2.0 = a
+    median setting. The preview tracker's TRACKER_GRID by default; the MPC's: `mpc_scores`."""
+    grid = [dict(zip(grid_axes, values)) for values in itertools.product(*grid_axes.values())]
+    metrics = _case_metrics([cfg.replace(section, **g) for g in grid], None, workers)
     reference = []
     for case in range(len(tuning_cases())):
         done = [m[case] for m in metrics if m[case]["status"] == "completed"]
@@ -101,6 +111,25 @@ def tracker_scores(cfg: SimConfig, workers: int = 1) -> list[tuple[float, dict[s
         reference.append({k: float(np.median([d[k] for d in done]))
                           for k in ("max_abs_lateral_error", "steering_oscillation")})
     return [(relative_score(m, reference), g) for m, g in zip(metrics, grid)]
+
+
+def mpc_scores(cfg: SimConfig, workers: int = 1) -> list[tuple[float, dict[str, float]]]:
+    """The tracker rule over MPC_GRID, the MPC told cfg's `[mpc]` actuator model (the ideal one on the ideal
+    actuator)."""
+    return tracker_scores(cfg.replace("control", tracker="mpc"), workers, "mpc", MPC_GRID)
+
+
+def mpc_weights(cfg: SimConfig) -> dict[str, float] | None:
+    """The MPC weights the rule chose for cfg's actuator (ideal, or this dead time), from
+    simcar/data/tuning/mpc.json; None when the table has no entry (tools/tune_mpc.py adds one)."""
+    path = data_dir() / MPC_FILE
+    if not path.exists():
+        return None
+    table = json.loads(path.read_text())
+    if table.get("plant") != plant_key(cfg):
+        return None
+    key = "ideal" if cfg.actuator.ideal else f"{cfg.actuator.dead_time_s:g}"
+    return table.get("weights", {}).get(key, {}).get("params")
 
 
 def choose_tracker(cfg: SimConfig, workers: int = 1) -> dict[str, Any]:
@@ -124,7 +153,10 @@ def retuned_tracker_params(cfg: SimConfig) -> dict[str, float] | None:
 def plant_key(cfg: SimConfig) -> dict[str, Any]:
     """What the stored tuning depends on besides the dead time: the vehicle and the rest of the actuator."""
     actuator = {k: v for k, v in cfg.to_dict()["actuator"].items() if k not in ("dead_time_s", "ideal")}
-    return {"vehicle": cfg.to_dict()["vehicle"], "actuator": actuator}
+    key = {"vehicle": cfg.to_dict()["vehicle"], "actuator": actuator}
+    if cfg.control.understeer_feedforward:   # another tracker: what was tuned without it does not apply
+        key["control"] = {"understeer_feedforward": True}
+    return key
 
 
 def gain_scores(model_dir: str | Path, cfg: SimConfig, kp: tuple[float, ...], ki: tuple[float, ...],

@@ -33,6 +33,12 @@ Trackers (the planning layer, in place of `simcar.control.tracker.PreviewTracker
   the path), heading error (rad) and measured speed (m/s). It returns
   `(v_des_m_s, yaw_rate_des_rad_s)`: the commanded speed and yaw rate, which drive-by-wire
   turns into the nominal steering command `swa = ratio atan(L w_d / v)`.
+- Or, for a controller that needs the whole state (the `simcar.control.tracker.Tracker`
+  protocol): `command(obs)`, called once per tick with a dict of the columns in
+  `simcar.control.tracker.OBSERVATION_COLUMNS` (pose, vx/vy at the rear axle, yaw rate, path
+  errors, the measured steering-wheel angle, last tick's command). It returns
+  `(v_des_m_s, yaw_rate_des_rad_s)` or `(v_des_m_s, yaw_rate_des_rad_s, swa_cmd_rad)`: with a
+  third value that steering-wheel command is sent as the nominal command, drive-by-wire bypassed.
 - The guard (`GuardedTracker`): an exception, a malformed or non-finite return gives that
   tick the built-in tracker's command instead, and is counted.
 """
@@ -44,6 +50,7 @@ import inspect
 import math
 import numbers
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Callable
 
@@ -183,25 +190,36 @@ class GuardedTracker:
     """A user's tracker with the built-in one as the fallback for a tick it fails (counted in `faults`)."""
 
     def __init__(self, inner: Any, fallback: PreviewTracker) -> None:
-        if not callable(getattr(inner, "plan", None)):
-            raise SimcarError(f"tracker plug-in {type(inner).__name__} has no plan() method; see the interface "
-                              "in simcar/integrations/plugins.py")
+        self._observes = callable(getattr(inner, "command", None))
+        if not self._observes and not callable(getattr(inner, "plan", None)):
+            raise SimcarError(f"tracker plug-in {type(inner).__name__} has neither command(obs) nor plan() method; "
+                              "see the interface in simcar/integrations/plugins.py")
         self.inner, self.fallback = inner, fallback
         self.name = str(getattr(inner, "name", "") or type(inner).__name__)
         self.faults = 0
         self.first_fault: str | None = None
 
-    def plan(self, s_m: float, lateral_error_m: float, heading_error_rad: float, speed_m_s: float) -> PlanCommand:
+    def command(self, obs: Mapping[str, float]) -> PlanCommand:
+        """The plug-in's (v_d, w_d[, swa_cmd]) for this tick, or the built-in tracker's when it fails."""
         try:
-            v_des, w_des = (float(x) for x in self.inner.plan(s_m, lateral_error_m, heading_error_rad, speed_m_s))
-            if not (math.isfinite(v_des) and math.isfinite(w_des)):
-                raise ValueError(f"returned ({v_des}, {w_des})")
+            if self._observes:
+                out = tuple(float(x) for x in self.inner.command(dict(obs)))
+            else:
+                out = tuple(float(x) for x in self.inner.plan(obs["s"], obs["lateral_error"], obs["heading_error"],
+                                                              obs["vx"]))
+            if len(out) not in (2, 3) or (len(out) == 3 and not self._observes):
+                raise ValueError(f"returned {len(out)} values; return (v_des, yaw_rate_des)"
+                                 + (" or (v_des, yaw_rate_des, swa_cmd)" if self._observes else ""))
+            if not all(math.isfinite(x) for x in out):
+                raise ValueError(f"returned {out}")
         except Exception as exc:   # a broken tracker gets the built-in one's command for this tick
             self.faults += 1
             if self.first_fault is None:
-                self.first_fault = f"at s = {s_m:.1f} m: plan() {_describe(exc)}"
-            return self.fallback.plan(s_m, lateral_error_m, heading_error_rad, speed_m_s)
-        return PlanCommand(v_des, w_des, w_des / max(v_des, 0.1))
+                what = "command()" if self._observes else "plan()"
+                self.first_fault = f"at s = {obs['s']:.1f} m: {what} {_describe(exc)}"
+            return self.fallback.command(obs)
+        v_des, w_des = out[0], out[1]
+        return PlanCommand(v_des, w_des, w_des / max(v_des, 0.1), out[2] if len(out) == 3 else None)
 
     def fault_summary(self) -> str | None:
         """One line for the user when the tracker faulted, else None."""
@@ -215,8 +233,8 @@ def tracker_factory(spec: str, cfg: SimConfig) -> Callable[..., GuardedTracker]:
     is loaded now, so a bad spec fails before any driving)."""
     cls = load_class(spec, "--tracker")
 
-    def build(track: Track, control: Any, speed_override_m_s: float | None, speed_scale: float) -> GuardedTracker:
-        inner = instantiate(cls, spec, "--tracker", track=track, cfg=cfg, speed_override_m_s=speed_override_m_s,
+    def build(track: Track, run_cfg: SimConfig, speed_override_m_s: float | None, speed_scale: float) -> GuardedTracker:
+        inner = instantiate(cls, spec, "--tracker", track=track, cfg=run_cfg, speed_override_m_s=speed_override_m_s,
                             speed_scale=speed_scale)
-        return GuardedTracker(inner, PreviewTracker(track, control, speed_override_m_s, speed_scale))
+        return GuardedTracker(inner, PreviewTracker(track, run_cfg, speed_override_m_s, speed_scale))
     return build

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from simcar.plant import portable_math as pm
 from simcar.plant.tracks import Track
 
 GRASS_RGBA = (0.33, 0.50, 0.27, 1.0)
@@ -70,7 +71,7 @@ def _strip(track: Track, left_m: float, right_m: float, z_lift_m: float, step: i
         idx = np.append(idx, len(track.s_m) - 1)
     xyz = track.xyz[idx]
     h = track.heading_rad[idx]
-    normal = np.column_stack([-np.sin(h), np.cos(h), np.zeros_like(h)])
+    normal = np.column_stack([-pm.sin(h), pm.cos(h), np.zeros_like(h)])
     left = xyz + normal * left_m + [0, 0, z_lift_m]
     right = xyz + normal * right_m + [0, 0, z_lift_m]
     verts = np.empty((2 * len(idx), 3))
@@ -233,7 +234,7 @@ def _posts(meshes: _MeshFolder, track: Track) -> list[int]:
     for side in (1.0, -1.0):
         h = np.interp(s, track.s_m, track.heading_rad)
         xy = np.column_stack([np.interp(s, track.s_m, track.xyz[:, k]) for k in (0, 1)])
-        xy += side * out * np.column_stack([-np.sin(h), np.cos(h)])
+        xy += side * out * np.column_stack([-pm.sin(h), pm.cos(h)])
         z = np.interp(s, track.s_m, track.xyz[:, 2]) + (0.0 if has_height(track) else GROUND_VISUAL_Z_M)
         base.append(np.column_stack([xy, z]))
     base = np.vstack(base)

@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 
 from simcar.errors import SimcarError
+from simcar.plant import portable_math as pm
 
 GENERATION_SPACING_M = 0.25 / 8
 """Segments are generated this finely, then resampled to the track spacing (no chord beat)."""
@@ -29,7 +30,7 @@ def dlc_lateral_m(x_m: np.ndarray | float) -> np.ndarray:
     x = np.asarray(x_m, dtype=float)
     z1 = 2.4 / 25.0 * (x - 27.19) - 1.2
     z2 = 2.4 / 21.95 * (x - 56.46) - 1.2
-    return 4.05 / 2.0 * (1 + np.tanh(z1)) - 5.7 / 2.0 * (1 + np.tanh(z2))
+    return 4.05 / 2.0 * (1 + pm.tanh(z1)) - 5.7 / 2.0 * (1 + pm.tanh(z2))
 
 
 def _lateral_profile(kind: str, seg: dict, length: float, where: str, i: int) -> Callable[[np.ndarray], np.ndarray]:
@@ -40,10 +41,10 @@ def _lateral_profile(kind: str, seg: dict, length: float, where: str, i: int) ->
         offset = seg.get("offset_m")
         if not isinstance(offset, (int, float)) or offset == 0 or not math.isfinite(offset):
             raise SimcarError(f"{where}: segment {i + 1} (lane_change) needs a non-zero offset_m")
-        return lambda xs: 0.5 * float(offset) * (1.0 - np.cos(np.pi * np.minimum(xs, length) / length))
+        return lambda xs: 0.5 * float(offset) * (1.0 - pm.cos(np.pi * np.minimum(xs, length) / length))
     amplitude = _positive(seg, "amplitude_m", where, i)
     wavelength = _positive(seg, "wavelength_m", where, i)
-    return lambda xs: amplitude * np.sin(2.0 * np.pi * xs / wavelength)
+    return lambda xs: amplitude * pm.sin(2.0 * np.pi * xs / wavelength)
 
 
 def segments_to_points(segments: list[dict], start_heading: float, default_speed: float,
@@ -109,7 +110,7 @@ def segments_to_points(segments: list[dict], start_heading: float, default_speed
     if np.ptp(pts_arr[:, 2]) > 0:
         k = int(12.0 / GENERATION_SPACING_M)
         zpad = np.concatenate([np.full(k, pts_arr[0, 2]), pts_arr[:, 2], np.full(k, pts_arr[-1, 2])])
-        pts_arr[:, 2] = np.convolve(zpad, np.ones(k) / k, mode="same")[k:-k]
+        pts_arr[:, 2] = pm.moving_mean(zpad, k)[k:-k]
     return pts_arr, np.array(speeds)
 
 

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from simcar.errors import SimcarError
+from simcar.plant import portable_math as pm
 from simcar.plant.track_segments import segments_to_points
 from simcar.resources import tracks_dir
 
@@ -73,15 +74,15 @@ class Track:
 
     def __post_init__(self) -> None:
         d = np.diff(self.xyz[:, :2], axis=0)
-        seg = np.hypot(d[:, 0], d[:, 1])
+        seg = pm.hypot(d[:, 0], d[:, 1])
         object.__setattr__(self, "s_m", np.concatenate([[0.0], np.cumsum(seg)]))
         # tangent by central differences, curvature smoothed over CURVATURE_SMOOTHING_M
-        heading = np.unwrap(np.arctan2(np.gradient(self.xyz[:, 1], self.s_m), np.gradient(self.xyz[:, 0], self.s_m)))
+        heading = np.unwrap(pm.arctan2(np.gradient(self.xyz[:, 1], self.s_m), np.gradient(self.xyz[:, 0], self.s_m)))
         object.__setattr__(self, "heading_rad", heading)
         k = max(1, int(round(CURVATURE_SMOOTHING_M / SPACING_M)))
         dh = np.gradient(heading, self.s_m)
         padded = np.concatenate([np.full(k, dh[0]), dh, np.full(k, dh[-1])])
-        object.__setattr__(self, "curvature_1_m", np.convolve(padded, np.ones(k) / k, mode="same")[k:-k])
+        object.__setattr__(self, "curvature_1_m", pm.moving_mean(padded, k)[k:-k])
         grade = np.gradient(self.xyz[:, 2], self.s_m)
         object.__setattr__(self, "grade", grade)
         # plain lists for the per-tick scalar look-ups (much faster than NumPy scalar indexing)
@@ -183,7 +184,7 @@ def _fingerprint(xyz: np.ndarray, speed: np.ndarray, width: float) -> str:
 
 def _resample(points: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     d = np.diff(points[:, :2], axis=0)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
+    s = np.concatenate([[0.0], np.cumsum(pm.hypot(d[:, 0], d[:, 1]))])
     n = max(2, int(round(s[-1] / SPACING_M)) + 1)
     s_new = np.linspace(0.0, s[-1], n)
     xyz = np.column_stack([np.interp(s_new, s, points[:, k]) for k in range(3)])
@@ -196,7 +197,7 @@ def limit_speed_for_curvature(curvature_1_m: np.ndarray, speed: np.ndarray, max_
     kappa = np.abs(curvature_1_m)
     # smooth curvature over ~5 m so the limit is not spiky at segment joints
     k = max(1, int(5.0 / SPACING_M))
-    kappa = np.convolve(kappa, np.ones(k) / k, mode="same")
+    kappa = pm.moving_mean(kappa, k)
     v_max = np.sqrt(max_lat_accel / np.maximum(kappa, 1e-6))
     v = np.minimum(speed, v_max)
     # braking / acceleration limits of ~1.5 m/s^2 along the path (forward and backward passes)

@@ -4,10 +4,11 @@
 `OnlinePredictor` keeps its own ring buffer of raw feature rows (and, for NARX,
 of measured errors), folds the standardisation into the first layer, stacks the
 members' weights (the hidden layers become block-diagonal matrices) and
-preallocates every buffer, so a tick costs a handful of small matmuls. After
-each step it also holds `last_spread_rad` (the members' standard deviation) and
-`last_range_excess` (how far this tick's features lie outside their training
-range, in training standard deviations; 0 inside).
+preallocates every buffer, so a tick costs a handful of small matmuls and
+allocates no array. After each step it also holds `last_spread_rad` (the
+members' standard deviation) and, computed when read, `last_range_excess` (how
+far this tick's features lie outside their training range, in training standard
+deviations; 0 inside).
 """
 from __future__ import annotations
 
@@ -101,8 +102,10 @@ def narx_free_run(art: ModelArtifact, log: Log, start: int, stop: int) -> tuple[
 class OnlinePredictor:
     """Per-tick ensemble-mean prediction of e(t + horizon) (rad) from log-style rows."""
 
-    def __init__(self, art: ModelArtifact) -> None:
+    def __init__(self, art: ModelArtifact, spread: bool = True) -> None:
+        """`spread=False`: `last_spread_rad` stays NaN (the ensemble mean alone, for timing it apart)."""
         self.artifact = art
+        self._with_spread = spread
         self.features: tuple[str, ...] = tuple(art.features)
         self.horizon_ticks: int = int(art.horizon_ticks)
         self.sample_period_s: float = float(art.sample_period_s)
@@ -116,6 +119,7 @@ class OnlinePredictor:
         # ring buffers written twice, so the last `taps` rows are always one contiguous slice
         self._xbuf = np.zeros((2 * self._taps, n_feat))
         self._xwin = [self._xbuf[i + 1:i + 1 + self._taps] for i in range(self._taps)]
+        self._xflat = [w.reshape(-1) for w in self._xwin]   # views, no copy
         self._ebuf = np.zeros(2 * max(self._q, 1))
         self._ewin = [self._ebuf[i + 1:i + 1 + self._q] for i in range(max(self._q, 1))]
         if self._arch == "lstm":
@@ -130,6 +134,8 @@ class OnlinePredictor:
             self._gates = np.zeros((n_members, 1, 4 * LSTM_HIDDEN))
             self._sig = np.zeros((n_members, 4 * LSTM_HIDDEN))
         else:
+            # the MLP as three dense products over the stacked members, each bias folded into its
+            # matrix as the row of a constant 1 at the end of the input vector
             h1, h2 = p["w1"].shape[2], p["w2"].shape[2]
             w1 = np.moveaxis(p["w1"], 0, 1).reshape(p["w1"].shape[1], n_members * h1)   # (D, E*h1)
             n_x = self._taps * n_feat
@@ -138,18 +144,25 @@ class OnlinePredictor:
             self._w1x = np.ascontiguousarray(w1[:n_x] * x_scale[:, None])
             b1 = p["b1"].reshape(-1) - x_offset @ w1[:n_x]
             self._w1e = np.ascontiguousarray(w1[n_x:] / self._t_std)
-            b1 = b1 - (self._t_mean / self._t_std) * w1[n_x:].sum(axis=0)
-            self._b1 = b1
-            self._w2 = np.zeros((n_members * h1, n_members * h2))
+            self._b1 = b1 - (self._t_mean / self._t_std) * w1[n_x:].sum(axis=0)
+            w2 = np.zeros((n_members * h1 + 1, n_members * h2))
             for m in range(n_members):
-                self._w2[m * h1:(m + 1) * h1, m * h2:(m + 1) * h2] = p["w2"][m]
-            self._b2 = p["b2"].reshape(-1).copy()
-            self._w3 = p["w3"][:, :, 0] * self._t_std   # (E, h2): member outputs in rad
-            self._b3 = p["b3"][:, 0] * self._t_std + self._t_mean
-            self._n_members, self._h2_size = n_members, h2
-            self._h1 = np.zeros(n_members * h1)
+                w2[m * h1:(m + 1) * h1, m * h2:(m + 1) * h2] = p["w2"][m]
+            w2[-1] = p["b2"].reshape(-1)
+            self._w2 = w2
+            w3 = np.zeros((n_members * h2 + 1, n_members))   # member outputs in rad
+            for m in range(n_members):
+                w3[m * h2:(m + 1) * h2, m] = p["w3"][m, :, 0] * self._t_std
+            w3[-1] = p["b3"][:, 0] * self._t_std + self._t_mean
+            self._w3 = w3
+            self._h1 = np.ones(n_members * h1 + 1)   # the last element stays 1 (the next layer's bias)
             self._h1e = np.zeros(n_members * h1)
-            self._h2 = np.zeros(n_members * h2)
+            self._h2 = np.ones(n_members * h2 + 1)
+            self._h1_act, self._h2_act = self._h1[:-1], self._h2[:-1]
+        self._members = np.zeros(n_members)
+        self._deviation = np.zeros(n_members)
+        self._mean_weights = np.full(n_members, 1.0 / n_members)
+        self._values: list[float] = []
         lo, hi = norm.feature_min, norm.feature_max
         self._range = None if lo is None or hi is None else (np.asarray(lo), np.asarray(hi), norm.feature_std)
         self.reset()
@@ -161,12 +174,29 @@ class OnlinePredictor:
         self._pos = self._taps - 1
         self._epos = max(self._q, 1) - 1
         self._count = 0
+        self._values = []
         self.last_spread_rad = math.nan
-        self.last_range_excess = 0.0
 
-    def _members_out(self, members: np.ndarray) -> float:
-        self.last_spread_rad = float(members.std())
-        return float(members.mean())
+    @property
+    def last_range_excess(self) -> float:
+        """How far the last step's features lie outside their training range, in training standard
+        deviations (0 inside, or without a stored range); computed when asked, not every tick."""
+        if self._range is None or not self._values:
+            return 0.0
+        lo, hi, std = self._range
+        v = np.asarray(self._values)
+        return float(np.max(np.maximum(np.maximum(v - hi, lo - v), 0.0) / std))
+
+    def _members_out(self) -> float:
+        """The ensemble mean of `self._members` (rad); sets `last_spread_rad`, the members' standard
+        deviation (population, as `ndarray.std`), with two dot products and no allocation."""
+        members, dev = self._members, self._deviation
+        mean = float(np.dot(members, self._mean_weights))
+        if not self._with_spread:
+            return mean
+        np.subtract(members, mean, out=dev)
+        self.last_spread_rad = math.sqrt(float(np.dot(dev, dev)) / len(dev))
+        return mean
 
     def step(self, row: Mapping[str, float]) -> float:
         """Push this tick's row; return the predicted e(t + horizon) in rad, NaN until the taps are full."""
@@ -174,11 +204,7 @@ class OnlinePredictor:
         if pos == self._taps:
             pos = 0
         self._pos = pos
-        values = [row[f] for f in self.features]
-        if self._range is not None:
-            lo, hi, std = self._range
-            v = np.asarray(values)
-            self.last_range_excess = float(np.max(np.maximum(np.maximum(v - hi, lo - v), 0.0) / std))
+        self._values = values = [row[f] for f in self.features]
         self._xbuf[pos] = values
         self._xbuf[pos + self._taps] = values
         if self._q:
@@ -194,16 +220,15 @@ class OnlinePredictor:
             return math.nan
         if self._arch == "lstm":
             return self._step_lstm(self._xwin[pos])
-        h1 = np.dot(self._xwin[pos].reshape(-1), self._w1x, out=self._h1)
+        h1 = np.dot(self._xflat[pos], self._w1x, out=self._h1_act)
         if self._q:
             h1 += np.dot(self._ewin[self._epos], self._w1e, out=self._h1e)
         h1 += self._b1
         np.tanh(h1, out=h1)
-        h2 = np.dot(h1, self._w2, out=self._h2)
-        h2 += self._b2
+        h2 = np.dot(self._h1, self._w2, out=self._h2_act)
         np.tanh(h2, out=h2)
-        return self._members_out(np.einsum("eh,eh->e", h2.reshape(self._n_members, self._h2_size), self._w3)
-                                 + self._b3)
+        np.dot(self._h2, self._w3, out=self._members)
+        return self._members_out()
 
     def _step_lstm(self, window: np.ndarray) -> float:
         xn = np.multiply(window, self._scale, out=self._xnorm)
@@ -222,7 +247,9 @@ class OnlinePredictor:
             self._c *= s[:, hid:2 * hid]
             self._c += s[:, :hid] * g
             self._h[:, 0] = s[:, 3 * hid:] * np.tanh(self._c)
-        return self._members_out(np.sum(self._h[:, 0] * self._w_out, axis=1) + self._b_out)
+        np.sum(self._h[:, 0] * self._w_out, axis=1, out=self._members)
+        self._members += self._b_out
+        return self._members_out()
 
 
 def load_predictor(path: str | Path) -> OnlinePredictor:

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from simcar import machine
 from simcar.errors import SimcarError
 from simcar.logs import Log
 from simcar.learn.training_logs import common_period_s, load_logs, log_fingerprint, logs_fingerprint
@@ -177,6 +178,7 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
                 "split": list(SPLIT_FRACTIONS) if split_by == "block" else split_summary(logs, splits),
                 "target": "nominal - measured + compensation(t - horizon)",
                 "n_train": len(blocks["train"]), "n_val": len(blocks["val"]), "n_test": len(blocks["test"]),
+                "machine": machine.signature(),
                 "optimizer": "adam", "lr": settings.lr,
                 "max_epochs": settings.max_epochs, "patience": settings.patience, **history}
     art = ModelArtifact(spec, feats, int(horizon), period, norm, params, seeds, training, {},

@@ -1,0 +1,156 @@
+"""The controllers' model of the car: a linear dynamic bicycle in path-error coordinates, behind a
+linear steering actuator (whole-tick dead time, first-order lag, gain). Pure NumPy/SciPy.
+
+State z = [e_y, e_psi, vy, r, delta]: lateral error of the rear-axle centre (m, + left of the
+path), heading error (rad), lateral velocity of the centre of mass (m/s, body frame), yaw rate
+(rad/s) and road-wheel angle (rad). Inputs: the steering-wheel command u (rad) and the path
+curvature kappa (1/m) under the car. Linear tyres Fy = C alpha on each axle (Rajamani, Vehicle
+Dynamics and Control, 2nd ed., eq. 2.31 and sec. 3.2, with the error written at the rear axle):
+
+    e_y'   = vy - lr r + v e_psi             e_psi' = r - v kappa
+    vy'    = -(Cf + Cr)/(m v) vy + ((Cr lr - Cf lf)/(m v) - v) r + Cf/m delta
+    r'     = (Cr lr - Cf lf)/(Iz v) vy - (Cf lf^2 + Cr lr^2)/(Iz v) r + Cf lf/Iz delta
+    delta' = (gain u / ratio - delta) / lag_tau
+
+Timing, against the ideal actuator: the command of tick k drives the wheels over [k, k + 1) on
+the ideal actuator and over [k + d, k + d + 1) behind a dead time of d ticks, so the measured
+angle at tick k + 1 + d is the first to show it (`simcar identify` fits d this way). Each period
+is discretised exactly (zero-order hold, matrix exponential `expm_small`) at the speed of the tick.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from simcar.config import SimConfig
+
+N_STATES = 5
+E_Y, E_PSI, VY, R, DELTA = range(N_STATES)
+MIN_MODEL_SPEED_M_S = 1.0
+"""The tyre terms divide by the speed; below this the model is evaluated at this speed."""
+MIN_LAG_S = 1e-3
+"""A lag of zero is modelled as this (the road wheels then follow the command within the period)."""
+
+
+@dataclass(frozen=True)
+class ActuatorModel:
+    """A linear model of the steering actuator, as `simcar identify` fits it (steering-wheel rad in
+    and out): the command acts `dead_time_ticks` control periods late, through a first-order lag of
+    `lag_tau_s` and a static `gain`."""
+
+    dead_time_ticks: int = 0
+    lag_tau_s: float = 0.0
+    gain: float = 1.0
+
+    @classmethod
+    def ideal(cls) -> "ActuatorModel":
+        return cls()
+
+
+@dataclass(frozen=True)
+class CarModel:
+    """The car as the controllers' models see it (SI units, axle cornering stiffnesses)."""
+
+    mass_kg: float
+    yaw_inertia_kg_m2: float
+    lf_m: float
+    lr_m: float
+    cf_n_rad: float
+    cr_n_rad: float
+    steering_ratio: float
+
+    @classmethod
+    def from_config(cls, cfg: SimConfig) -> "CarModel":
+        v, m = cfg.vehicle, cfg.mpc
+        return cls(v.mass_kg, m.yaw_inertia_kg_m2, v.wheelbase_m - m.cg_to_rear_axle_m, m.cg_to_rear_axle_m,
+                   v.cornering_stiffness_front_n_rad, v.cornering_stiffness_rear_n_rad, v.steering_ratio)
+
+    @property
+    def wheelbase_m(self) -> float:
+        return self.lf_m + self.lr_m
+
+    @property
+    def understeer_gradient_rad_s2_m(self) -> float:
+        """K_us: road-wheel angle beyond L kappa per m/s^2 of lateral acceleration (rad s^2/m)."""
+        return self.mass_kg / self.wheelbase_m * (self.lr_m / self.cf_n_rad - self.lf_m / self.cr_n_rad)
+
+    def steady_state_swa_rad(self, curvature_1_m: float, speed_m_s: float) -> float:
+        """Steering-wheel angle that holds `curvature_1_m` at `speed_m_s`: ratio (L kappa + K_us v^2 kappa)."""
+        return self.steering_ratio * curvature_1_m * (self.wheelbase_m + self.understeer_gradient_rad_s2_m
+                                                      * speed_m_s * speed_m_s)
+
+
+class LateralModel:
+    """Discrete (period_s) path-error model of `car` behind `actuator`; `discretise(v)` once per tick."""
+
+    def __init__(self, car: CarModel, actuator: ActuatorModel, period_s: float) -> None:
+        self.car, self.actuator, self.period_s = car, actuator, period_s
+        self.ad = np.eye(N_STATES)
+        self.bd = np.zeros(N_STATES)
+        self.ed = np.zeros(N_STATES)
+        self._speed: float | None = None
+
+    def discretise(self, speed_m_s: float) -> None:
+        """Ad, Bd (per rad of steering-wheel command), Ed (per 1/m of curvature) at this speed."""
+        v = max(speed_m_s, MIN_MODEL_SPEED_M_S)
+        if v == self._speed:
+            return
+        c = self.car
+        cf, cr, lf, lr, m, iz = c.cf_n_rad, c.cr_n_rad, c.lf_m, c.lr_m, c.mass_kg, c.yaw_inertia_kg_m2
+        tau = max(self.actuator.lag_tau_s, MIN_LAG_S)
+        a = np.zeros((N_STATES + 2, N_STATES + 2))
+        a[E_Y, VY], a[E_Y, R], a[E_Y, E_PSI] = 1.0, -lr, v
+        a[E_PSI, R] = 1.0
+        a[VY, VY], a[VY, R], a[VY, DELTA] = -(cf + cr) / (m * v), (cr * lr - cf * lf) / (m * v) - v, cf / m
+        a[R, VY], a[R, R], a[R, DELTA] = (cr * lr - cf * lf) / (iz * v), -(cf * lf * lf + cr * lr * lr) / (iz * v), cf * lf / iz
+        a[DELTA, DELTA] = -1.0 / tau
+        a[DELTA, N_STATES] = self.actuator.gain / (c.steering_ratio * tau)   # input u (steering-wheel rad)
+        a[E_PSI, N_STATES + 1] = -v                                        # input kappa
+        phi = expm_small(a * self.period_s)
+        self.ad = phi[:N_STATES, :N_STATES]
+        self.bd = phi[:N_STATES, N_STATES].copy()
+        self.ed = phi[:N_STATES, N_STATES + 1].copy()
+        self._speed = v
+
+    def step(self, z: np.ndarray, u_swa_rad: float, curvature_1_m: float) -> np.ndarray:
+        """The state one period on, the command u acting (after any dead time) and the path curvature kappa."""
+        return self.ad @ z + self.bd * u_swa_rad + self.ed * curvature_1_m
+
+
+def expm_small(a: np.ndarray) -> np.ndarray:
+    """exp(a) of a small dense matrix: scaling and squaring with a 12-term Taylor series (relative error
+    ~1e-15 here). Plain matrix products: scipy.linalg.expm's LAPACK path costs ~100x more per call at
+    this size (and far more when BLAS threads compete with other processes)."""
+    norm = float(np.max(np.sum(np.abs(a), axis=1)))
+    squarings = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
+    x = a / (2.0 ** squarings)
+    term = np.eye(len(a))
+    out = term.copy()
+    for k in range(1, 13):
+        term = term @ x / k
+        out += term
+    for _ in range(squarings):
+        out = out @ out
+    return out
+
+
+def measured_state(row, car: CarModel) -> np.ndarray:
+    """z from a tick's observation: the log row's rear-axle errors, vy (rear axle) moved to the centre
+    of mass, yaw rate and the measured steering-wheel angle as the road-wheel angle."""
+    r = row["wz"]
+    return np.array([row["lateral_error"], row["heading_error"], row["vy"] + car.lr_m * r, r,
+                     row["steering_wheel_angle"] / car.steering_ratio])
+
+
+def roll_through_pipeline(model: LateralModel, z: np.ndarray, pending_swa_rad, curvatures_1_m) -> np.ndarray:
+    """The state after the commands still in the dead time's pipeline (oldest first) have acted."""
+    for u, kappa in zip(pending_swa_rad, curvatures_1_m):
+        z = model.step(z, u, kappa)
+    return z
+
+
+def dead_time_ticks(cfg_dead_time_s: float, period_s: float) -> int:
+    """A dead time in whole control ticks (rounded)."""
+    return int(round(cfg_dead_time_s / period_s)) if math.isfinite(cfg_dead_time_s) else 0

@@ -1,0 +1,130 @@
+"""The delay-aware MPC tracker (`[control] tracker = "mpc"`), the field's answer to a delayed
+steering actuator (as Autoware's mpc_lateral_controller: a dynamic-error model, the state rolled
+forward through the commands still in the actuator's pipeline, a first-order steering lag).
+
+Each 20 Hz tick: the measured state (path errors, lateral velocity, yaw rate, measured steering
+angle) is rolled through the d commands already sent and not yet acting (d = the dead time it is
+told, in ticks), then a linear MPC over `[mpc] horizon_ticks` chooses the steering-wheel commands
+U that minimise
+
+    sum_j q_lateral e_y,j^2 + q_heading e_psi,j^2 + r_rate (u_j - u_j-1)^2 + r_reference (u_j - u_ss,j)^2
+
+(u_ss: the steady-state steering for the path's curvature where u_j will act, understeer included),
+subject to the steering-wheel angle limit. The model is linearised at this tick's speed along the
+path's curvature preview (linear time-varying across ticks). The QP is small (horizon_ticks
+unknowns) and dense: its unconstrained optimum is one Cholesky solve; where that violates the angle
+limit it is solved again with bounds (scipy's bounded least squares). The first command is sent,
+limited to the actuator's rate limit. Pure NumPy/SciPy.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+from scipy.optimize import lsq_linear
+
+from simcar.config import SimConfig
+from simcar.control.lateral_model import (E_PSI, E_Y, N_STATES, ActuatorModel, CarModel, LateralModel,
+                                          dead_time_ticks, measured_state, roll_through_pipeline)
+from simcar.control.tracker import PlanCommand, PreviewTracker
+from simcar.plant.tracks import Track
+
+
+def told_actuator(cfg: SimConfig) -> ActuatorModel:
+    """The actuator model the MPC is told: the ideal one on the ideal actuator, else `[mpc]`'s."""
+    if cfg.actuator.ideal:
+        return ActuatorModel.ideal()
+    m = cfg.mpc
+    return ActuatorModel(dead_time_ticks(m.actuator_dead_time_s, cfg.control.control_period_s),
+                         m.actuator_lag_tau_s, m.actuator_gain)
+
+
+class MpcTracker:
+    """Planning layer with a steering-wheel command: see the module docstring. Built like
+    PreviewTracker: `MpcTracker(track, cfg)`; the speed target is PreviewTracker's."""
+
+    name = "mpc"
+
+    def __init__(self, track: Track, cfg: SimConfig, speed_override_m_s: float | None = None,
+                 speed_scale: float = 1.0, actuator: ActuatorModel | None = None) -> None:
+        self.track, self.cfg = track, cfg
+        self.speed = PreviewTracker(track, cfg, speed_override_m_s, speed_scale)
+        self.car = CarModel.from_config(cfg)
+        self.actuator = actuator or told_actuator(cfg)
+        self.period_s = cfg.control.control_period_s
+        self.model = LateralModel(self.car, self.actuator, self.period_s)
+        p = cfg.mpc
+        self.n = n = int(p.horizon_ticks)
+        self._weights = (math.sqrt(p.q_lateral), math.sqrt(p.q_heading), math.sqrt(p.r_rate), math.sqrt(p.r_reference))
+        self._max_swa = float(cfg.vehicle.max_swa_rad)
+        self._max_step = float(cfg.actuator.rate_limit_rad_s) * self.period_s
+        lower = np.subtract.outer(np.arange(n), np.arange(n))          # j - i
+        self._lag_index = np.where(lower >= 0, lower, 0)
+        self._causal = lower >= 0
+        diff = np.eye(n) - np.eye(n, k=-1)                                 # u_j - u_j-1
+        self._diff = diff
+        self._curvature = track.curvature_1_m.tolist()
+        self.reset()
+
+    def reset(self) -> None:
+        self._sent: deque[float] = deque([0.0] * self.actuator.dead_time_ticks, maxlen=max(self.actuator.dead_time_ticks, 1))
+        self._last_cmd = 0.0
+        self._started = False
+
+    def _kappa(self, s_m: float) -> float:
+        return self._curvature[self.track.index_at(s_m)] if s_m < self.track.length_m else 0.0
+
+    def command(self, obs: Mapping[str, float]) -> PlanCommand:
+        """This tick's (v_d, w_d, kappa) and steering-wheel command; obs is the tick's observation."""
+        v_des = self.speed.target_speed_m_s(obs["s"], obs["vx"])
+        if not self._started:   # before the first command the pipeline holds the measured angle
+            self._sent = deque([obs["steering_wheel_angle"]] * self.actuator.dead_time_ticks,
+                               maxlen=max(self.actuator.dead_time_ticks, 1))
+            self._last_cmd = obs["steering_wheel_angle"]
+            self._started = True
+        else:
+            self._last_cmd = obs["steering_wheel_angle_cmd_prev"]
+            if self.actuator.dead_time_ticks:
+                self._sent.append(self._last_cmd)
+        v = max(obs["vx"], 0.0)
+        ds = v * self.period_s
+        d = self.actuator.dead_time_ticks
+        s0 = obs["s"]
+        kappas = [self._kappa(s0 + ds * (j + 0.5)) for j in range(d + self.n)]
+        model = self.model
+        model.discretise(v)
+        z = roll_through_pipeline(model, measured_state(obs, self.car), list(self._sent)[-d:] if d else [], kappas[:d])
+        swa = self._solve(z, kappas[d:], v)
+        swa = min(max(swa, self._last_cmd - self._max_step), self._last_cmd + self._max_step)
+        swa = min(max(swa, -self._max_swa), self._max_swa)
+        kappa_now = kappas[d] if len(kappas) > d else 0.0
+        return PlanCommand(v_des, v_des * kappa_now, kappa_now, swa)
+
+    def _solve(self, z0: np.ndarray, kappas: list[float], v: float) -> float:
+        """The first command of the horizon's optimum from the state z0 (after the pipeline)."""
+        n, model = self.n, self.model
+        ad, bd, ed = model.ad, model.bd, model.ed
+        free = np.empty((n, N_STATES))      # states 1..n with U = 0
+        impulse = np.empty((n, N_STATES))   # Ad^m Bd
+        z, h = z0, bd
+        for j in range(n):
+            z = ad @ z + ed * kappas[j]
+            free[j] = z
+            impulse[j] = h
+            h = ad @ h
+        # state j+1 (row j) responds to u_i (i <= j) through impulse[j - i]
+        g = impulse[self._lag_index] * self._causal[:, :, None]        # (n, n, N_STATES)
+        wy, wpsi, wdu, wref = self._weights
+        u_ss = np.array([self.car.steady_state_swa_rad(k, v) for k in kappas]) / self.actuator.gain
+        a = np.vstack([wy * g[:, :, E_Y], wpsi * g[:, :, E_PSI], wdu * self._diff, wref * np.eye(n)])
+        prev = np.zeros(n)
+        prev[0] = self._last_cmd
+        b = np.concatenate([-wy * free[:, E_Y], -wpsi * free[:, E_PSI], wdu * prev, wref * u_ss])
+        hess, grad = a.T @ a, a.T @ b
+        u = cho_solve(cho_factor(hess), grad)
+        if np.max(np.abs(u)) > self._max_swa:
+            u = lsq_linear(a, b, bounds=(-self._max_swa, self._max_swa)).x
+        return float(u[0])

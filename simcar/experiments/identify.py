@@ -1,0 +1,37 @@
+"""`simcar identify LOGS... [--out F.json]`: fit the steering actuator (simcar.learn.actuator_id) and
+write actuator.json, with the `[mpc]` lines that tell the delay-aware MPC the fitted model."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from simcar.errors import SimcarError
+from simcar.jsonfmt import dumps
+from simcar.learn.actuator_id import identify, mpc_config_lines, summary_lines
+from simcar.logs import atomic_write_text, find_logs, read_log
+
+
+def training_logs(paths: list[str]) -> list:
+    """The logs under `paths`; of a collection, the training-split runs only (held-out runs stay unseen)."""
+    logs = [read_log(p) for p in find_logs(paths)]
+    train = [lg for lg in logs if lg.meta.get("split", "train") == "train"]
+    return train or logs
+
+
+def main(args) -> int:
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise SimcarError(f"--out {out} exists; pass --force to replace it or choose another --out")
+    logs = training_logs(args.logs)
+    if args.max_logs is not None:
+        if args.max_logs < 1:
+            raise SimcarError(f"--max-logs {args.max_logs} must be at least 1")
+        logs = logs[:args.max_logs]
+    result = identify(logs)
+    result["mpc_config"] = mpc_config_lines(result)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out, dumps(result, indent=1))
+    print("\n".join(summary_lines(result)))
+    print("tell the MPC (a --config file):\n  " + "\n  ".join(result["mpc_config"]))
+    print(f"wrote {out}", file=sys.stderr)
+    return 0

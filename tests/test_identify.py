@@ -1,0 +1,40 @@
+"""`simcar identify` on plants whose actuator is known: the dead time exactly, the lag within 20 %."""
+import json
+
+import pytest
+
+from simcar.cli import main
+from simcar.config import SimConfig
+from simcar.learn.actuator_id import identify
+from simcar.logs import write_log, read_log
+from simcar.plant.tracks import load_track
+from simcar.sim import simulate
+
+
+def _logs(tmp_path, **actuator):
+    cfg = SimConfig().replace("actuator", model="dead_time", disturbance_std_rad=0.0, **actuator)
+    paths = []
+    for i, track in enumerate(("rfs_esses", "dlc")):
+        r = simulate(load_track(track), cfg.replace("run", seed=i))
+        paths.append(tmp_path / f"{track}.parquet")
+        write_log(paths[-1], r.columns, r.meta)
+    return paths
+
+
+@pytest.mark.parametrize("dead_time_s, lag_s", [(0.2, 0.1), (0.1, 0.05), (0.15, 0.0)])
+def test_identify_finds_the_dead_time_exactly_and_the_lag_within_20_percent(tmp_path, dead_time_s, lag_s):
+    fit = identify([read_log(p) for p in _logs(tmp_path, dead_time_s=dead_time_s, lag_tau_s=lag_s)])["fit"]
+    assert fit["dead_time_ticks"] + fit["remainder_ticks"] == round(dead_time_s / 0.05)
+    assert fit["lag_tau_s"] == pytest.approx(lag_s, rel=0.2, abs=0.01)
+    assert fit["gain"] == pytest.approx(1.0, abs=0.03)
+
+
+def test_identify_cli_writes_actuator_json_and_beats_the_pure_delay(tmp_path, capsys):
+    paths = _logs(tmp_path, dead_time_s=0.1, lag_tau_s=0.15)
+    out = tmp_path / "actuator.json"
+    assert main(["identify", *map(str, paths), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "pure delay" in text and "actuator_dead_time_s = 0.1" in text
+    data = json.loads(out.read_text())
+    assert data["fit"]["rmse_rad"] < data["pure_delay"]["rmse_rad"]
+    assert main(["identify", *map(str, paths), "--out", str(out)]) == 2   # exists: --force needed
