@@ -13,7 +13,9 @@ import signal
 import sys
 
 from simcar import __version__
+from simcar.config import ActuatorParams
 from simcar.errors import SimcarError
+from simcar.resources import tracks_dir
 
 EPILOG = "Paper: Wang, Shi, Zou, Xin, Chan, 'A Data Driven Method of Feedforward Compensator Optimization " \
          "for Autonomous Vehicle Control'. Each sub-command has its own --help."
@@ -28,7 +30,7 @@ EXAMPLES = {
     "drive": "simcar drive --track dlc --compensate --dead-time 0.3 --speed 40 --json",
     "analyze": "simcar analyze data/collect --out runs/analyze",
     "train": "simcar train data/collect --out models/tdnn_0.3 --force",
-    "evaluate": "simcar evaluate simcar/data/models/tdnn data/collect",
+    "evaluate": "simcar evaluate models/tdnn data/collect",
     "compare": "simcar compare --track dlc --speed 30 --dead-time 0.2 --out runs/compare --force",
     "sweep": "simcar sweep --dead-times 0.1 0.2 0.3 --speeds 30 --seeds 1 --tracks dlc",
     "render": "simcar render runs/compare/baseline.parquet runs/compare/learned.parquet --out cmp.mp4 "
@@ -37,7 +39,7 @@ EXAMPLES = {
     "config": "simcar config --show --config my.toml > effective.toml",
     "export": "simcar export runs/compare/baseline.parquet runs/compare/learned.parquet --mcap runs.mcap",
     "import": "simcar import drive.bag ros2_drive/ drive.mcap --out logs/car --topic imu=/xsens/imu/data",
-    "export-model": "simcar export-model simcar/data/models/tdnn_paper --onnx tdnn_paper.onnx --check logs/car",
+    "export-model": "simcar export-model models/tdnn_paper --onnx tdnn_paper.onnx --check logs/car",
     "roads": "simcar roads --out runs/roads --workers 2",
     "identify": "simcar identify data/collect --out runs/actuator.json --force",
     "refine": "simcar refine data/collect --iterations 2 --out runs/refine",
@@ -70,14 +72,17 @@ def _add_out_force(p: argparse.ArgumentParser, default: str | None, metavar: str
 
 
 def _add_actuator_args(p: argparse.ArgumentParser) -> None:
-    """--dead-time, --lag, --rate-limit: override [actuator] of the config (see run_options.ACTUATOR_FLAGS)."""
+    """--dead-time, --lag, --rate-limit: override [actuator] of the config (see run_options.ACTUATOR_FLAGS);
+    the defaults shown are ActuatorParams' own, so the help cannot drift from the config."""
+    a = ActuatorParams()
     p.add_argument("--dead-time", type=float, metavar="S",
-                   help="actuator dead time in seconds, 0 to 1 (default: [actuator] dead_time_s, 0.2)")
+                   help=f"actuator dead time in seconds, 0 to 1 (default: [actuator] dead_time_s, {a.dead_time_s:g})")
     p.add_argument("--lag", type=float, metavar="S",
-                   help="actuator first-order lag time constant in seconds, 0 to 1 (default: [actuator] lag_tau_s, 0)")
+                   help=f"actuator first-order lag time constant in seconds, 0 to 1 (default: [actuator] lag_tau_s, "
+                        f"{a.lag_tau_s:g}; the \"eps\" model ignores it)")
     p.add_argument("--rate-limit", type=float, metavar="RAD_S",
                    help="steering-wheel rate limit in rad/s, above 0 up to 100 "
-                        "(default: [actuator] rate_limit_rad_s, 7)")
+                        f"(default: [actuator] rate_limit_rad_s, {a.rate_limit_rad_s:g})")
 
 
 def _add_strict(p: argparse.ArgumentParser) -> None:
@@ -170,7 +175,7 @@ def _build_parser() -> argparse.ArgumentParser:
                                    "duration and status. --compensate puts the learned feedforward compensator "
                                    "in the loop; with --no-delay as well it measures what the compensator does "
                                    "to an ideal actuator.")
-    p.add_argument("--track", required=True, help="built-in name (dlc, rfs_straight, rfs_uturn, rfs_slope) "
+    p.add_argument("--track", required=True, help=f"built-in name ({', '.join(sorted(p.stem for p in tracks_dir().glob('*.toml')))}) "
                    "or a .toml / .csv file")
     p.add_argument("--no-delay", action="store_true", help="ideal actuator: no dead time, lag or noise")
     p.add_argument("--speed", type=float, metavar="KMH", help="constant target speed instead of the track's")
@@ -211,6 +216,10 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int, default=None, help="maximum epochs")
     p.add_argument("--force", action="store_true", help="overwrite an existing model directory")
     p.add_argument("--seed", type=int, default=0, help="seed of the first member (default 0)")
+    p.add_argument("--residual-of", metavar="ACTUATOR.json",
+                   help="learn the error of this identified actuator model (simcar identify) instead of the "
+                        "steering error: a model for [mpc] actuator_residual_model (default --out "
+                        "models/actuator_residual)")
 
     p = sub.add_parser("evaluate", help="score a model (CC, CE, RMSE, fit) or rebuild Table II",
                        description="Score a model on held-out test blocks (or whole unseen logs), or with "
@@ -238,6 +247,10 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--track", default="dlc", help="track (default dlc)")
     p.add_argument("--speed", type=float, metavar="KMH", help="constant target speed instead of the track's")
     p.add_argument("--model", metavar="DIR", help="model directory (default: the committed one)")
+    p.add_argument("--mpc-model", metavar="DIR", help="learned compensator of the MPC + learned run, trained on the "
+                   "MPC's own runs (default: the committed models/tdnn_mpc)")
+    p.add_argument("--residual-model", metavar="DIR", help="learned actuator residual of the MPC run that uses one "
+                   "(default: the committed models/actuator_residual)")
     _add_out_force(p, "runs/compare", "DIR", "output folder")
     p.add_argument("--video", metavar="FILE.mp4", help="render baseline vs learned side by side")
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")

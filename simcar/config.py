@@ -152,11 +152,11 @@ class ControlParams:
     tracker: str = "preview"
     """The planning layer: "preview" (the preview tracker, a yaw-rate command through drive-by-wire) or
     "mpc" (simcar.control.mpc: a steering-wheel command from a delay-aware MPC, `[mpc]`)."""
-    understeer_feedforward: bool = False
-    """true: the preview tracker's curvature feedforward includes the understeer term, asking for the
-    curvature kappa (1 + K_us v^2 / L), so that the kinematic drive-by-wire steers L kappa + K_us v^2 kappa
-    (K_us from `[vehicle]` and `[mpc] cg_to_rear_axle_m`). false (default): the kinematic feedforward
-    alone, as the Dataspeed stack and the paper's car have it, the tracker the rule chose and froze."""
+    understeer_feedforward: bool = True
+    """The preview tracker's curvature feedforward includes the understeer term: it asks for the curvature
+    kappa (1 + K_us v^2 / L), so that the kinematic drive-by-wire steers L kappa + K_us v^2 kappa (K_us from
+    `[vehicle]` and `[mpc] cg_to_rear_axle_m`); false: the kinematic feedforward alone (the Dataspeed stack's).
+    On the ideal actuator it takes the DLC's max error from 0.139 to 0.084 m at the same oscillation."""
 
 
 @dataclass(frozen=True)
@@ -181,14 +181,18 @@ class MpcParams:
     """The model's yaw moment of inertia (the URDF's body 2773 kg m^2 plus the wheels and knuckles)."""
     actuator_dead_time_s: float = 0.1
     """The actuator model the MPC is told: dead time (rounded to whole control ticks)."""
-    actuator_lag_tau_s: float = 0.109171
+    actuator_lag_tau_s: float = 0.108927
     """... first-order lag time constant (s)."""
-    actuator_gain: float = 0.975411
+    actuator_gain: float = 0.975413
     """... static gain (measured angle per commanded angle). The three defaults are `simcar identify
     data/collect`'s fit on the default collection's training runs (1.75 ticks of dead time, rounded to 2,
-    a 0.109 s lag and a gain of 0.975: RMSE 0.0208 rad against 0.0353 for the best pure delay, 3 ticks);
+    a 0.109 s lag and a gain of 0.975: RMSE 0.0209 rad against 0.0353 for the best pure delay, 3 ticks);
     the EPS's compliance and lag trade against part of the 0.15 s dead time. On the ideal actuator the
     MPC is told the ideal model."""
+    actuator_residual_model: str = ""
+    """A model folder from `simcar train LOGS --residual-of actuator.json`: the learned error of the
+    identified actuator model at the end of the pipeline, subtracted from the MPC's rolled-forward
+    road-wheel angle each tick ("": none)."""
 
 
 @dataclass(frozen=True)

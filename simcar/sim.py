@@ -16,6 +16,7 @@ import numpy as np
 
 from simcar import __version__
 from simcar.config import SimConfig
+from simcar.constants import GRAVITY_M_S2
 from simcar.control.compensators import CommandCompensator
 from simcar.control.drive_by_wire import DbwSteering, SpeedController, clamp
 from simcar.control.mpc import MpcTracker
@@ -98,7 +99,7 @@ class Simulation:
         self._curvature = track.curvature_1_m.tolist()
         self._row: dict[str, float] | None = None
         self._last_cmd: float | None = None   # the steering-wheel command sent on the last tick
-        self._eps = getattr(self.plant, "eps", None)   # the EPS column after the dead time, or None
+        self._eps = self.plant.eps   # the EPS column after the dead time, or None
         if self._max_ticks <= 0:
             self.status = "timeout"
 
@@ -120,26 +121,26 @@ class Simulation:
         x, y, z = state.position_m
         vx, vy, vz = state.velocity_m_s
         wx, wy, wz = state.angular_velocity_rad_s
-        ax, ay, az = self.plant.specific_force_m_s2(state, self._prev_world_v, period) if k else (0.0, 0.0, 9.81)
+        ax, ay, az = self.plant.specific_force_m_s2(state, self._prev_world_v, period) if k else (0.0, 0.0, GRAVITY_M_S2)
         s, lat_err, path_heading = track.project(x, y, self._s_hint)
         self._s_hint = s
         heading_err = (state.yaw_rad - path_heading + math.pi) % (2 * math.pi) - math.pi
         speed = math.hypot(vx, vy)
         swa_meas, swa_true = self._swa_meas, self._swa_true
+        if self._eps is not None:
+            torque = self._eps.torque_nm
+        else:
+            torque = steering_wheel_torque_nm(cfg.vehicle, swa_meas / cfg.vehicle.steering_ratio, vx, vy, wz,
+                                              (swa_true - self._prev_swa_true) / period)
         obs = {"t": t, "x": x, "y": y, "yaw": state.yaw_rad, "vx": vx, "vy": vy, "wz": wz, "ax": ax, "ay": ay,
                "s": s, "lateral_error": lat_err, "heading_error": heading_err, "speed": speed,
-               "steering_wheel_angle": swa_meas,
+               "steering_wheel_angle": swa_meas, "steering_wheel_torque": torque,
                "steering_wheel_angle_cmd_prev": swa_meas if self._last_cmd is None else self._last_cmd}
         plan = self.planner.command(obs)
         if plan.swa_cmd_rad is None:
             nominal = self.dbw.nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s, vx, wz)
         else:
             nominal = clamp(plan.swa_cmd_rad, cfg.vehicle.max_swa_rad)
-        if self._eps is not None:
-            torque = self._eps.torque_nm
-        else:
-            torque = steering_wheel_torque_nm(cfg.vehicle, swa_meas / cfg.vehicle.steering_ratio, vx, vy, wz,
-                                              (swa_true - self._prev_swa_true) / period)
         fl, fr, rl, rr = state.wheel_speed_rad_s
         turning_radius = vx / wz if abs(wz) > 1e-3 else math.copysign(1e4, wz or 1.0)
         throttle, brake = self.speed_pi.step(plan.v_des_m_s, vx, period)
@@ -245,8 +246,7 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
             row = sim.observe()
             if compensator is not None:
                 u, e_hat = compensator.compensate(row)
-                sim.act(u, e_hat, getattr(compensator, "last_spread_rad", math.nan),
-                        getattr(compensator, "authority", math.nan))
+                sim.act(u, e_hat, compensator.last_spread_rad, compensator.authority)
             else:
                 sim.act()
             if on_tick is not None:
@@ -258,13 +258,13 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
     metrics["oscillation_floor"] = oscillation_floor_rad_s(cfg.actuator, period)
     duration = float(columns["t"][-1]) if rows else 0.0
     metrics.update(duration=duration, status=status)
-    faults = fault_records(actuator, getattr(compensator, "predictor", None))
+    faults = fault_records(actuator, compensator.predictor if compensator is not None else None)
     if faults:
         metrics["injected_faults"] = sum(f["count"] for f in faults)
-    if getattr(compensator, "faults", None) is not None:
+    if compensator is not None:
         metrics["compensator_faults"] = int(compensator.faults)
     tracker_fault = None
-    if getattr(sim.planner, "faults", None) is not None:   # a plug-in tracker behind its guard
+    if sim.planner.faults is not None:   # a plug-in tracker behind its guard
         metrics["tracker_faults"] = int(sim.planner.faults)
         tracker_fault = sim.planner.fault_summary()
     meta = {
@@ -273,7 +273,7 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
         "control_period_s": period, "status": status, "label": label,
         "speed_override_m_s": speed_override_m_s, "speed_scale": speed_scale,
         "compensator": compensator.name if compensator is not None else None,
-        "tracker": getattr(sim.planner, "name", "preview tracker"), "tracker_fault": tracker_fault,
+        "tracker": sim.planner.name, "tracker_fault": tracker_fault,
         "actuator_effective_delay_s": 0.0 if cfg.actuator.ideal else actuator.effective_delay_s,
         "actuator_rejected_commands": actuator.rejected_commands,
         "faults": faults, "metrics": metrics,

@@ -233,3 +233,29 @@ def test_bad_input_from_a_real_process(work, argv):
     assert proc.stdout == ""
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("simcar drive: error: "), proc.stderr
+
+
+def test_help_shows_the_configs_defaults_and_every_builtin_track(capsys):
+    """Help text is generated from ActuatorParams and the track folder, so it cannot drift from them."""
+    from simcar.config import ActuatorParams
+    from simcar.plant.tracks import builtin_names
+    for command in ("drive", "compare", "collect"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert f"dead_time_s, {ActuatorParams().dead_time_s:g})" in text
+    with pytest.raises(SystemExit):
+        main(["drive", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert all(name in text for name in builtin_names())
+
+
+def test_scenario_line_names_a_plugin_compensator_and_the_tracker():
+    from simcar.config import SimConfig
+    from simcar.experiments.run_options import scenario, scenario_line
+    from simcar.plant.tracks import load_track
+    cfg = SimConfig().replace("control", tracker="mpc")
+    sc = scenario(load_track("dlc"), cfg, None, None, "lead (plug-in)")
+    line = scenario_line(sc)
+    assert sc["compensator"] == "lead (plug-in)" and "compensator lead (plug-in)" in line and "tracker mpc" in line
+    assert "no compensator" in scenario_line(scenario(load_track("dlc"), SimConfig(), None))

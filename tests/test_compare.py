@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from simcar.experiments.compare import RUNS
 from simcar.cli import main
 from simcar.config import SimConfig, load_config
 from simcar.control.compensators import ModelBasedCompensator
@@ -56,7 +57,7 @@ def test_compare_writes_every_run_over_seeds_with_medians(tmp_path, capsys):
     assert main(["compare", "--track", "dlc", "--out", str(out), "--seeds", "0-2", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["scenario"]["seeds"] == [0, 1, 2]
-    for name in ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned", "model_based_dead_time", "model_based", "mpc_no_delay", "mpc", "mpc_learned"):
+    for name in RUNS:
         assert read_meta(out / f"{name}.parquet")["compare_run"] == name
         for seed in (0, 1, 2):
             assert read_meta(out / "seeds" / str(seed) / f"{name}.parquet")["seed"] == seed

@@ -47,14 +47,21 @@ def test_straight_path_with_zero_errors_gives_zero_steering(v):
 
 @pytest.mark.parametrize("radius_m, angle_deg", [(30.0, 270.0), (15.0, 270.0), (50.0, -200.0)])
 @pytest.mark.parametrize("v", [3.0, 8.33])
-def test_known_curvature_gives_the_kinematic_steering(tmp_path, radius_m, angle_deg, v):
+def test_known_curvature_gives_the_kinematic_steering_plus_the_understeer_term(tmp_path, radius_m, angle_deg, v):
+    from simcar.control.lateral_model import CarModel
     track = circle_track(tmp_path, radius_m, angle_deg)
     kappa = math.copysign(1.0 / radius_m, angle_deg)
     s = track.length_m / 2
-    plan, swa = steer(track, s, v)
+    plan, swa = steer(track, s, v, params=ControlParams(understeer_feedforward=False))
     assert plan.curvature_1_m == pytest.approx(kappa, rel=1e-3)
     assert plan.yaw_rate_des_rad_s == pytest.approx(v * kappa, rel=1e-3)
     assert swa == pytest.approx(14.8 * math.atan(2.85 * kappa), rel=1e-3)
+    car = CarModel.from_config(SimConfig())
+    plan, swa = steer(track, s, v)   # the default: understeer feedforward on
+    assert plan.curvature_1_m == pytest.approx(kappa * (1 + car.understeer_gradient_rad_s2_m * v * v / 2.85), rel=1e-3)
+    # the kinematic drive-by-wire on that curvature: small angles give the single-track model's steady state
+    assert swa == pytest.approx(14.8 * math.atan(2.85 * plan.curvature_1_m), rel=1e-9)
+    assert 14.8 * 2.85 * plan.curvature_1_m == pytest.approx(car.steady_state_swa_rad(kappa, v), rel=1e-3)
 
 
 def test_lateral_and_heading_errors_steer_back_towards_the_path():

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from simcar.experiments.compare import RUNS
 from simcar.cli import main
 from simcar.logs import read_log
 
@@ -66,8 +67,29 @@ def test_compare_is_deterministic(tmp_path, tiny_model):
                      "--out", str(tmp_path / name)]) == 0
         outs.append(tmp_path / name)
     a, b = (_logs(o) for o in outs)
-    assert sorted(a) == sorted(f"{name}.parquet" for name in ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned", "model_based_dead_time", "model_based", "mpc_no_delay", "mpc", "mpc_learned"))
+    assert sorted(a) == sorted(f"{name}.parquet" for name in RUNS)
     assert a == b
     assert [json.loads((o / "compare.json").read_text()) for o in outs][0] == json.loads(
         (outs[1] / "compare.json").read_text())
     assert pq.read_table(outs[0] / "learned.parquet").column("compensation").to_numpy().any()
+
+
+EMULATED_CPU = "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"
+"""NumPy's dispatch levels above the x86-64-v2 baseline: with these disabled NumPy runs the kernels an
+older CPU (or one without AVX-512, whose SVML transcendental functions differ) would run."""
+
+
+def test_collection_is_bit_identical_under_another_cpus_numpy_kernels(tmp_path):
+    """The contract across x86-64 CPUs: uncompensated runs on a curved built-in road (its geometry and
+    road mesh through `simcar.plant.portable_math`) do not depend on which SIMD kernels NumPy picks."""
+    import subprocess
+    from subproc import child_env, simcar_cmd
+    args = ["collect", "--tracks", "rfs_esses", "dlc", "--runs", "1", "--test-runs", "0", "--seed", "3"]
+    assert main([*args, "--out", str(tmp_path / "here")]) == 0
+    env = dict(child_env(), NPY_DISABLE_CPU_FEATURES=EMULATED_CPU)
+    proc = subprocess.run(simcar_cmd(*args, "--out", tmp_path / "other"), env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    here, other = _logs(tmp_path / "here"), _logs(tmp_path / "other")
+    assert sorted(here) == sorted(other) and len(here) == 2
+    assert {k: v[0] for k, v in here.items()} == {k: v[0] for k, v in other.items()}

@@ -84,7 +84,7 @@ def test_model_on_another_dead_time_warns_once_and_strict_refuses(work, capsys):
     rc, out, err = run_cli(capsys, "drive", "--track", "short.toml", "--compensate", "--dead-time", "0.3")
     assert rc == 0
     warnings = [line for line in err.splitlines() if line.startswith("warning:")]
-    assert warnings == ["warning: model simcar/data/models/tdnn was trained with [actuator] dead_time_s = 0.15, "
+    assert warnings == ["warning: model models/tdnn was trained with [actuator] dead_time_s = 0.15, "
                         "this run uses 0.3; pass --strict to refuse"]
     rc, _, err = run_cli(capsys, "drive", "--track", "short.toml", "--compensate", "--dead-time", "0.3", "--strict")
     one_line_error(rc, err, "drive", "dead_time_s = 0.15, this run uses 0.3", "drop --strict")

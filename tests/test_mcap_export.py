@@ -9,6 +9,7 @@ pytest.importorskip("mcap", reason="MCAP export needs the 'mcap' extra (pip inst
 pytest.importorskip("foxglove", reason="MCAP export needs foxglove-sdk (the 'mcap' extra)")
 from mcap.reader import make_reader  # noqa: E402
 
+from simcar.experiments.compare import RUNS
 from simcar.cli import main  # noqa: E402
 from simcar.logs import read_log  # noqa: E402
 
@@ -35,7 +36,7 @@ def compared(tmp_path_factory):
 
 def test_compare_mcap_has_every_run_with_schemas_topics_and_counts_of_its_log(compared):
     topics, counts, signals = _read(compared / "runs.mcap")
-    runs = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned", "model_based_dead_time", "model_based", "mpc_no_delay", "mpc", "mpc_learned")
+    runs = RUNS
     expected_schema = {"tf": ("foxglove.FrameTransforms", "protobuf"), "signals": ("simcar.Signals", "json"),
                        "driven_path": ("foxglove.PosesInFrame", "protobuf"),
                        "scene": ("foxglove.SceneUpdate", "protobuf")}

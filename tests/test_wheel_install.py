@@ -1,6 +1,7 @@
 """The installed wheel behaves like the checkout: built, installed outside the checkout, driven.
 
-Approach (offline and fast, ~15 s): copy the packaging inputs (pyproject.toml, README.md, simcar/) to a
+Approach (offline and fast, ~15 s): copy the packaging inputs (pyproject.toml, setup.py, MANIFEST.in,
+README.md, simcar/ and the top-level urdf/, tracks/, models/ that setup.py copies into the wheel) to a
 temp folder and build a wheel there with `pip wheel --no-deps --no-build-isolation` (the test's own
 setuptools, nothing downloaded, the checkout untouched); create a fresh venv without pip and install
 the wheel into it with this interpreter's pip (`pip --python VENV install --no-deps --no-index`). The
@@ -33,9 +34,10 @@ def _run(cmd, **kw) -> subprocess.CompletedProcess:
 def test_wheel_installs_and_drives_outside_the_checkout(tmp_path):
     src = tmp_path / "src"
     src.mkdir()
-    for name in ("pyproject.toml", "README.md"):
+    for name in ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md"):
         shutil.copy(ROOT / name, src / name)
-    shutil.copytree(ROOT / "simcar", src / "simcar", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    for name in ("simcar", "urdf", "tracks", "models"):   # the package and the top-level folders it ships
+        shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
     dist = tmp_path / "dist"
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", dist, src])
     wheels = list(dist.glob("simcar-*.whl"))
@@ -63,3 +65,21 @@ def test_wheel_installs_and_drives_outside_the_checkout(tmp_path):
     here = _run([sys.executable, "-m", "simcar", "drive", "--track", "dlc", "--compensate", "--json"])
     assert result["max_abs_lateral_error"] == json.loads(here.stdout)["max_abs_lateral_error"] < 0.2
     assert list(cwd.iterdir()) == []
+    import zipfile
+    names = zipfile.ZipFile(wheels[0]).namelist()
+    for shipped in ("simcar/data/urdf/mkz.urdf", "simcar/data/tracks/dlc.toml", "simcar/data/models/tdnn/model.json",
+                    "simcar/data/tuning/trackers.json"):
+        assert shipped in names
+
+
+def test_the_checkout_drives_from_its_top_level_folders(monkeypatch, capsys):
+    """`urdf/`, `tracks/` and `models/` at the repository's top are the one copy: the checkout reads them,
+    by name and by relative path."""
+    from simcar.cli import main
+    from simcar.resources import default_model_dir, tracks_dir, urdf_file
+    assert tracks_dir() == ROOT / "tracks" and urdf_file() == ROOT / "urdf" / "mkz.urdf"
+    assert default_model_dir() == ROOT / "models" / "tdnn"
+    assert not (ROOT / "simcar" / "data" / "models").exists() and not (ROOT / "simcar" / "data" / "tracks").exists()
+    monkeypatch.chdir(ROOT)
+    assert main(["drive", "--track", "tracks/dlc.toml", "--compensate", "--model", "models/tdnn", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["status"] == "completed"

@@ -1,4 +1,4 @@
-"""Writes simcar/data/urdf/mkz.urdf, the Lincoln-MKZ-like car, from the constants below.
+"""Writes urdf/mkz.urdf, the Lincoln-MKZ-like car, from the constants below.
 
 Run `python tools/make_urdf.py` after changing a number; the URDF is committed.
 Frame: the base link's origin is the centre of the rear axle (REP-103: x
@@ -116,7 +116,7 @@ def main():
         s += joint(f"rear_{side}_wheel_spin", "continuous", "base_link", f"rear_{side}_wheel",
                    f"0 {y} 0", "0 1 0")
     s += '</robot>\n'
-    out = Path(__file__).resolve().parent.parent / "simcar" / "data" / "urdf" / "mkz.urdf"
+    out = Path(__file__).resolve().parent.parent / "urdf" / "mkz.urdf"
     out.write_text(s)
     print(f"wrote {out}")
 

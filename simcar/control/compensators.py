@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Protocol
+from typing import Any, Protocol
 
 from simcar.config import SimConfig
 from simcar.control.feedforward import FeedforwardCompensator
@@ -27,9 +27,17 @@ from simcar.plant.tracks import Track
 
 
 class CommandCompensator(Protocol):
-    """What sits between the nominal command and the actuator."""
+    """What sits between the nominal command and the actuator; everything the loop reads of it.
+
+    `faults`: ticks on which it gave zero compensation for a fault; `authority`: the scale (0-1) it
+    applied this tick (NaN: it has none); `last_spread_rad`: its predictor's ensemble spread this tick
+    (NaN: none); `predictor`: the predictor fault injection wraps (None: none)."""
 
     name: str
+    faults: int
+    authority: float
+    last_spread_rad: float
+    predictor: Any
 
     def reset(self) -> None: ...
 
@@ -194,6 +202,9 @@ class ModelBasedCompensator:
         self._curvature = track.curvature_1_m.tolist()
         self.sent: deque[float] = deque(maxlen=max(self.delay_ticks, 1))
         self.faults = 0
+        self.authority = math.nan
+        self.last_spread_rad = math.nan
+        self.predictor = None
 
     def reset(self) -> None:
         self.sent.clear()

@@ -14,7 +14,9 @@ subject to the steering-wheel angle limit. The model is linearised at this tick'
 path's curvature preview (linear time-varying across ticks). The QP is small (horizon_ticks
 unknowns) and dense: its unconstrained optimum is one Cholesky solve; where that violates the angle
 limit it is solved again with bounds (scipy's bounded least squares). The first command is sent,
-limited to the actuator's rate limit. Pure NumPy/SciPy.
+limited to the actuator's rate limit. With `[mpc] actuator_residual_model` a learned model of the
+identified actuator model's error (simcar.learn.actuator_residual) corrects the road-wheel angle
+at the pipeline's end before the horizon is optimised. Pure NumPy/SciPy.
 """
 from __future__ import annotations
 
@@ -27,10 +29,14 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import lsq_linear
 
 from simcar.config import SimConfig
-from simcar.control.lateral_model import (E_PSI, E_Y, N_STATES, ActuatorModel, CarModel, LateralModel,
+from simcar.control.lateral_model import (DELTA, E_PSI, E_Y, N_STATES, ActuatorModel, CarModel, LateralModel,
                                           dead_time_ticks, measured_state, roll_through_pipeline)
 from simcar.control.tracker import PlanCommand, PreviewTracker
+from simcar.errors import SimcarError
 from simcar.plant.tracks import Track
+
+MAX_RESIDUAL_RAD = 0.3
+"""A learned actuator residual is trusted up to this (steering-wheel rad); beyond, it is clipped."""
 
 
 def told_actuator(cfg: SimConfig) -> ActuatorModel:
@@ -47,6 +53,7 @@ class MpcTracker:
     PreviewTracker: `MpcTracker(track, cfg)`; the speed target is PreviewTracker's."""
 
     name = "mpc"
+    faults = None
 
     def __init__(self, track: Track, cfg: SimConfig, speed_override_m_s: float | None = None,
                  speed_scale: float = 1.0, actuator: ActuatorModel | None = None) -> None:
@@ -67,9 +74,19 @@ class MpcTracker:
         diff = np.eye(n) - np.eye(n, k=-1)                                 # u_j - u_j-1
         self._diff = diff
         self._curvature = track.curvature_1_m.tolist()
+        self.residual = None
+        if p.actuator_residual_model and not cfg.actuator.ideal:
+            from simcar.learn.nn.infer import load_predictor
+            self.residual = load_predictor(p.actuator_residual_model)
+            if self.residual.horizon_ticks != self.actuator.dead_time_ticks:
+                raise SimcarError(f"[mpc] actuator_residual_model {p.actuator_residual_model} predicts "
+                                  f"{self.residual.horizon_ticks} ticks ahead, the MPC is told a dead time of "
+                                  f"{self.actuator.dead_time_ticks} ticks; train it on the same actuator.json")
         self.reset()
 
     def reset(self) -> None:
+        if self.residual is not None:
+            self.residual.reset()
         self._sent: deque[float] = deque([0.0] * self.actuator.dead_time_ticks, maxlen=max(self.actuator.dead_time_ticks, 1))
         self._last_cmd = 0.0
         self._started = False
@@ -97,11 +114,18 @@ class MpcTracker:
         model = self.model
         model.discretise(v)
         z = roll_through_pipeline(model, measured_state(obs, self.car), list(self._sent)[-d:] if d else [], kappas[:d])
+        if self.residual is not None:   # the learned error of the linear model at the pipeline's end
+            e_lin = self.residual.step(obs)
+            if math.isfinite(e_lin):
+                z[DELTA] -= min(max(e_lin, -MAX_RESIDUAL_RAD), MAX_RESIDUAL_RAD) / self.car.steering_ratio
         swa = self._solve(z, kappas[d:], v)
         swa = min(max(swa, self._last_cmd - self._max_step), self._last_cmd + self._max_step)
         swa = min(max(swa, -self._max_swa), self._max_swa)
         kappa_now = kappas[d] if len(kappas) > d else 0.0
         return PlanCommand(v_des, v_des * kappa_now, kappa_now, swa)
+
+    def fault_summary(self) -> str | None:
+        return None
 
     def _solve(self, z0: np.ndarray, kappas: list[float], v: float) -> float:
         """The first command of the horizon's optimum from the state z0 (after the pipeline)."""

@@ -14,10 +14,11 @@ from simcar.control.lateral_model import CarModel
 from simcar.plant.tracks import Track, limit_speed_for_curvature
 
 OBSERVATION_COLUMNS = ("t", "x", "y", "yaw", "vx", "vy", "wz", "ax", "ay", "s", "lateral_error", "heading_error",
-                       "speed", "steering_wheel_angle", "steering_wheel_angle_cmd_prev")
+                       "speed", "steering_wheel_angle", "steering_wheel_torque", "steering_wheel_angle_cmd_prev")
 """What a tracker's `command(obs)` may read: the tick's log columns of the pose, body-frame velocities
-(rear axle) and yaw rate, specific force, path position and errors, the measured steering-wheel angle,
-and the command sent on the previous tick (steering wheel, rad; the measured angle on the first)."""
+(rear axle) and yaw rate, specific force, path position and errors, the measured steering-wheel angle
+and torque, and the command sent on the previous tick (steering wheel, rad; the measured angle on the
+first)."""
 
 
 @dataclass(frozen=True)
@@ -34,11 +35,16 @@ class PlanCommand:
 
 class Tracker(Protocol):
     """The planning layer a `Simulation` drives with: built by `tracker_factory(track, cfg,
-    speed_override_m_s, speed_scale)`, called once per tick with the observation (OBSERVATION_COLUMNS)."""
+    speed_override_m_s, speed_scale)`, called once per tick with the observation (OBSERVATION_COLUMNS).
+    `faults`: ticks on which it failed and a fallback commanded (None: it cannot fail that way);
+    `fault_summary()`: one line for the user when it failed, else None."""
 
     name: str
+    faults: int | None
 
     def command(self, obs: Mapping[str, float]) -> PlanCommand: ...
+
+    def fault_summary(self) -> str | None: ...
 
 
 class PreviewTracker:
@@ -54,6 +60,7 @@ class PreviewTracker:
     """
 
     name = "preview tracker"
+    faults = None
 
     def __init__(self, track: Track, cfg: SimConfig, speed_override_m_s: float | None = None,
                  speed_scale: float = 1.0) -> None:
@@ -89,3 +96,6 @@ class PreviewTracker:
 
     def command(self, obs: Mapping[str, float]) -> PlanCommand:
         return self.plan(obs["s"], obs["lateral_error"], obs["heading_error"], obs["vx"])
+
+    def fault_summary(self) -> str | None:
+        return None

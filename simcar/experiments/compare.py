@@ -9,7 +9,10 @@
 - model_based_dead_time / model_based: baseline tracker + the model-based compensator (a dynamic
   bicycle rolled through the pipeline), told the true dead time only / the identified actuator;
 - mpc / mpc_no_delay: the delay-aware MPC told the identified actuator / on the ideal actuator;
-- mpc_learned: the MPC + the learned compensator.
+- mpc_learned_actuator: the MPC with a learned residual of its actuator model (`[mpc]
+  actuator_residual_model`; the committed models/actuator_residual);
+- mpc_learned: the MPC + the learned compensator, trained on the MPC's own closed-loop runs (the
+  committed models/tdnn_mpc, `--mpc-model`).
 Changes are against the delayed baseline; gap closure against the same tracker's no-delay run
 (NO_DELAY_OF). Headline figures are medians over the seeds with their min-max spread. Writes every run's
 log (`<run>.parquet` for the first seed, `seeds/<seed>/<run>.parquet` for all), compare.md,
@@ -35,7 +38,7 @@ from simcar.jsonfmt import dumps
 from simcar.plant.tracks import Track, load_track
 
 RUNS = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned",
-        "model_based_dead_time", "model_based", "mpc_no_delay", "mpc", "mpc_learned")
+        "model_based_dead_time", "model_based", "mpc_no_delay", "mpc", "mpc_learned_actuator", "mpc_learned")
 LABELS = {"no_delay": "no delay (baseline tracker, ideal actuator)",
           "eps_no_dead_time": "EPS without dead time (baseline tracker)", "baseline": "delayed baseline",
           "retuned_no_delay": "tracker retuned for the delay, ideal actuator",
@@ -43,22 +46,28 @@ LABELS = {"no_delay": "no delay (baseline tracker, ideal actuator)",
           "model_based_dead_time": "delayed + model-based compensator told the dead time",
           "model_based": "delayed + model-based compensator told the identified actuator",
           "mpc_no_delay": "MPC, ideal actuator", "mpc": "delayed, MPC told the identified actuator",
+          "mpc_learned_actuator": "delayed, MPC with a learned actuator residual",
           "mpc_learned": "delayed, MPC + learned compensator",
           "learned_paper": "delayed + learned, paper-faithful (swa, torque, vx)"}
 NO_DELAY_OF = {"eps_no_dead_time": "no_delay", "baseline": "no_delay", "learned": "no_delay",
                "model_based_dead_time": "no_delay", "model_based": "no_delay", "learned_paper": "no_delay",
-               "retuned": "retuned_no_delay", "mpc": "mpc_no_delay", "mpc_learned": "mpc_no_delay"}
+               "retuned": "retuned_no_delay", "mpc": "mpc_no_delay", "mpc_learned": "mpc_no_delay",
+               "mpc_learned_actuator": "mpc_no_delay"}
 """Each run's gap end: the same tracker's run on the ideal actuator (plug-ins: the baseline tracker's)."""
 PLUGIN = "plugin"
 """The run of a user's plug-in compensator (`--compensator`), beside the references."""
 TRACKER_PLUGIN = "tracker_plugin"
 """The run of a user's plug-in tracker (`--tracker`): delayed actuator, no compensation, like `retuned`."""
 PLUGINS = (PLUGIN, TRACKER_PLUGIN)
-FIGURE_RUNS = ("no_delay", "baseline", "retuned", "learned", "model_based", "mpc", "mpc_learned")
+FIGURE_RUNS = ("no_delay", "baseline", "retuned", "learned", "model_based", "mpc", "mpc_learned_actuator",
+               "mpc_learned")
 """The runs Figs 11-12 draw (the others are in the table)."""
 METRIC_KEYS = ("max_abs_lateral_error", "rms_lateral_error", "steering_oscillation")
 REPORTED_KEYS = METRIC_KEYS + ("steering_oscillation_true", "oscillation_floor")
 PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
+MAX_PLUGIN_FAULT_SHARE = 0.05
+"""A plug-in run whose guard stepped in (an exception, a malformed or non-finite output) on more than this
+share of its ticks is marked `faulty`, like a run that left the road: compare exits 1."""
 
 
 def resolve_retuned(cfg: SimConfig, workers: int = 2) -> dict[str, float]:
@@ -76,8 +85,13 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
                    speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
                    retuned_params: dict[str, float] | None = None, strict: bool = False,
                    check_model: bool = True, plugin: str | None = None,
-                   sim_options: dict[str, Any] | None = None, tracker: str | None = None) -> dict[str, Any]:
-    """The runs of one comparison at cfg's seed; returns {name: RunResult}. `check_model` compares the
+                   sim_options: dict[str, Any] | None = None, tracker: str | None = None,
+                   mpc_model_dir: str | Path | None = None,
+                   residual_model_dir: str | Path | None = None) -> dict[str, Any]:
+    """The runs of one comparison at cfg's seed; returns {name: RunResult}. `mpc_model_dir` is the learned
+    compensator of `mpc_learned` (None: the committed models/tdnn_mpc, else `model_dir`), `residual_model_dir`
+    the actuator residual of `mpc_learned_actuator` (None: the committed models/actuator_residual; without
+    one that run is left out). `check_model` compares the
     model's training actuator with cfg's (a warning, or an error with `strict`). `plugin` (`module:Class`
     or `file.py:Class`) adds a delayed run with that compensator under the name PLUGIN; `sim_options`
     go to every `simulate` (the live GUI's plant_factory and on_tick). `tracker` adds a delayed,
@@ -85,8 +99,12 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
     from simcar.experiments.drive import build_learned
     from simcar.sim import simulate
 
-    wants_model = "learned" in runs or "mpc_learned" in runs
-    learned = build_learned(model_dir, cfg, strict, check_model) if wants_model else None   # fail first
+    learned = build_learned(model_dir, cfg, strict, check_model) if "learned" in runs else None   # fail first
+    mpc_model_dir, residual_model_dir = mpc_models(model_dir, mpc_model_dir, residual_model_dir)
+    mpc_cfg = cfg.replace("control", tracker="mpc")
+    mpc_learned = build_learned(mpc_model_dir, mpc_cfg, strict, check_model) if "mpc_learned" in runs else None
+    if residual_model_dir is None:
+        runs = tuple(r for r in runs if r != "mpc_learned_actuator")
     if ("retuned" in runs or "retuned_no_delay" in runs) and retuned_params is None:
         retuned_params = resolve_retuned(cfg)
     if plugin is not None:
@@ -100,7 +118,7 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
     results = {}
     for name in runs:
         run_cfg, comp, tracker_factory = contender(name, track, cfg, retuned_params, speed_override_m_s,
-                                                   speed_scale, learned)
+                                                   speed_scale, learned, mpc_learned, residual_model_dir)
         if name == PLUGIN:
             comp = user
         if name == TRACKER_PLUGIN:
@@ -120,8 +138,21 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
     return results
 
 
+def mpc_models(model_dir: str | Path, mpc_model_dir: str | Path | None,
+               residual_model_dir: str | Path | None) -> tuple[Path, Path | None]:
+    """The MPC's learned compensator and actuator residual: as given, else the committed ones (the
+    compensator falls back to `model_dir`, the residual to none)."""
+    from simcar.resources import mpc_model_dir as committed_mpc, residual_model_dir as committed_residual
+    if mpc_model_dir is None:
+        mpc_model_dir = committed_mpc() if (committed_mpc() / "model.json").exists() else model_dir
+    if residual_model_dir is None and (committed_residual() / "model.json").exists():
+        residual_model_dir = committed_residual()
+    return Path(mpc_model_dir), None if residual_model_dir is None else Path(residual_model_dir)
+
+
 def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str, float] | None,
-              speed_override_m_s: float | None, speed_scale: float, learned: Any) -> tuple[SimConfig, Any, Any]:
+              speed_override_m_s: float | None, speed_scale: float, learned: Any, mpc_learned: Any = None,
+              residual_model_dir: Path | None = None) -> tuple[SimConfig, Any, Any]:
     """(run config, compensator or None, tracker factory or None) of the named run of RUNS."""
     from simcar.control.compensators import ModelBasedCompensator
     from simcar.control.lateral_model import ActuatorModel, dead_time_ticks
@@ -142,7 +173,9 @@ def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str,
         return cfg, ModelBasedCompensator(track, cfg, told_actuator(cfg), name, speed_override_m_s, speed_scale), None
     configs = {"no_delay": ideal, "eps_no_dead_time": cfg.replace("actuator", dead_time_s=0.0),
                "mpc_no_delay": mpc_ideal, "mpc": mpc, "mpc_learned": mpc}
-    comp = learned if name in ("learned", "mpc_learned") else None
+    if name == "mpc_learned_actuator":
+        configs[name] = mpc.replace("mpc", actuator_residual_model=str(residual_model_dir))
+    comp = {"learned": learned, "mpc_learned": mpc_learned}.get(name)
     return configs.get(name, cfg), comp, None
 
 
@@ -150,16 +183,18 @@ def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[i
               speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS,
               strict: bool = False, plugin: str | None = None,
               sim_options: dict[str, Any] | None = None, check_model: bool = True,
-              tracker: str | None = None) -> dict[int, dict[str, Any]]:
+              tracker: str | None = None, mpc_model_dir: str | Path | None = None,
+              residual_model_dir: str | Path | None = None) -> dict[int, dict[str, Any]]:
     """run_comparison at each noise seed; {seed: {name: RunResult}}. The model is checked once, first
     (unless the caller already has: `check_model=False`)."""
     from simcar.experiments.drive import build_learned
-    if ("learned" in runs or "mpc_learned" in runs) and check_model:
+    if "learned" in runs and check_model:
         build_learned(model_dir, cfg, strict)
     retuned = resolve_retuned(cfg) if ("retuned" in runs or "retuned_no_delay" in runs) else None
     return {seed: run_comparison(track, cfg.replace("run", seed=seed), model_dir, speed_override_m_s,
                                  runs=runs, retuned_params=retuned, strict=strict, check_model=False,
-                                 plugin=plugin, sim_options=sim_options, tracker=tracker)
+                                 plugin=plugin, sim_options=sim_options, tracker=tracker,
+                                 mpc_model_dir=mpc_model_dir, residual_model_dir=residual_model_dir)
             for seed in seeds}
 
 
@@ -167,6 +202,12 @@ def summarise(results: dict[str, Any]) -> dict[str, Any]:
     """One seed: each run's metrics, plus changes against the delayed baseline and gap closure against the
     same tracker's no-delay run (NO_DELAY_OF; a plug-in against the baseline tracker's)."""
     out: dict[str, Any] = {name: dict(r.metrics) for name, r in results.items()}
+    for name in PLUGINS:
+        if name in out:
+            m = out[name]
+            ticks = len(results[name].columns["t"])
+            m["fault_share"] = (m.get("compensator_faults") or m.get("tracker_faults") or 0) / max(ticks, 1)
+            m["faulty"] = m["fault_share"] > MAX_PLUGIN_FAULT_SHARE
     base = out.get("baseline")
     for name in out:
         if name == "baseline" or name.endswith("no_delay") or base is None:
@@ -200,6 +241,8 @@ def aggregate(per_seed: dict[int, dict[str, Any]]) -> dict[str, Any]:
             if group in rows[0]:
                 agg[group] = {k: _stats([r[group][k] for r in rows]) for k in METRIC_KEYS}
         agg["completed"] = sum(r["status"] == "completed" for r in rows)
+        if "faulty" in rows[0]:
+            agg["faulty"] = sum(bool(r["faulty"]) for r in rows)
         agg["runs"] = len(rows)
         agg["statuses"] = sorted({r["status"] for r in rows})
         out[name] = agg
@@ -239,7 +282,8 @@ def markdown_table(medians: dict[str, Any], title: str, seeds: list[int], labels
             f"{_cell(m['steering_oscillation'])} | {_cell(m['steering_oscillation_true'])} | "
             f"{_cell(ch['max_abs_lateral_error'], pct, ' %') if ch else ''} | "
             f"{_cell(ch['steering_oscillation'], pct, ' %') if ch else ''} | "
-            f"{_cell(gc['max_abs_lateral_error'], '{:.0f}', ' %') if gc else ''} | {m['completed']}/{m['runs']} |")
+            f"{_cell(gc['max_abs_lateral_error'], '{:.0f}', ' %') if gc else ''} | {m['completed']}/{m['runs']}"
+            + (f", **faulty in {m['faulty']}**" if m.get("faulty") else "") + " |")
     floor = medians.get("baseline", {}).get("oscillation_floor", {}).get("median", math.nan)
     lines += ["", f"Oscillation floor: the actuator's disturbance and sensor noise alone give {floor:.3f} rad/s of "
               "measured steering rate, which no controller can remove (the no-delay run has none). Gap closure "
@@ -254,6 +298,7 @@ def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> lis
     """Fig 11 (path and lateral error) and Fig 12 (steering-wheel angle)."""
     colours = {"no_delay": "0.4", "baseline": "tab:red", "retuned": "tab:orange", "learned": "tab:blue",
                "model_based": "tab:green", "mpc": "tab:purple", "mpc_learned": "tab:cyan",
+               "mpc_learned_actuator": "tab:olive",
                PLUGIN: "tab:pink", TRACKER_PLUGIN: "tab:brown"}
     labels = run_labels(results)
     fig = new_figure(9, 6)
@@ -335,6 +380,7 @@ def main_compare(args) -> int:
     sim_options = gui_options(args, "compare")
     print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}", file=sys.stderr)
     per_seed = run_seeds(track, cfg, model, seeds, speed, strict=args.strict, plugin=args.compensator,
+                         mpc_model_dir=args.mpc_model, residual_model_dir=args.residual_model,
                          sim_options=sim_options, check_model=False, tracker=args.tracker)
     if PLUGIN in per_seed[seeds[0]]:
         from simcar.experiments.drive import warn_plugin_faults
@@ -363,6 +409,9 @@ def main_compare(args) -> int:
               "compare.json, fig11_path.png, fig12_steering.png", file=sys.stderr)
     failed = [f"{name} (seed {seed}): {m['status']}" for seed, s in data["per_seed"].items()
               for name, m in s.items() if m["status"] != "completed"]
+    failed += [f"{name} (seed {seed}): the plug-in faulted on {100 * m['fault_share']:.0f} % of its ticks (more than "
+               f"{100 * MAX_PLUGIN_FAULT_SHARE:.0f} %)" for seed, s in data["per_seed"].items()
+               for name, m in s.items() if m.get("faulty")]
     if failed:
-        print(f"simcar compare: {len(failed)} runs did not complete ({', '.join(failed)})", file=sys.stderr)
+        print(f"simcar compare: {len(failed)} runs did not complete or faulted ({', '.join(failed)})", file=sys.stderr)
     return 1 if failed else 0

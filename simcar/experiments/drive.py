@@ -150,7 +150,9 @@ def main(args) -> int:
     if getattr(args, "compensator", None):
         kind = f"{compensator.name} (plug-in)"
     label = ("no-delay" if args.no_delay else "delayed") + (f" + {kind}" if compensator else "")
-    sc = scenario(track, cfg, args.speed, model.resolve() if model else None)
+    sc = scenario(track, cfg, args.speed, model.resolve() if model else None,
+                  f"{compensator.name} (plug-in)" if getattr(args, "compensator", None) else None,
+                  f"{args.tracker} (plug-in)" if tracker is not None else None)
     if tracker is not None:
         label += f", tracker {args.tracker.rpartition(':')[2]} (plug-in)"
     result = simulate(track, cfg, speed_override_m_s=speed, compensator=compensator, label=label,

@@ -81,15 +81,19 @@ def parse_seeds(text: str) -> list[int]:
     return [check_seed(s) for s in seeds]
 
 
-def scenario(track, cfg: SimConfig, speed_kmh: float | None, model: str | None = None) -> dict:
-    """What a run is: track, target speed, actuator, seed and model (SI units, speed in km/h)."""
+def scenario(track, cfg: SimConfig, speed_kmh: float | None, model: str | None = None,
+             compensator: str | None = None, tracker: str | None = None) -> dict:
+    """What a run is: track, target speed, actuator, seed, tracker and compensator (the learned model's
+    folder, or a plug-in's name) (SI units, speed in km/h)."""
     a = cfg.actuator
     return {"track": track.name, "track_source": track.source,
             "speed_kmh": speed_kmh if speed_kmh is not None else "track profile",
             "track_max_speed_kmh": float(track.speed_m_s.max()) * 3.6,
             "dead_time_s": 0.0 if a.ideal else a.dead_time_s, "lag_tau_s": 0.0 if a.ideal else a.lag_tau_s,
             "rate_limit_rad_s": None if a.ideal else a.rate_limit_rad_s, "ideal_actuator": a.ideal,
-            "seed": cfg.run.seed, "model": None if model is None else str(model)}
+            "seed": cfg.run.seed, "model": None if model is None else str(model),
+            "compensator": compensator if compensator else ("learned" if model is not None else None),
+            "tracker": tracker or cfg.control.tracker}
 
 
 def scenario_line(sc: dict) -> str:
@@ -100,9 +104,11 @@ def scenario_line(sc: dict) -> str:
     actuator = ("ideal actuator" if sc["ideal_actuator"] else
                 f"dead time {sc['dead_time_s']:g} s, lag {sc['lag_tau_s']:g} s, rate limit "
                 f"{sc['rate_limit_rad_s']:g} rad/s")
-    model = f", model {sc['model']}" if sc["model"] else ", no compensator"
+    model = (f", model {sc['model']}" if sc["model"] else
+             f", compensator {sc['compensator']}" if sc.get("compensator") else ", no compensator")
+    tracker = f", tracker {sc['tracker']}" if sc.get("tracker", "preview") != "preview" else ""
     return (f"track {sc['track']} ({sc['track_source']}){csv_note}, speed {speed}, {actuator}, seed {sc['seed']}"
-            f"{model}; errors in m, steering oscillation in rad/s")
+            f"{tracker}{model}; errors in m, steering oscillation in rad/s")
 
 
 def main_config(args) -> int:

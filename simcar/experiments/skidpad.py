@@ -15,7 +15,7 @@ import numpy as np
 
 from simcar.config import SimConfig
 from simcar.plant.tracks import load_track
-from simcar.plant.vehicle import GRAVITY_M_S2
+from simcar.constants import GRAVITY_M_S2
 from simcar.sim import simulate
 
 DEG_PER_G = math.degrees(1.0) * GRAVITY_M_S2

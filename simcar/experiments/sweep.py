@@ -59,16 +59,24 @@ def collect_task(job: dict[str, Any]) -> dict[str, Any]:
 
 
 def train_task(job: dict[str, Any]) -> dict[str, Any]:
-    """Train the variant's model on its collection into OUT/plant_KEY/model (kept when it exists)."""
+    """Train the variant's model on its collection into OUT/plant_KEY/model (kept when it exists), and
+    identify its actuator (OUT/plant_KEY/actuator.json): the model the variant's MPC is told."""
+    from simcar.learn.actuator_id import identify, mpc_values
     from simcar.learn.nn.artifact import save_artifact
     from simcar.learn.nn.train import train_model
     try:
         work = Path(job["out"]) / f"plant_{job['key']}"
+        logs = None
         if not (work / "model" / "model.json").exists():
             logs = [read_log(p) for p in find_logs([work / "collect"])]
             save_artifact(train_model(logs, ensemble=job["ensemble"], max_epochs=job["epochs"]), work / "model",
                           force=True)
-        return {"model": f"plant_{job['key']}/model"}
+        if not (work / "actuator.json").exists():
+            logs = logs or [read_log(p) for p in find_logs([work / "collect"])]
+            atomic_write_text(work / "actuator.json",
+                              dumps(identify([lg for lg in logs if lg.meta.get("split") == "train"]), digits=None))
+        return {"model": f"plant_{job['key']}/model",
+                "mpc": mpc_values(json.loads((work / "actuator.json").read_text()))}
     except Exception as exc:
         return _error(exc)
 
@@ -100,8 +108,15 @@ def speed_args(track_name: str, speed_kmh: float) -> tuple[float | None, float]:
     return None, speed_kmh / 3.6 / top
 
 
+SWEEP_RUNS = ("no_delay", "baseline", "retuned_no_delay", "retuned", "learned", "model_based", "mpc_no_delay", "mpc",
+              "mpc_learned")
+"""The runs of a sweep cell: the compare runs without those that only describe the default plant. Each
+variant's MPC is told the actuator identified from that variant's collection, and its `mpc_learned`
+uses the variant's model (trained on the baseline tracker's runs, as `learned`)."""
+
+
 def cell_task(job: dict[str, Any]) -> dict[str, Any]:
-    """One cell: the four-way comparison; returns the cell with its compare summary (or its error)."""
+    """One cell: the comparison's SWEEP_RUNS; returns the cell with its compare summary (or its error)."""
     cell = job["cell"]
     marker = job.get("crash_marker")
     if marker:
@@ -113,10 +128,12 @@ def cell_task(job: dict[str, Any]) -> dict[str, Any]:
     try:
         gains = cell["gains"]
         run_cfg = (job["cfg"].replace("run", seed=cell["seed"])
-                   .replace("compensator", kp=gains["kp"], ki=gains["ki"], kd=gains["kd"]))
+                   .replace("compensator", kp=gains["kp"], ki=gains["ki"], kd=gains["kd"])
+                   .replace("mpc", **cell["mpc"]))
         override, scale = speed_args(cell["track"], cell["speed_kmh"])
-        results = run_comparison(load_track(cell["track"]), run_cfg, Path(job["out"]) / cell["model"], override,
-                                 scale)
+        model = Path(job["out"]) / cell["model"]
+        results = run_comparison(load_track(cell["track"]), run_cfg, model, override, scale, runs=SWEEP_RUNS,
+                                 check_model=False, mpc_model_dir=model)
         return dict(cell, summary=summarise(results))
     except Exception as exc:
         return dict(cell, **_error(exc))
@@ -190,7 +207,8 @@ def sweep(out_dir: str | Path, grid: Grid, cfg: SimConfig, backend: str = "local
         jobs, failed = [], []
         for c in todo:
             dep = trained[c["collection"]] if "error" in trained[c["collection"]] else gres[c["gain_search"]]
-            cell = dict(c, model=trained[c["collection"]].get("model"), gains=dep.get("gains"))
+            cell = dict(c, model=trained[c["collection"]].get("model"), gains=dep.get("gains"),
+                        mpc=trained[c["collection"]].get("mpc"))
             if "error" in dep:
                 failed.append(dict(cell, error=f"collection, training or gain search failed: {dep['error']}"))
             else:

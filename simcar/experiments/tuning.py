@@ -46,9 +46,9 @@ feedback lookahead Ld = max(lookahead_min_m, lookahead_time_s * v), which sets b
 (2 / Ld^2 on lateral error, 2 / Ld on heading error)."""
 TRACKERS_FILE = "tuning/trackers.json"
 MPC_GRID: dict[str, tuple[float, ...]] = {
-    "q_heading": (0.3, 1.0, 3.0),
-    "r_rate": (0.003, 0.01, 0.03),
-    "r_reference": (0.001, 0.01),
+    "q_heading": (0.1, 0.3, 1.0, 3.0, 10.0),
+    "r_rate": (0.001, 0.003, 0.01, 0.03),
+    "r_reference": (0.0001, 0.001),
 }
 """What the tracker rule tunes in the MPC (`[mpc]`; q_lateral = 1 sets the scale): the heading-error
 weight, the command-rate weight and the pull towards the steady-state steering."""

@@ -132,6 +132,9 @@ class GuardedCompensator:
                                   "in simcar/integrations/plugins.py")
         self.inner = inner
         self.name = str(getattr(inner, "name", "") or type(inner).__name__)
+        self.authority = math.nan
+        self.last_spread_rad = math.nan
+        self.predictor = None
         period = cfg.control.control_period_s
         self._max_step_rad = cfg.compensator.max_compensation_rate_rad_s * period
         self._max_rad = cfg.compensator.max_compensation_rad
@@ -196,7 +199,7 @@ class GuardedTracker:
                               "see the interface in simcar/integrations/plugins.py")
         self.inner, self.fallback = inner, fallback
         self.name = str(getattr(inner, "name", "") or type(inner).__name__)
-        self.faults = 0
+        self.faults: int | None = 0
         self.first_fault: str | None = None
 
     def command(self, obs: Mapping[str, float]) -> PlanCommand:

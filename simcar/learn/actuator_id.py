@@ -31,19 +31,19 @@ REMAINDERS = (0.0, 0.25, 0.5, 0.75)
 """The grid of sub-tick remainders f, in ticks."""
 
 
-def _blend(u: np.ndarray, f: float) -> np.ndarray:
+def blend_remainder(u: np.ndarray, f: float) -> np.ndarray:
     prev = np.concatenate([[u[0]], u[:-1]])
     return (1.0 - f) * u + f * prev
 
 
-def _lagged(x: np.ndarray, n: int) -> np.ndarray:
+def delayed(x: np.ndarray, n: int) -> np.ndarray:
     """x delayed by n samples, its first value held before the start."""
     return np.concatenate([np.full(n, x[0]), x[:len(x) - n]]) if n else x.copy()
 
 
 def simulate_model(u: np.ndarray, y0: float, d: int, f: float, a: float, b: float) -> np.ndarray:
     """y(k) of the model from the commands u alone, starting at y0."""
-    drive = _lagged(_blend(u, f), d + 1)
+    drive = delayed(blend_remainder(u, f), d + 1)
     y = np.empty(len(u))
     y[0] = y0
     for k in range(1, len(u)):
@@ -73,13 +73,13 @@ def identify(logs: list[Log]) -> dict[str, Any]:
     skip = MAX_DEAD_TIME_TICKS + 1
     best, per_dead_time, pure = None, [], None
     for d in range(MAX_DEAD_TIME_TICKS + 1):
-        pure_res = np.concatenate([(y - _lagged(u, d + 1))[skip:] for u, y in pairs])
+        pure_res = np.concatenate([(y - delayed(u, d + 1))[skip:] for u, y in pairs])
         pure_rmse = float(np.sqrt(np.mean(pure_res ** 2)))
         if pure is None or pure_rmse < pure["rmse_rad"]:
             pure = {"dead_time_ticks": d, "dead_time_s": d * period, "rmse_rad": pure_rmse}
         best_d = None
         for f in REMAINDERS:
-            rows = [np.column_stack([y[skip - 1:-1], _lagged(_blend(u, f), d + 1)[skip:]]) for u, y in pairs]
+            rows = [np.column_stack([y[skip - 1:-1], delayed(blend_remainder(u, f), d + 1)[skip:]]) for u, y in pairs]
             target = np.concatenate([y[skip:] for _, y in pairs])
             (a, b), *_ = np.linalg.lstsq(np.vstack(rows), target, rcond=None)
             a = min(max(float(a), 0.0), 0.999)
@@ -117,9 +117,13 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
             f"rate limit: {rate}"]
 
 
-def mpc_config_lines(result: dict[str, Any]) -> list[str]:
-    """The `[mpc]` lines that tell the MPC this actuator (the dead time in whole ticks, remainder rounded)."""
+def mpc_values(result: dict[str, Any]) -> dict[str, float]:
+    """The `[mpc]` keys that tell the MPC this actuator (the dead time in whole ticks, remainder rounded)."""
     f = result["fit"]
-    dead = round(f["dead_time_ticks"] + f["remainder_ticks"]) * result["period_s"]
-    return ["[mpc]", f"actuator_dead_time_s = {dead:.6g}", f"actuator_lag_tau_s = {f['lag_tau_s']:.6g}",
-            f"actuator_gain = {f['gain']:.6g}"]
+    return {"actuator_dead_time_s": round(f["dead_time_ticks"] + f["remainder_ticks"]) * result["period_s"],
+            "actuator_lag_tau_s": f["lag_tau_s"], "actuator_gain": f["gain"]}
+
+
+def mpc_config_lines(result: dict[str, Any]) -> list[str]:
+    """`mpc_values` as the lines of a --config file."""
+    return ["[mpc]", *(f"{k} = {v:.6g}" for k, v in mpc_values(result).items())]

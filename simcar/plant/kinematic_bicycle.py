@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 
+from simcar.constants import GRAVITY_M_S2
 from simcar.config import SimConfig
 from simcar.plant.interface import VehicleState
 from simcar.plant.tracks import Track
 
-GRAVITY_M_S2 = 9.81
 
 
 class KinematicBicyclePlant:

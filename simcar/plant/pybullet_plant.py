@@ -5,6 +5,7 @@ import math
 
 import pybullet as p
 
+from simcar.constants import GRAVITY_M_S2
 from simcar.config import SimConfig
 from simcar.plant.road import build_world
 from simcar.plant.tracks import Track
@@ -29,7 +30,7 @@ class PyBulletPlant:
             c = self.client
             if mode == p.GUI:   # no drawing while the scene is built (minutes on a software renderer)
                 p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=c)
-            p.setGravity(0, 0, -9.81, physicsClientId=c)
+            p.setGravity(0, 0, -GRAVITY_M_S2, physicsClientId=c)
             p.setTimeStep(1.0 / cfg.control.physics_hz, physicsClientId=c)
             p.setPhysicsEngineParameter(enableConeFriction=0, deterministicOverlappingPairs=1, physicsClientId=c)
             build_world(c, track, cfg.vehicle.tyre_friction, visual=visual)

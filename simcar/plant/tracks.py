@@ -1,6 +1,6 @@
 """Test tracks: centreline, arc length, heading, curvature, speed profile.
 
-A track is a TOML file (the built-ins live in ``simcar/data/tracks/``) or a plain CSV of
+A track is a TOML file (the built-ins live in ``tracks/`` at the repository's top) or a plain CSV of
 centreline waypoints with the header ``x,y,z,speed`` (metres, m/s; ``z``
 optional). TOML tracks are built from segments:
 

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import math
 
+from simcar.constants import GRAVITY_M_S2
+
 
 def fiala_lateral_force_n(alpha_rad: float, cornering_stiffness_n_rad: float, max_force_n: float) -> float:
     """Lateral force magnitude (N, sign of alpha) of one tyre at slip angle `alpha_rad`.
@@ -53,7 +55,7 @@ def relax_deflection_m(deflection_m: float, v_lateral_m_s: float, v_longitudinal
 
 
 def axle_loads_n(mass_kg: float, wheelbase_m: float, com_from_rear_axle_m: float,
-                 gravity_m_s2: float = 9.81) -> tuple[float, float]:
+                 gravity_m_s2: float = GRAVITY_M_S2) -> tuple[float, float]:
     """Static (front, rear) axle loads (N) of a car whose centre of mass is `com_from_rear_axle_m`
     ahead of the rear axle."""
     w = mass_kg * gravity_m_s2

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from simcar.constants import GRAVITY_M_S2
 from simcar.config import SimConfig, VehicleParams
 from simcar.plant.eps import EpsColumn
 from simcar.plant.interface import VehicleState
@@ -38,7 +39,6 @@ from simcar.plant.steering_actuator import dead_time_substeps
 from simcar.plant.tyres import axle_loads_n
 from simcar.resources import urdf_file
 
-GRAVITY_M_S2 = 9.81
 MAX_ROAD_WHEEL_ANGLE_RAD = 0.7
 TRACTION_SLIP = 0.08
 """Traction control: longitudinal slip the drive may reach before it stops adding torque."""

@@ -27,16 +27,26 @@ SIZE_CURVE_ENSEMBLE = 3
 SIZE_CURVE_EPOCHS = 40
 
 
+def random_disturbance_std_rad(actuator: dict[str, Any]) -> float:
+    """The std (rad) of the OU disturbance of the actuator model the `[actuator]` table names: the EPS's
+    on its reference (`eps_disturbance_std_rad`), the dead-time model's on its output
+    (`disturbance_std_rad`)."""
+    return actuator["eps_disturbance_std_rad" if actuator.get("model", "dead_time") == "eps" else "disturbance_std_rad"]
+
+
 def random_ceiling(cfg: dict[str, Any], horizon_ticks: int, period_s: float, target_var: float,
                    sees_measured_angle: bool) -> dict[str, float]:
     """Best CC and CE any predictor of e(t + h) can reach when the actuator's random part is unpredictable.
 
-    The random part is an Ornstein-Uhlenbeck disturbance (std s, correlation time T_c) plus white
+    `cfg` is the config the logs were made with (`SimConfig.to_dict()`, from their metadata). The random
+    part is an Ornstein-Uhlenbeck disturbance (std s, correlation time T_c) plus white
     measurement noise (std n). A model whose features include the measured angle can carry the
     disturbance over the horizon: left over s^2 (1 - exp(-2 h / T_c)) + n^2; one that does not see
     it (the `default` features) is left with s^2 + n^2. CE <= 1 - left over / var(e), CC <= sqrt of that."""
     act = cfg["actuator"]
-    s, n, tc = act["disturbance_std_rad"], act["measurement_noise_std_rad"], act["disturbance_corr_time_s"]
+    s, n, tc = random_disturbance_std_rad(act), act["measurement_noise_std_rad"], act["disturbance_corr_time_s"]
+    if act.get("ideal"):
+        s = n = 0.0
     carried = math.exp(-2.0 * horizon_ticks * period_s / tc) if sees_measured_angle else 0.0
     left = s * s * (1.0 - carried) + n * n
     ce = max(0.0, 1.0 - left / target_var) if target_var > 0 else float("nan")

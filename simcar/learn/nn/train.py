@@ -195,6 +195,8 @@ def default_out_dir(arch: str) -> Path:
 
 
 def main(args) -> int:
+    if args.residual_of:
+        return main_residual(args)
     feats = resolve_features(args.features)
     spec = NetSpec.make(args.arch, len(feats), args.taps)
     if args.ensemble < 1:
@@ -225,5 +227,42 @@ def main(args) -> int:
           f"{'whole run' if t['split_by'] == 'run' else 'time blocks of each log'}); {t['epochs_run']} epochs in "
           f"{seconds:.1f} s")
     print("\n".join(case_score_lines("test", m)))
+    print(f"wrote {out}")
+    return 0
+
+
+def main_residual(args) -> int:
+    """`simcar train LOGS --residual-of actuator.json`: learn the identified actuator model's error
+    (simcar.learn.actuator_residual) h ticks ahead, h = its dead time in ticks; a model for `[mpc]
+    actuator_residual_model`."""
+    import json
+    from simcar.learn.actuator_id import COMMAND, MEASURED
+    from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, multi_step_rmse, residual_logs
+    try:
+        ident = json.loads(Path(args.residual_of).read_text())
+        fit = ident["fit"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise SimcarError(f"--residual-of {args.residual_of} is not an actuator.json written by simcar identify; "
+                          "run `simcar identify LOGS --out actuator.json` first") from None
+    feats = resolve_features(args.features or list(RESIDUAL_FEATURES))
+    out = Path(args.out) if args.out else Path("models") / "actuator_residual"
+    if out.exists() and not args.force:
+        raise SimcarError(f"{out} already exists; pass --force to replace it or choose another --out")
+    logs = load_logs(args.logs, tuple(dict.fromkeys(feats + ERROR_COLUMNS + (COMMAND, MEASURED))))
+    period = common_period_s(logs)
+    h = horizon_of(fit, period)
+    art = train_model(residual_logs(logs, fit, h), args.arch, feats, args.taps, h, args.ensemble, args.seed,
+                      args.epochs, progress=True)
+    art.training["target"] = f"identified actuator model's error yhat(t+{h}|t) - y(t+{h}) (rad)"
+    art.training["actuator_fit"] = fit
+    test = [lg for lg, sp in zip(logs, run_splits(logs)[0]) if sp == "test"] or logs
+    art.metrics["linear_model_rmse_per_step_rad"] = multi_step_rmse(test, fit, h)
+    save_artifact(art, out, force=args.force)
+    m = art.metrics["test"]["all"]
+    linear = art.metrics["linear_model_rmse_per_step_rad"]
+    print(f"actuator residual, {args.arch} x{args.ensemble}, horizon {h} ticks: features {', '.join(feats)}")
+    print(f"identified model's RMSE on the test runs, steps 1..{h}: " + ", ".join(f"{r:.4f}" for r in linear)
+          + f" rad; with the learned residual at step {h}: {m['rmse']:.4f} rad (CC {m['cc']:.3f}, CE {m['ce']:.3f} "
+          "of the residual)")
     print(f"wrote {out}")
     return 0

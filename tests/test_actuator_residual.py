@@ -1,0 +1,79 @@
+"""The learned actuator residual: the identified model's h-step prediction is timed right, the
+derived target is its error, and the MPC loads a residual model only for the dead time it is told."""
+import json
+
+import numpy as np
+import pytest
+
+from simcar.cli import main
+from simcar.config import SimConfig
+from simcar.control.mpc import MpcTracker
+from simcar.errors import SimcarError
+from simcar.learn.actuator_id import identify
+from simcar.learn.actuator_residual import linear_prediction, residual_logs
+from simcar.logs import Log
+from simcar.plant.tracks import load_track
+
+
+def _fit(a=0.0, b=1.0, d=2, f=0.0):
+    return {"a": a, "b": b, "dead_time_ticks": d, "remainder_ticks": f}
+
+
+def test_a_pure_dead_time_is_predicted_exactly_up_to_its_horizon():
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=300)
+    d = 2
+    y = np.concatenate([np.full(d + 1, u[0]), u[:-(d + 1)]])   # y(k) = u(k - 1 - d): the ideal actuator, d late
+    for h in range(1, d + 2):
+        pred = linear_prediction(u, y, _fit(d=d), h)
+        np.testing.assert_allclose(pred[h + d + 1:], y[h + d + 1:], atol=1e-12)
+    with pytest.raises(SimcarError):
+        linear_prediction(u, y, _fit(d=d), d + 2)   # needs commands not sent yet
+
+
+def test_a_lag_is_predicted_as_the_model_runs_it():
+    rng = np.random.default_rng(1)
+    u = rng.normal(size=200)
+    fit = _fit(a=0.6, b=0.4, d=1)
+    y = np.zeros(200)
+    for k in range(1, 200):
+        y[k] = 0.6 * y[k - 1] + 0.4 * (u[k - 2] if k >= 2 else u[0])
+    np.testing.assert_allclose(linear_prediction(u, y, fit, 2)[4:], y[4:], atol=1e-12)
+    np.testing.assert_allclose(identify([Log({"t": np.arange(200) * 0.05, "steering_wheel_angle_cmd": u,
+                                              "steering_wheel_angle": y}, {"control_period_s": 0.05})])["fit"]["a"],
+                               0.6, atol=1e-6)
+
+
+def test_residual_logs_make_the_trainers_target_the_linear_models_error():
+    rng = np.random.default_rng(2)
+    n = 100
+    cols = {"t": np.arange(n) * 0.05, "steering_wheel_angle_cmd": rng.normal(size=n),
+            "steering_wheel_angle": rng.normal(size=n), "steering_wheel_angle_cmd_nominal": np.zeros(n),
+            "compensation": np.ones(n)}
+    fit = _fit(a=0.5, b=0.5, d=1)
+    (derived,) = residual_logs([Log(cols, {"control_period_s": 0.05})], fit, 2)
+    pred = linear_prediction(cols["steering_wheel_angle_cmd"], cols["steering_wheel_angle"], fit, 2)
+    np.testing.assert_allclose(derived["steering_wheel_angle_cmd_nominal"] - derived["steering_wheel_angle"],
+                               pred - cols["steering_wheel_angle"])
+    assert not derived["compensation"].any()
+
+
+def test_train_residual_of_and_the_mpc_that_uses_it(tiny_collection, tmp_path, capsys):
+    act = tmp_path / "actuator.json"
+    assert main(["identify", str(tiny_collection), "--out", str(act)]) == 0
+    model = tmp_path / "residual"
+    assert main(["train", str(tiny_collection), "--residual-of", str(act), "--out", str(model),
+                 "--ensemble", "2", "--epochs", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "identified model's RMSE on the test runs" in out
+    meta = json.loads((model / "model.json").read_text())
+    fit = json.loads(act.read_text())["fit"]
+    ticks = round(fit["dead_time_ticks"] + fit["remainder_ticks"])
+    assert meta["horizon_ticks"] == max(1, ticks) and "identified actuator model's error" in meta["training"]["target"]
+    told = SimConfig().replace("mpc", actuator_dead_time_s=ticks * 0.05, actuator_residual_model=str(model))
+    assert MpcTracker(load_track("dlc"), told).residual is not None
+    wrong = told.replace("mpc", actuator_dead_time_s=(ticks + 1) * 0.05)
+    with pytest.raises(SimcarError, match="predicts"):
+        MpcTracker(load_track("dlc"), wrong)
+    assert main(["train", str(tiny_collection), "--residual-of", str(tmp_path / "nope.json"),
+                 "--out", str(tmp_path / "x")]) == 2

@@ -1,0 +1,153 @@
+"""Where learning pays on top of the delay-aware MPC: a sweep over the steering actuator's
+non-linearity (issue "Does learning add anything on top of the strongest controller?").
+
+For each actuator variant (VARIANTS: the default EPS, a softer or less assisted column, more Coulomb
+friction, a longer dead time, Autoware's simulator actuator with backlash): collect the training
+roads with the baseline tracker, identify the actuator (simcar identify) and tell the MPC; collect
+the training roads again with that MPC (its own closed-loop data); train on them (a) the actuator
+residual (`simcar train --residual-of`) and (b) the paper's compensator (eq. 5 on the MPC); then on
+the evaluation roads, over SEEDS, compare the identified-model MPC, the MPC with the learned
+residual and the MPC + eq. (5). Writes runs/actuator_study/{study.json, study.md, study.png}.
+Run: `.venv/bin/python tools/actuator_study.py [--workers 2] [--out DIR] [--quick]`.
+"""
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from simcar.config import SimConfig
+from simcar.experiments.collect import DEFAULT_TRACKS, collect
+from simcar.experiments.compare import run_comparison, summarise
+from simcar.figures import new_figure, save_figure
+from simcar.learn.actuator_id import identify, mpc_values
+from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, residual_logs
+from simcar.learn.nn.artifact import save_artifact
+from simcar.learn.nn.train import train_model
+from simcar.logs import atomic_write_text, find_logs, read_log
+from simcar.plant.tracks import load_track
+
+VARIANTS = {
+    "default EPS": {},
+    "soft column (eps_kp 10)": {"eps_kp_nm_rad": 10.0},
+    "low assist (0.6)": {"power_assist_ratio": 0.6},
+    "sticky column (Coulomb 4 N m)": {"eps_coulomb_friction_nm": 4.0},
+    "dead time 0.25 s": {"dead_time_s": 0.25},
+    "Autoware's actuator + backlash": {"model": "dead_time", "dead_time_s": 0.25, "lag_tau_s": 0.27,
+                                       "backlash_rad": 0.05},
+}
+"""Actuator variants ([actuator] keys; power_assist_ratio is [vehicle]'s)."""
+SEEDS = (0, 1, 2)
+TRACKS = ("dlc", "iso_lane_change")
+RUNS = ("baseline", "mpc", "mpc_learned_actuator", "mpc_learned")
+
+
+def variant_config(changes: dict) -> SimConfig:
+    cfg = SimConfig()
+    vehicle = {k: v for k, v in changes.items() if k == "power_assist_ratio"}
+    actuator = {k: v for k, v in changes.items() if k != "power_assist_ratio"}
+    if vehicle:
+        cfg = cfg.replace("vehicle", **vehicle)
+    return cfg.replace("actuator", **actuator) if actuator else cfg
+
+
+def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, workers: int, ensemble: int) -> dict:
+    work = out / name.replace(" ", "_").replace("(", "").replace(")", "").replace("'", "").replace(",", "")
+    cfg = variant_config(changes)
+    collect(work / "collect_baseline", list(DEFAULT_TRACKS), minutes_runs, cfg, workers=workers, progress=False,
+            resume=True, test_runs_per_track=1)
+    logs = [read_log(p) for p in find_logs([work / "collect_baseline"])]
+    ident = identify([lg for lg in logs if lg.meta.get("split") == "train"])
+    mpc_cfg = cfg.replace("control", tracker="mpc").replace("mpc", **mpc_values(ident))
+    collect(work / "collect_mpc", list(DEFAULT_TRACKS), minutes_runs, mpc_cfg, workers=workers, progress=False,
+            resume=True, test_runs_per_track=1)
+    mlogs = [read_log(p) for p in find_logs([work / "collect_mpc"])]
+    h = horizon_of(ident["fit"], 0.05)
+    residual = train_model(residual_logs(mlogs, ident["fit"], h), "tdnn", RESIDUAL_FEATURES, None, h, ensemble)
+    residual.training["actuator_fit"] = ident["fit"]
+    save_artifact(residual, work / "residual", force=True)
+    save_artifact(train_model(mlogs, ensemble=ensemble), work / "tdnn_mpc", force=True)
+    cells = []
+    for track in TRACKS:
+        for seed in SEEDS:
+            results = run_comparison(load_track(track), mpc_cfg.replace("control", tracker="preview")
+                                     .replace("run", seed=seed), work / "tdnn_mpc", runs=RUNS, check_model=False,
+                                     mpc_model_dir=work / "tdnn_mpc", residual_model_dir=work / "residual")
+            cells.append({"track": track, "seed": seed, "summary": summarise(results)})
+    return {"name": name, "changes": changes, "identified": ident["fit"], "pure_delay": ident["pure_delay"],
+            "residual_test_rmse_rad": residual.metrics["test"]["all"]["rmse"],
+            "residual_test_ce": residual.metrics["test"]["all"]["ce"], "cells": cells}
+
+
+def gains(variant: dict, run: str) -> dict:
+    """Median (over tracks and seeds) change of `run` against the identified-model MPC, in %."""
+    out = {}
+    for key in ("max_abs_lateral_error", "steering_oscillation"):
+        ch = [100 * (c["summary"][run][key] - c["summary"]["mpc"][key]) / c["summary"]["mpc"][key]
+              for c in variant["cells"] if c["summary"][run]["status"] == c["summary"]["mpc"]["status"] == "completed"]
+        out[key] = {"median": float(np.median(ch)) if ch else None, "worst": float(np.max(ch)) if ch else None}
+    return out
+
+
+def markdown(study: dict) -> str:
+    lines = ["| actuator | identified (dead time, lag, gain) | fit RMSE (rad) | MPC max error (m) | "
+             "learned residual: max error / oscillation vs MPC | MPC + eq. (5): max error / oscillation vs MPC |",
+             "|---|---|---|---|---|---|"]
+    for v in study["variants"]:
+        f = v["identified"]
+        mpc_err = np.median([c["summary"]["mpc"]["max_abs_lateral_error"] for c in v["cells"]])
+        cols = []
+        for run in ("mpc_learned_actuator", "mpc_learned"):
+            g = gains(v, run)
+            cols.append(" / ".join(f"{g[k]['median']:+.1f} % (worst {g[k]['worst']:+.1f})" if g[k]["median"] is not None
+                                   else "n/a" for k in ("max_abs_lateral_error", "steering_oscillation")))
+        lines.append(f"| {v['name']} | {f['dead_time_s']:.3f} s, {f['lag_tau_s']:.3f} s, {f['gain']:.3f} | "
+                     f"{f['rmse_rad']:.4f} | {mpc_err:.3f} | {cols[0]} | {cols[1]} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(study: dict, path: Path) -> None:
+    fig = new_figure(7, 4.5)
+    ax = fig.subplots()
+    for run, marker, label in (("mpc_learned_actuator", "o", "MPC with learned actuator residual"),
+                               ("mpc_learned", "s", "MPC + learned compensator (eq. 5)")):
+        xs = [v["identified"]["rmse_rad"] for v in study["variants"]]
+        ys = [gains(v, run)["max_abs_lateral_error"]["median"] for v in study["variants"]]
+        ax.scatter(xs, ys, marker=marker, label=label)
+        for x, y, v in zip(xs, ys, study["variants"]):
+            if y is not None:
+                ax.annotate(v["name"], (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    ax.set(xlabel="identified actuator model's RMSE (rad)", ylabel="max |lateral error| vs identified-model MPC (%)",
+           title="Where learning pays on top of the delay-aware MPC (median over roads and seeds)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    save_figure(fig, path)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default="runs/actuator_study")
+    parser.add_argument("--runs", type=int, default=5, help="collection runs per training road and variant")
+    parser.add_argument("--ensemble", type=int, default=5)
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    variants = []
+    for name, changes in VARIANTS.items():
+        variants.append(study_variant(name, changes, out, args.runs, args.workers, args.ensemble))
+        print(f"{name}: done at {time.perf_counter() - t0:.0f} s", flush=True)
+    study = {"variants": variants, "seeds": list(SEEDS), "tracks": list(TRACKS), "runs_per_road": args.runs,
+             "ensemble": args.ensemble, "seconds": round(time.perf_counter() - t0, 1)}
+    atomic_write_text(out / "study.json", json.dumps(study, indent=1) + "\n")
+    atomic_write_text(out / "study.md", markdown(study))
+    plot(study, out / "study.png")
+    print(markdown(study))
+    print(f"wrote {out}/study.json, study.md, study.png in {study['seconds']} s")
+
+
+if __name__ == "__main__":
+    main()
