@@ -285,7 +285,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("roads", help="the learned compensator on every evaluation road vs the uncompensated run",
                        description="Drive each evaluation track (dlc, iso_lane_change, slalom, crest_road) without "
                                    "and with the learned compensator; report max error and oscillation changes, the "
-                                   "do-no-harm bounds (+5 %% / +10 %%) and the model's prediction scores on the "
+                                   "do-no-harm bounds (+5 % / +10 %) and the model's prediction scores on the "
                                    "uncompensated run. Exit status 1 when a bound is broken.")
     p.add_argument("--model", metavar="DIR", help="model directory (default: the committed one)")
     p.add_argument("--tracks", nargs="+", metavar="TRACK", help="roads (default: every evaluation track)")

@@ -61,6 +61,16 @@ def paper_model_dir() -> Path:
     return models_dir() / PAPER_MODEL_NAME
 
 
+def mpc_model_dir() -> Path:
+    """The committed learned compensator trained on the delay-aware MPC's own closed-loop runs."""
+    return models_dir() / "tdnn_mpc"
+
+
+def residual_model_dir() -> Path:
+    """The committed learned residual of the identified actuator model (for `[mpc] actuator_residual_model`)."""
+    return models_dir() / "actuator_residual"
+
+
 def display_path(path: str | Path) -> str:
     """`path` as a user should read it: shipped data relative to the checkout (`models/tdnn`) or to the
     installed package's folder (`simcar/data/models/tdnn`), anything else as given."""

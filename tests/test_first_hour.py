@@ -137,7 +137,7 @@ def test_compare_needs_force_to_replace_a_comparison(work, capsys):
 
 
 def test_compare_where_every_run_leaves_the_road_exits_1_without_percentages(work, capsys):
-    rc, out, err = run_cli(capsys, "compare", "--track", "dlc", "--speed", "70", "--out", "cmp", "--seeds", "0",
+    rc, out, err = run_cli(capsys, "compare", "--track", "dlc", "--speed", "90", "--out", "cmp", "--seeds", "0",
                            "--json")
     doc = json.loads(out)["per_seed"]["0"]
     assert rc == 1 and "did not complete" in err

@@ -174,7 +174,7 @@ def test_a_failing_tracker_falls_back_to_the_built_in_one_tick_by_tick_and_says_
 
 def test_a_tracker_without_plan_or_with_a_bad_constructor_is_one_line_exit_2(tmp_path, capsys):
     path = _write(tmp_path, "class NoPlan:\n    pass\n\nclass NeedsX:\n    def __init__(self, x):\n        pass\n")
-    for cls, words in (("NoPlan", "has no plan() method"), ("NeedsX", "the constructor needs x")):
+    for cls, words in (("NoPlan", "has neither command(obs) nor plan() method"), ("NeedsX", "the constructor needs x")):
         assert main(["drive", "--track", "dlc", "--tracker", f"{path}:{cls}"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0], err

@@ -74,10 +74,10 @@ def test_a_failed_cell_is_recorded_and_the_others_finish(folder, reference, monk
     ref_out, ref = reference
     real = sweep_mod.run_comparison
 
-    def flaky(track, cfg, *args):
+    def flaky(track, cfg, *args, **kwargs):
         if cfg.run.seed == 1:
             raise RuntimeError("injected failure")
-        return real(track, cfg, *args)
+        return real(track, cfg, *args, **kwargs)
 
     monkeypatch.setattr(sweep_mod, "run_comparison", flaky)
     out = folder / "flaky"

@@ -7,7 +7,7 @@ roads with the baseline tracker, identify the actuator (simcar identify) and tel
 the training roads again with that MPC (its own closed-loop data); train on them (a) the actuator
 residual (`simcar train --residual-of`) and (b) the paper's compensator (eq. 5 on the MPC); then on
 the evaluation roads, over SEEDS, compare the identified-model MPC, the MPC with the learned
-residual and the MPC + eq. (5). Writes runs/actuator_study/{study.json, study.md, study.png}.
+residual and the MPC + eq. (5) with the gain rule's kp for it (kp = 0: the rule switches it off). Writes runs/actuator_study/{study.json, study.md, study.png}.
 Run: `.venv/bin/python tools/actuator_study.py [--workers 2] [--out DIR] [--quick]`.
 """
 import argparse
@@ -20,6 +20,7 @@ import numpy as np
 from simcar.config import SimConfig
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
 from simcar.experiments.compare import run_comparison, summarise
+from simcar.experiments.tuning import MPC_KP_GRID, choose_gains
 from simcar.figures import new_figure, save_figure
 from simcar.learn.actuator_id import identify, mpc_values
 from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, residual_logs
@@ -63,21 +64,27 @@ def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, worker
     collect(work / "collect_mpc", list(DEFAULT_TRACKS), minutes_runs, mpc_cfg, workers=workers, progress=False,
             resume=True, test_runs_per_track=1)
     mlogs = [read_log(p) for p in find_logs([work / "collect_mpc"])]
-    h = horizon_of(ident["fit"], 0.05)
-    residual = train_model(residual_logs(mlogs, ident["fit"], h), "tdnn", RESIDUAL_FEATURES, None, h, ensemble)
-    residual.training["actuator_fit"] = ident["fit"]
-    save_artifact(residual, work / "residual", force=True)
+    h = horizon_of(ident["fit"])
+    runs = RUNS if h >= 1 else tuple(r for r in RUNS if r != "mpc_learned_actuator")   # no pipeline: no residual
+    residual = None
+    if h >= 1:
+        residual = train_model(residual_logs(mlogs, ident["fit"], h), "tdnn", RESIDUAL_FEATURES, None, h, ensemble)
+        residual.training["actuator_fit"] = ident["fit"]
+        save_artifact(residual, work / "residual", force=True)
     save_artifact(train_model(mlogs, ensemble=ensemble), work / "tdnn_mpc", force=True)
+    gains = choose_gains(work / "tdnn_mpc", mpc_cfg, MPC_KP_GRID, (0.0,), (0.0,), workers)   # the gain rule
     cells = []
     for track in TRACKS:
         for seed in SEEDS:
             results = run_comparison(load_track(track), mpc_cfg.replace("control", tracker="preview")
-                                     .replace("run", seed=seed), work / "tdnn_mpc", runs=RUNS, check_model=False,
-                                     mpc_model_dir=work / "tdnn_mpc", residual_model_dir=work / "residual")
+                                     .replace("run", seed=seed), work / "tdnn_mpc", runs=runs, check_model=False,
+                                     mpc_model_dir=work / "tdnn_mpc", residual_model_dir=work / "residual",
+                                     mpc_gains=gains)
             cells.append({"track": track, "seed": seed, "summary": summarise(results)})
     return {"name": name, "changes": changes, "identified": ident["fit"], "pure_delay": ident["pure_delay"],
-            "residual_test_rmse_rad": residual.metrics["test"]["all"]["rmse"],
-            "residual_test_ce": residual.metrics["test"]["all"]["ce"], "cells": cells}
+            "mpc_compensator_gains": gains,
+            "residual_test_rmse_rad": residual.metrics["test"]["all"]["rmse"] if residual else None,
+            "residual_test_ce": residual.metrics["test"]["all"]["ce"] if residual else None, "cells": cells}
 
 
 def gains(variant: dict, run: str) -> dict:
@@ -85,7 +92,8 @@ def gains(variant: dict, run: str) -> dict:
     out = {}
     for key in ("max_abs_lateral_error", "steering_oscillation"):
         ch = [100 * (c["summary"][run][key] - c["summary"]["mpc"][key]) / c["summary"]["mpc"][key]
-              for c in variant["cells"] if c["summary"][run]["status"] == c["summary"]["mpc"]["status"] == "completed"]
+              for c in variant["cells"] if run in c["summary"]
+              and c["summary"][run]["status"] == c["summary"]["mpc"]["status"] == "completed"]
         out[key] = {"median": float(np.median(ch)) if ch else None, "worst": float(np.max(ch)) if ch else None}
     return out
 

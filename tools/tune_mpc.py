@@ -1,26 +1,35 @@
 """Runs the tracker rule of `simcar/experiments/tuning.py` over the MPC's weights (MPC_GRID) on the RFS
 training roads only: on the ideal actuator (the MPC told the ideal actuator: the no-delay row) and on
-the delayed actuator at the config's dead time (the MPC told `[mpc]`'s identified model). Writes
-simcar/data/tuning/mpc.json, which `simcar compare` reads.
-Run: `.venv/bin/python tools/tune_mpc.py [--workers 2] [--config F.toml]`.
+the delayed actuator at the config's dead time (the MPC told `[mpc]`'s identified model); then the gain
+rule for the learned compensator on top of that MPC (models/tdnn_mpc, trained on the MPC's own runs),
+over MPC_KP_GRID. Writes simcar/data/tuning/mpc.json, which `simcar compare` reads.
+Run: `.venv/bin/python tools/tune_mpc.py [--workers 2] [--config F.toml] [--gains-only]`.
 """
 import argparse
 import json
 import time
 
 from simcar.config import load_config
-from simcar.experiments.tuning import MPC_FILE, MPC_GRID, mpc_scores, plant_key, tuning_cases
+from simcar.experiments.tuning import MPC_FILE, MPC_GRID, MPC_KP_GRID, gain_scores, mpc_scores, plant_key, tuning_cases
 from simcar.logs import atomic_write_text
-from simcar.resources import data_dir
+from simcar.resources import data_dir, mpc_model_dir
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--config", default=None)
+    parser.add_argument("--gains-only", action="store_true", help="keep the stored weights, rerun the gain rule")
     args = parser.parse_args()
     cfg = load_config(args.config)
     t0 = time.perf_counter()
+    path = data_dir() / MPC_FILE
+    if args.gains_only:
+        table = json.loads(path.read_text())
+        table["compensator_gains"] = mpc_gains(cfg, table, args.workers)
+        atomic_write_text(path, json.dumps(table, indent=1) + "\n")
+        print(f"wrote {path}")
+        return
     weights = {}
     for key, run_cfg in (("ideal", cfg.replace("actuator", ideal=True)), (f"{cfg.actuator.dead_time_s:g}", cfg)):
         scores = mpc_scores(run_cfg, args.workers)
@@ -32,8 +41,21 @@ def main() -> None:
              "grid": {k: list(v) for k, v in MPC_GRID.items()}, "cases": [list(c) for c in tuning_cases()],
              "told": {k: getattr(cfg.mpc, k) for k in ("actuator_dead_time_s", "actuator_lag_tau_s", "actuator_gain")},
              "plant": plant_key(cfg), "weights": weights, "seconds": round(time.perf_counter() - t0, 1)}
-    atomic_write_text(data_dir() / MPC_FILE, json.dumps(table, indent=1) + "\n")
-    print(f"wrote {data_dir() / MPC_FILE} in {table['seconds']} s")
+    table["compensator_gains"] = mpc_gains(cfg, table, args.workers)
+    atomic_write_text(path, json.dumps(table, indent=1) + "\n")
+    print(f"wrote {path} in {round(time.perf_counter() - t0, 1)} s")
+
+
+def mpc_gains(cfg, table: dict, workers: int) -> dict:
+    """The gain rule for eq. (5) on the delayed MPC (its stored weights), over MPC_KP_GRID (ki, kd 0)."""
+    weights = table["weights"][f"{cfg.actuator.dead_time_s:g}"]["params"]
+    mpc = cfg.replace("control", tracker="mpc").replace("mpc", **weights)
+    scores = gain_scores(mpc_model_dir(), mpc, MPC_KP_GRID, (0.0,), (0.0,), workers)
+    score, kp, ki, kd = min(scores)
+    gains = {"kp": kp, "ki": ki, "kd": kd, "score": score, "dead_time_s": cfg.actuator.dead_time_s,
+             "grid": [{"score": s, "kp": p, "ki": i, "kd": d} for s, p, i, d in scores]}
+    print(f"eq. (5) on the MPC: {gains}", flush=True)
+    return gains
 
 
 if __name__ == "__main__":

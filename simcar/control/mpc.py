@@ -10,11 +10,11 @@ U that minimise
     sum_j q_lateral e_y,j^2 + q_heading e_psi,j^2 + r_rate (u_j - u_j-1)^2 + r_reference (u_j - u_ss,j)^2
 
 (u_ss: the steady-state steering for the path's curvature where u_j will act, understeer included),
-subject to the steering-wheel angle limit. The model is linearised at this tick's speed along the
-path's curvature preview (linear time-varying across ticks). The QP is small (horizon_ticks
-unknowns) and dense: its unconstrained optimum is one Cholesky solve; where that violates the angle
-limit it is solved again with bounds (scipy's bounded least squares). The first command is sent,
-limited to the actuator's rate limit. With `[mpc] actuator_residual_model` a learned model of the
+subject to the actuator's rate limit on every step of the horizon. The model is linearised at this
+tick's speed along the path's curvature preview (linear time-varying across ticks). The QP is small
+(horizon_ticks unknowns, the command changes) and dense: its unconstrained optimum is one Cholesky
+solve; where that violates the rate limit it is solved again with those bounds (scipy's bounded least
+squares). The first command is sent, within the steering-wheel angle limit. With `[mpc] actuator_residual_model` a learned model of the
 identified actuator model's error (simcar.learn.actuator_residual) corrects the road-wheel angle
 at the pipeline's end before the horizon is optimised. Pure NumPy/SciPy.
 """
@@ -71,14 +71,13 @@ class MpcTracker:
         lower = np.subtract.outer(np.arange(n), np.arange(n))          # j - i
         self._lag_index = np.where(lower >= 0, lower, 0)
         self._causal = lower >= 0
-        diff = np.eye(n) - np.eye(n, k=-1)                                 # u_j - u_j-1
-        self._diff = diff
+        self._cumsum = np.tril(np.ones((n, n)))                            # u = u_prev + cumsum(D)
         self._curvature = track.curvature_1_m.tolist()
         self.residual = None
         if p.actuator_residual_model and not cfg.actuator.ideal:
             from simcar.learn.nn.infer import load_predictor
             self.residual = load_predictor(p.actuator_residual_model)
-            if self.residual.horizon_ticks != self.actuator.dead_time_ticks:
+            if self.residual.horizon_ticks != self.actuator.dead_time_ticks or not self.actuator.dead_time_ticks:
                 raise SimcarError(f"[mpc] actuator_residual_model {p.actuator_residual_model} predicts "
                                   f"{self.residual.horizon_ticks} ticks ahead, the MPC is told a dead time of "
                                   f"{self.actuator.dead_time_ticks} ticks; train it on the same actuator.json")
@@ -119,7 +118,6 @@ class MpcTracker:
             if math.isfinite(e_lin):
                 z[DELTA] -= min(max(e_lin, -MAX_RESIDUAL_RAD), MAX_RESIDUAL_RAD) / self.car.steering_ratio
         swa = self._solve(z, kappas[d:], v)
-        swa = min(max(swa, self._last_cmd - self._max_step), self._last_cmd + self._max_step)
         swa = min(max(swa, -self._max_swa), self._max_swa)
         kappa_now = kappas[d] if len(kappas) > d else 0.0
         return PlanCommand(v_des, v_des * kappa_now, kappa_now, swa)
@@ -143,12 +141,15 @@ class MpcTracker:
         g = impulse[self._lag_index] * self._causal[:, :, None]        # (n, n, N_STATES)
         wy, wpsi, wdu, wref = self._weights
         u_ss = np.array([self.car.steady_state_swa_rad(k, v) for k in kappas]) / self.actuator.gain
-        a = np.vstack([wy * g[:, :, E_Y], wpsi * g[:, :, E_PSI], wdu * self._diff, wref * np.eye(n)])
-        prev = np.zeros(n)
-        prev[0] = self._last_cmd
-        b = np.concatenate([-wy * free[:, E_Y], -wpsi * free[:, E_PSI], wdu * prev, wref * u_ss])
-        hess, grad = a.T @ a, a.T @ b
-        u = cho_solve(cho_factor(hess), grad)
-        if np.max(np.abs(u)) > self._max_swa:
-            u = lsq_linear(a, b, bounds=(-self._max_swa, self._max_swa)).x
+        # unknowns: the command changes D (u = u_prev + cumsum(D)), so that the rate limit is a box on D
+        a_u = np.vstack([wy * g[:, :, E_Y], wpsi * g[:, :, E_PSI], np.zeros((n, n)), wref * np.eye(n)])
+        a_u[2 * n:3 * n] = 0.0
+        b = np.concatenate([-wy * free[:, E_Y], -wpsi * free[:, E_PSI], np.zeros(n), wref * u_ss])
+        b -= a_u @ np.full(n, self._last_cmd)
+        a = a_u @ self._cumsum
+        a[2 * n:3 * n] = wdu * np.eye(n)
+        d = cho_solve(cho_factor(a.T @ a), a.T @ b)
+        if np.max(np.abs(d)) > self._max_step:
+            d = lsq_linear(a, b, bounds=(-self._max_step, self._max_step)).x
+        u = self._last_cmd + np.cumsum(d)
         return float(u[0])

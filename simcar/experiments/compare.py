@@ -47,7 +47,7 @@ LABELS = {"no_delay": "no delay (baseline tracker, ideal actuator)",
           "model_based": "delayed + model-based compensator told the identified actuator",
           "mpc_no_delay": "MPC, ideal actuator", "mpc": "delayed, MPC told the identified actuator",
           "mpc_learned_actuator": "delayed, MPC with a learned actuator residual",
-          "mpc_learned": "delayed, MPC + learned compensator",
+          "mpc_learned": "delayed, MPC + learned compensator (the gain rule's kp)",
           "learned_paper": "delayed + learned, paper-faithful (swa, torque, vx)"}
 NO_DELAY_OF = {"eps_no_dead_time": "no_delay", "baseline": "no_delay", "learned": "no_delay",
                "model_based_dead_time": "no_delay", "model_based": "no_delay", "learned_paper": "no_delay",
@@ -87,11 +87,13 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
                    check_model: bool = True, plugin: str | None = None,
                    sim_options: dict[str, Any] | None = None, tracker: str | None = None,
                    mpc_model_dir: str | Path | None = None,
-                   residual_model_dir: str | Path | None = None) -> dict[str, Any]:
+                   residual_model_dir: str | Path | None = None,
+                   mpc_gains: dict[str, float] | None = None) -> dict[str, Any]:
     """The runs of one comparison at cfg's seed; returns {name: RunResult}. `mpc_model_dir` is the learned
     compensator of `mpc_learned` (None: the committed models/tdnn_mpc, else `model_dir`), `residual_model_dir`
     the actuator residual of `mpc_learned_actuator` (None: the committed models/actuator_residual; without
-    one that run is left out). `check_model` compares the
+    one that run is left out), `mpc_gains` eq. (5)'s gains on the MPC (None: the gain rule's stored choice,
+    else `[compensator]`'s). `check_model` compares the
     model's training actuator with cfg's (a warning, or an error with `strict`). `plugin` (`module:Class`
     or `file.py:Class`) adds a delayed run with that compensator under the name PLUGIN; `sim_options`
     go to every `simulate` (the live GUI's plant_factory and on_tick). `tracker` adds a delayed,
@@ -101,7 +103,10 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
 
     learned = build_learned(model_dir, cfg, strict, check_model) if "learned" in runs else None   # fail first
     mpc_model_dir, residual_model_dir = mpc_models(model_dir, mpc_model_dir, residual_model_dir)
+    from simcar.experiments.tuning import mpc_compensator_gains
     mpc_cfg = cfg.replace("control", tracker="mpc")
+    mpc_gains = {k: v for k, v in (mpc_gains or mpc_compensator_gains(mpc_cfg) or {}).items() if k in ("kp", "ki", "kd")}
+    mpc_cfg = mpc_cfg.replace("compensator", **mpc_gains)
     mpc_learned = build_learned(mpc_model_dir, mpc_cfg, strict, check_model) if "mpc_learned" in runs else None
     if residual_model_dir is None:
         runs = tuple(r for r in runs if r != "mpc_learned_actuator")
@@ -118,7 +123,7 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
     results = {}
     for name in runs:
         run_cfg, comp, tracker_factory = contender(name, track, cfg, retuned_params, speed_override_m_s,
-                                                   speed_scale, learned, mpc_learned, residual_model_dir)
+                                                   speed_scale, learned, mpc_learned, residual_model_dir, mpc_gains)
         if name == PLUGIN:
             comp = user
         if name == TRACKER_PLUGIN:
@@ -152,7 +157,8 @@ def mpc_models(model_dir: str | Path, mpc_model_dir: str | Path | None,
 
 def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str, float] | None,
               speed_override_m_s: float | None, speed_scale: float, learned: Any, mpc_learned: Any = None,
-              residual_model_dir: Path | None = None) -> tuple[SimConfig, Any, Any]:
+              residual_model_dir: Path | None = None,
+              mpc_gains: dict[str, float] | None = None) -> tuple[SimConfig, Any, Any]:
     """(run config, compensator or None, tracker factory or None) of the named run of RUNS."""
     from simcar.control.compensators import ModelBasedCompensator
     from simcar.control.lateral_model import ActuatorModel, dead_time_ticks
@@ -175,6 +181,8 @@ def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str,
                "mpc_no_delay": mpc_ideal, "mpc": mpc, "mpc_learned": mpc}
     if name == "mpc_learned_actuator":
         configs[name] = mpc.replace("mpc", actuator_residual_model=str(residual_model_dir))
+    if name == "mpc_learned":   # eq. (5)'s gains on the MPC: the gain rule's own choice for that pairing
+        configs[name] = mpc.replace("compensator", **(mpc_gains or {}))
     comp = {"learned": learned, "mpc_learned": mpc_learned}.get(name)
     return configs.get(name, cfg), comp, None
 

@@ -53,6 +53,9 @@ MPC_GRID: dict[str, tuple[float, ...]] = {
 """What the tracker rule tunes in the MPC (`[mpc]`; q_lateral = 1 sets the scale): the heading-error
 weight, the command-rate weight and the pull towards the steady-state steering."""
 MPC_FILE = "tuning/mpc.json"
+MPC_KP_GRID = (0.0, 0.1, 0.25, 0.5)
+"""The gain rule's kp grid for eq. (5) on top of the MPC (ki = kd = 0, as the rule chose on the baseline
+tracker); kp = 0 is the MPC alone, so the rule may say that learning adds nothing there."""
 
 
 def tuning_cases() -> list[tuple[str, float, int]]:
@@ -130,6 +133,19 @@ def mpc_weights(cfg: SimConfig) -> dict[str, float] | None:
         return None
     key = "ideal" if cfg.actuator.ideal else f"{cfg.actuator.dead_time_s:g}"
     return table.get("weights", {}).get(key, {}).get("params")
+
+
+def mpc_compensator_gains(cfg: SimConfig) -> dict[str, float] | None:
+    """The eq. (5) gains the gain rule chose for the learned compensator on top of the MPC (mpc.json), for
+    cfg's plant and dead time; None where the rule was not run (the caller keeps `[compensator]`'s)."""
+    path = data_dir() / MPC_FILE
+    if not path.exists():
+        return None
+    table = json.loads(path.read_text())
+    if (table.get("plant") != plant_key(cfg) or "compensator_gains" not in table or cfg.actuator.ideal
+            or table["compensator_gains"].get("dead_time_s") != cfg.actuator.dead_time_s):
+        return None
+    return {k: table["compensator_gains"][k] for k in ("kp", "ki", "kd")}
 
 
 def choose_tracker(cfg: SimConfig, workers: int = 1) -> dict[str, Any]:

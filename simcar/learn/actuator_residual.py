@@ -28,9 +28,10 @@ NOMINAL = "steering_wheel_angle_cmd_nominal"
 COMPENSATION = "compensation"
 
 
-def horizon_of(fit: dict[str, Any], period_s: float) -> int:
-    """The residual's horizon: the fit's dead time in whole ticks (what the MPC is told), at least 1."""
-    return max(1, int(round(fit["dead_time_ticks"] + fit["remainder_ticks"])))
+def horizon_of(fit: dict[str, Any]) -> int:
+    """The residual's horizon: the fit's dead time in whole ticks (what the MPC is told); 0 when the fit
+    has (next to) no dead time, and then there is no pipeline for a residual to correct."""
+    return int(round(fit["dead_time_ticks"] + fit["remainder_ticks"]))
 
 
 def linear_prediction(u: np.ndarray, y: np.ndarray, fit: dict[str, Any], h: int) -> np.ndarray:

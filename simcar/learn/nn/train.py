@@ -250,7 +250,10 @@ def main_residual(args) -> int:
         raise SimcarError(f"{out} already exists; pass --force to replace it or choose another --out")
     logs = load_logs(args.logs, tuple(dict.fromkeys(feats + ERROR_COLUMNS + (COMMAND, MEASURED))))
     period = common_period_s(logs)
-    h = horizon_of(fit, period)
+    h = horizon_of(fit)
+    if h < 1:
+        raise SimcarError(f"{args.residual_of} identifies no whole tick of dead time: the MPC then has no pipeline "
+                          "for a learned residual to correct; there is nothing to train")
     art = train_model(residual_logs(logs, fit, h), args.arch, feats, args.taps, h, args.ensemble, args.seed,
                       args.epochs, progress=True)
     art.training["target"] = f"identified actuator model's error yhat(t+{h}|t) - y(t+{h}) (rad)"
