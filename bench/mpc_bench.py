@@ -20,7 +20,10 @@ def measure_mpc() -> dict:
         inner = default_tracker(track, cfg, speed_override_m_s, speed_scale)
 
         class Timed:
-            name = inner.name
+            name, faults = inner.name, inner.faults
+
+            def fault_summary(self):
+                return inner.fault_summary()
 
             def command(self, obs):
                 t0 = time.perf_counter_ns()

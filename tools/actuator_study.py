@@ -7,11 +7,13 @@ roads with the baseline tracker, identify the actuator (simcar identify) and tel
 the training roads again with that MPC (its own closed-loop data); train on them (a) the actuator
 residual (`simcar train --residual-of`) and (b) the paper's compensator (eq. 5 on the MPC); then on
 the evaluation roads, over SEEDS, compare the identified-model MPC, the MPC with the learned
-residual and the MPC + eq. (5) with the gain rule's kp for it (kp = 0: the rule switches it off). Writes runs/actuator_study/{study.json, study.md, study.png}.
-Run: `.venv/bin/python tools/actuator_study.py [--workers 2] [--out DIR] [--quick]`.
+residual and the MPC + eq. (5) with the gain rule's kp for it (kp = 0: the rule switches it off). Writes runs/actuator_study/{study.json, study.md, study.png} and the
+README's videos/actuator_study.png.
+Run: `.venv/bin/python tools/actuator_study.py [--workers 2] [--out DIR] [--runs N] [--ensemble N]`.
 """
 import argparse
 import json
+import shutil
 import time
 from pathlib import Path
 
@@ -128,7 +130,7 @@ def plot(study: dict, path: Path) -> None:
                 ax.annotate(v["name"], (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
     ax.axhline(0.0, color="0.5", lw=0.8)
     ax.set(xlabel="identified actuator model's RMSE (rad)", ylabel="max |lateral error| vs identified-model MPC (%)",
-           title="Where learning pays on top of the delay-aware MPC (median over roads and seeds)")
+           title="Learning on top of the delay-aware MPC (medians over roads, seeds)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     save_figure(fig, path)
@@ -153,6 +155,7 @@ def main() -> None:
     atomic_write_text(out / "study.json", json.dumps(study, indent=1) + "\n")
     atomic_write_text(out / "study.md", markdown(study))
     plot(study, out / "study.png")
+    shutil.copy(out / "study.png", Path(__file__).resolve().parents[1] / "videos" / "actuator_study.png")   # README
     print(markdown(study))
     print(f"wrote {out}/study.json, study.md, study.png in {study['seconds']} s")
 

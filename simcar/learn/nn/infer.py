@@ -116,10 +116,12 @@ class OnlinePredictor:
         self._scale = 1.0 / norm.feature_std
         self._offset = norm.feature_mean / norm.feature_std
         self._t_std, self._t_mean = norm.target_std, norm.target_mean
-        # ring buffers written twice, so the last `taps` rows are always one contiguous slice
-        self._xbuf = np.zeros((2 * self._taps, n_feat))
-        self._xwin = [self._xbuf[i + 1:i + 1 + self._taps] for i in range(self._taps)]
-        self._xflat = [w.reshape(-1) for w in self._xwin]   # views, no copy
+        # ring buffers written twice, so the last `taps` rows are always one contiguous slice; each row
+        # ends in a constant 1, which carries the first layer's bias (spread over the taps)
+        self._n_feat = n_feat
+        self._xbuf = np.zeros((2 * self._taps, n_feat + 1))
+        self._xwin = [self._xbuf[i + 1:i + 1 + self._taps, :n_feat] for i in range(self._taps)]
+        self._xflat = [self._xbuf[i + 1:i + 1 + self._taps].reshape(-1) for i in range(self._taps)]   # views
         self._ebuf = np.zeros(2 * max(self._q, 1))
         self._ewin = [self._ebuf[i + 1:i + 1 + self._q] for i in range(max(self._q, 1))]
         if self._arch == "lstm":
@@ -141,10 +143,13 @@ class OnlinePredictor:
             n_x = self._taps * n_feat
             x_scale = np.tile(self._scale, self._taps)
             x_offset = np.tile(self._offset, self._taps)
-            self._w1x = np.ascontiguousarray(w1[:n_x] * x_scale[:, None])
             b1 = p["b1"].reshape(-1) - x_offset @ w1[:n_x]
             self._w1e = np.ascontiguousarray(w1[n_x:] / self._t_std)
-            self._b1 = b1 - (self._t_mean / self._t_std) * w1[n_x:].sum(axis=0)
+            b1 = b1 - (self._t_mean / self._t_std) * w1[n_x:].sum(axis=0)
+            w1x = np.empty((self._taps, n_feat + 1, n_members * h1))
+            w1x[:, :n_feat] = (w1[:n_x] * x_scale[:, None]).reshape(self._taps, n_feat, -1)
+            w1x[:, n_feat] = b1 / self._taps
+            self._w1x = w1x.reshape(self._taps * (n_feat + 1), -1)
             w2 = np.zeros((n_members * h1 + 1, n_members * h2))
             for m in range(n_members):
                 w2[m * h1:(m + 1) * h1, m * h2:(m + 1) * h2] = p["w2"][m]
@@ -160,7 +165,6 @@ class OnlinePredictor:
             self._h2 = np.ones(n_members * h2 + 1)
             self._h1_act, self._h2_act = self._h1[:-1], self._h2[:-1]
         self._members = np.zeros(n_members)
-        self._deviation = np.zeros(n_members)
         self._mean_weights = np.full(n_members, 1.0 / n_members)
         self._values: list[float] = []
         lo, hi = norm.feature_min, norm.feature_max
@@ -170,6 +174,7 @@ class OnlinePredictor:
     def reset(self) -> None:
         """Forget the history: the next `span - 1` steps return NaN."""
         self._xbuf.fill(0.0)
+        self._xbuf[:, self._n_feat] = 1.0
         self._ebuf.fill(0.0)
         self._pos = self._taps - 1
         self._epos = max(self._q, 1) - 1
@@ -190,12 +195,14 @@ class OnlinePredictor:
     def _members_out(self) -> float:
         """The ensemble mean of `self._members` (rad); sets `last_spread_rad`, the members' standard
         deviation (population, as `ndarray.std`), with two dot products and no allocation."""
-        members, dev = self._members, self._deviation
+        members = self._members
         mean = float(np.dot(members, self._mean_weights))
         if not self._with_spread:
             return mean
-        np.subtract(members, mean, out=dev)
-        self.last_spread_rad = math.sqrt(float(np.dot(dev, dev)) / len(dev))
+        # var = E[m^2] - E[m]^2: the members agree to ~1e-2 rad on values of ~1e-1 rad, so the cancellation
+        # costs ~1e-16 rad^2, far below any spread that matters
+        var = float(np.dot(members, members)) * self._mean_weights[0] - mean * mean
+        self.last_spread_rad = math.sqrt(var) if var > 0.0 else 0.0
         return mean
 
     def step(self, row: Mapping[str, float]) -> float:
@@ -205,8 +212,9 @@ class OnlinePredictor:
             pos = 0
         self._pos = pos
         self._values = values = [row[f] for f in self.features]
-        self._xbuf[pos] = values
-        self._xbuf[pos + self._taps] = values
+        n = self._n_feat
+        self._xbuf[pos, :n] = values
+        self._xbuf[pos + self._taps, :n] = values
         if self._q:
             epos = self._epos + 1
             if epos == self._q:
@@ -223,7 +231,6 @@ class OnlinePredictor:
         h1 = np.dot(self._xflat[pos], self._w1x, out=self._h1_act)
         if self._q:
             h1 += np.dot(self._ewin[self._epos], self._w1e, out=self._h1e)
-        h1 += self._b1
         np.tanh(h1, out=h1)
         h2 = np.dot(self._h1, self._w2, out=self._h2_act)
         np.tanh(h2, out=h2)
