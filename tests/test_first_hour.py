@@ -128,7 +128,7 @@ def test_paper_label_differs_from_the_default_model(work, capsys):
 
 
 def test_compare_needs_force_to_replace_a_comparison(work, capsys):
-    assert run_cli(capsys, "compare", "--track", "short.toml", "--out", "cmp")[0] == 0
+    assert run_cli(capsys, "compare", "--track", "short.toml", "--out", "cmp", "--seeds", "0")[0] == 0
     before = (work / "cmp" / "compare.json").read_text()
     rc, _, err = run_cli(capsys, "compare", "--track", "short.toml", "--out", "cmp", "--seeds", "1")
     one_line_error(rc, err, "compare", "--force")

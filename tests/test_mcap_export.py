@@ -30,7 +30,7 @@ def _read(path):
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory):
     out = tmp_path_factory.mktemp("cmp")
-    assert main(["compare", "--track", "dlc", "--out", str(out / "c"), "--mcap", str(out / "runs.mcap")]) == 0
+    assert main(["compare", "--track", "dlc", "--seeds", "0", "--out", str(out / "c"), "--mcap", str(out / "runs.mcap")]) == 0
     return out
 
 
