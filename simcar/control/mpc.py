@@ -143,7 +143,6 @@ class MpcTracker:
         u_ss = np.array([self.car.steady_state_swa_rad(k, v) for k in kappas]) / self.actuator.gain
         # unknowns: the command changes D (u = u_prev + cumsum(D)), so that the rate limit is a box on D
         a_u = np.vstack([wy * g[:, :, E_Y], wpsi * g[:, :, E_PSI], np.zeros((n, n)), wref * np.eye(n)])
-        a_u[2 * n:3 * n] = 0.0
         b = np.concatenate([-wy * free[:, E_Y], -wpsi * free[:, E_PSI], np.zeros(n), wref * u_ss])
         b -= a_u @ np.full(n, self._last_cmd)
         a = a_u @ self._cumsum

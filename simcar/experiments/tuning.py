@@ -125,11 +125,8 @@ def mpc_scores(cfg: SimConfig, workers: int = 1) -> list[tuple[float, dict[str, 
 def mpc_weights(cfg: SimConfig) -> dict[str, float] | None:
     """The MPC weights the rule chose for cfg's actuator (ideal, or this dead time), from
     simcar/data/tuning/mpc.json; None when the table has no entry (tools/tune_mpc.py adds one)."""
-    path = data_dir() / MPC_FILE
-    if not path.exists():
-        return None
-    table = json.loads(path.read_text())
-    if table.get("plant") != plant_key(cfg):
+    table = stored_table(MPC_FILE, cfg)
+    if table is None:
         return None
     key = "ideal" if cfg.actuator.ideal else f"{cfg.actuator.dead_time_s:g}"
     return table.get("weights", {}).get(key, {}).get("params")
@@ -138,11 +135,8 @@ def mpc_weights(cfg: SimConfig) -> dict[str, float] | None:
 def mpc_compensator_gains(cfg: SimConfig) -> dict[str, float] | None:
     """The eq. (5) gains the gain rule chose for the learned compensator on top of the MPC (mpc.json), for
     cfg's plant and dead time; None where the rule was not run (the caller keeps `[compensator]`'s)."""
-    path = data_dir() / MPC_FILE
-    if not path.exists():
-        return None
-    table = json.loads(path.read_text())
-    if (table.get("plant") != plant_key(cfg) or "compensator_gains" not in table or cfg.actuator.ideal
+    table = stored_table(MPC_FILE, cfg)
+    if (table is None or "compensator_gains" not in table or cfg.actuator.ideal
             or table["compensator_gains"].get("dead_time_s") != cfg.actuator.dead_time_s):
         return None
     return {k: table["compensator_gains"][k] for k in ("kp", "ki", "kd")}
@@ -157,13 +151,19 @@ def choose_tracker(cfg: SimConfig, workers: int = 1) -> dict[str, Any]:
 def retuned_tracker_params(cfg: SimConfig) -> dict[str, float] | None:
     """The tracker retuned for cfg's dead time, from simcar/data/tuning/trackers.json; None when
     the table has no entry for it (tools/tune_tracker.py adds one)."""
-    path = data_dir() / TRACKERS_FILE
+    table = stored_table(TRACKERS_FILE, cfg)
+    if table is None:
+        return None
+    return table.get("retuned", {}).get(f"{cfg.actuator.dead_time_s:g}", {}).get("params")
+
+
+def stored_table(name: str, cfg: SimConfig) -> dict[str, Any] | None:
+    """A tuning table of simcar/data/ (TRACKERS_FILE, MPC_FILE) when it was made for cfg's plant, else None."""
+    path = data_dir() / name
     if not path.exists():
         return None
     table = json.loads(path.read_text())
-    if table.get("plant") != plant_key(cfg):
-        return None
-    return table.get("retuned", {}).get(f"{cfg.actuator.dead_time_s:g}", {}).get("params")
+    return table if table.get("plant") == plant_key(cfg) else None
 
 
 def plant_key(cfg: SimConfig) -> dict[str, Any]:
