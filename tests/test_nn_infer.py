@@ -13,7 +13,7 @@ from simcar.learn.nn.infer import OnlinePredictor, forward_standardised, load_pr
 from simcar.learn.nn.synthetic import synth_columns, synth_logs
 from simcar.learn.nn.train import train_model
 
-LOGS = synth_logs(n_logs=2, n_rows=400)
+LOGS = synth_logs(n_logs=2, n_rows=400)   # > 256 + taps rows: the predictor's row buffer moves to its front
 
 
 @pytest.fixture(scope="module", params=["tdnn", "bp", "narx", "lstm"])

@@ -1,7 +1,7 @@
 """NumPy inference: batched ensemble forward passes, NARX free run, and the
 `OnlinePredictor` the compensator calls once per control tick. No torch.
 
-`OnlinePredictor` keeps its own ring buffer of raw feature rows (and, for NARX,
+`OnlinePredictor` keeps its own buffer of raw feature rows (and, for NARX, a ring
 of measured errors), folds the standardisation into the first layer, stacks the
 members' weights (the hidden layers become block-diagonal matrices) and
 preallocates every buffer, so a tick costs a handful of small matmuls and
@@ -13,6 +13,7 @@ deviations; 0 inside).
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -26,6 +27,9 @@ from simcar.learn.nn.spec import LSTM_HIDDEN
 
 LSTM_CHUNK = 256
 """Samples per chunk of the batched NumPy LSTM."""
+
+ROW_BUFFER = 256
+"""Ticks between two moves of `OnlinePredictor`'s feature window to the front of its buffer."""
 
 
 def _sigmoid(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -116,12 +120,17 @@ class OnlinePredictor:
         self._scale = 1.0 / norm.feature_std
         self._offset = norm.feature_mean / norm.feature_std
         self._t_std, self._t_mean = norm.target_std, norm.target_mean
-        # ring buffers written twice, so the last `taps` rows are always one contiguous slice; each row
-        # ends in a constant 1, which carries the first layer's bias (spread over the taps)
+        # the feature rows: a long buffer written once per tick, whose last `taps - 1` rows move to the
+        # front when it fills (every ROW_BUFFER ticks), so the window is always one contiguous slice,
+        # whose view is made here; each row ends in a constant 1, which carries the first layer's bias
+        # (spread over the taps)
         self._n_feat = n_feat
-        self._xbuf = np.zeros((2 * self._taps, n_feat + 1))
-        self._xwin = [self._xbuf[i + 1:i + 1 + self._taps, :n_feat] for i in range(self._taps)]
-        self._xflat = [self._xbuf[i + 1:i + 1 + self._taps].reshape(-1) for i in range(self._taps)]   # views
+        self._get_values = operator.itemgetter(*self.features)
+        rows = self._taps - 1 + ROW_BUFFER
+        self._xbuf = np.zeros((rows, n_feat + 1))
+        first = self._taps - 1   # the buffer's first row that can be the newest one
+        self._xwin = [None] * first + [self._xbuf[k - first:k + 1, :n_feat] for k in range(first, rows)]
+        self._xflat = [None] * first + [self._xbuf[k - first:k + 1].reshape(-1) for k in range(first, rows)]
         self._ebuf = np.zeros(2 * max(self._q, 1))
         self._ewin = [self._ebuf[i + 1:i + 1 + self._q] for i in range(max(self._q, 1))]
         if self._arch == "lstm":
@@ -135,6 +144,7 @@ class OnlinePredictor:
             self._c = np.zeros((n_members, LSTM_HIDDEN))
             self._gates = np.zeros((n_members, 1, 4 * LSTM_HIDDEN))
             self._sig = np.zeros((n_members, 4 * LSTM_HIDDEN))
+            self._members = np.zeros(n_members)
         else:
             # the MLP as three dense products over the stacked members, each bias folded into its
             # matrix as the row of a constant 1 at the end of the input vector
@@ -155,16 +165,19 @@ class OnlinePredictor:
                 w2[m * h1:(m + 1) * h1, m * h2:(m + 1) * h2] = p["w2"][m]
             w2[-1] = p["b2"].reshape(-1)
             self._w2 = w2
-            w3 = np.zeros((n_members * h2 + 1, n_members))   # member outputs in rad
+            # member outputs in rad, and one more column: their mean (the mean of linear maps is linear)
+            w3 = np.zeros((n_members * h2 + 1, n_members + 1))
             for m in range(n_members):
                 w3[m * h2:(m + 1) * h2, m] = p["w3"][m, :, 0] * self._t_std
-            w3[-1] = p["b3"][:, 0] * self._t_std + self._t_mean
+            w3[-1, :n_members] = p["b3"][:, 0] * self._t_std + self._t_mean
+            w3[:, n_members] = w3[:, :n_members].mean(axis=1)
             self._w3 = w3
+            self._out = np.zeros(n_members + 1)
             self._h1 = np.ones(n_members * h1 + 1)   # the last element stays 1 (the next layer's bias)
             self._h1e = np.zeros(n_members * h1)
             self._h2 = np.ones(n_members * h2 + 1)
             self._h1_act, self._h2_act = self._h1[:-1], self._h2[:-1]
-        self._members = np.zeros(n_members)
+            self._members = self._out[:n_members]   # a view
         self._mean_weights = np.full(n_members, 1.0 / n_members)
         self._values: list[float] = []
         lo, hi = norm.feature_min, norm.feature_max
@@ -176,7 +189,7 @@ class OnlinePredictor:
         self._xbuf.fill(0.0)
         self._xbuf[:, self._n_feat] = 1.0
         self._ebuf.fill(0.0)
-        self._pos = self._taps - 1
+        self._pos = self._taps - 2   # the newest row (the next step writes the buffer's first full window)
         self._epos = max(self._q, 1) - 1
         self._count = 0
         self._values = []
@@ -192,29 +205,27 @@ class OnlinePredictor:
         v = np.asarray(self._values)
         return float(np.max(np.maximum(np.maximum(v - hi, lo - v), 0.0) / std))
 
-    def _members_out(self) -> float:
-        """The ensemble mean of `self._members` (rad); sets `last_spread_rad`, the members' standard
-        deviation (population, as `ndarray.std`), with two dot products and no allocation."""
+    def _set_spread(self, mean: float) -> None:
+        """Set `last_spread_rad`, the members' standard deviation about `mean` (population, as
+        `ndarray.std`), from one dot product and no allocation."""
         members = self._members
-        mean = float(np.dot(members, self._mean_weights))
-        if not self._with_spread:
-            return mean
         # var = E[m^2] - E[m]^2: the members agree to ~1e-2 rad on values of ~1e-1 rad, so the cancellation
         # costs ~1e-16 rad^2, far below any spread that matters
         var = float(np.dot(members, members)) * self._mean_weights[0] - mean * mean
         self.last_spread_rad = math.sqrt(var) if var > 0.0 else 0.0
-        return mean
 
     def step(self, row: Mapping[str, float]) -> float:
         """Push this tick's row; return the predicted e(t + horizon) in rad, NaN until the taps are full."""
+        xbuf = self._xbuf
         pos = self._pos + 1
-        if pos == self._taps:
-            pos = 0
+        if pos == len(xbuf):
+            keep = self._taps - 1
+            xbuf[:keep] = xbuf[pos - keep:]
+            pos = keep
         self._pos = pos
-        self._values = values = [row[f] for f in self.features]
-        n = self._n_feat
-        self._xbuf[pos, :n] = values
-        self._xbuf[pos + self._taps, :n] = values
+        values = self._get_values(row)
+        self._values = values = [values] if self._n_feat == 1 else values
+        xbuf[pos, :self._n_feat] = values
         if self._q:
             epos = self._epos + 1
             if epos == self._q:
@@ -228,14 +239,18 @@ class OnlinePredictor:
             return math.nan
         if self._arch == "lstm":
             return self._step_lstm(self._xwin[pos])
-        h1 = np.dot(self._xflat[pos], self._w1x, out=self._h1_act)
+        # positional `out` arguments: keyword parsing costs as much as the arithmetic at these sizes
+        dot, tanh = np.dot, np.tanh
+        h1 = dot(self._xflat[pos], self._w1x, self._h1_act)
         if self._q:
-            h1 += np.dot(self._ewin[self._epos], self._w1e, out=self._h1e)
-        np.tanh(h1, out=h1)
-        h2 = np.dot(self._h1, self._w2, out=self._h2_act)
-        np.tanh(h2, out=h2)
-        np.dot(self._h2, self._w3, out=self._members)
-        return self._members_out()
+            h1 += dot(self._ewin[self._epos], self._w1e, self._h1e)
+        tanh(h1, h1)
+        h2 = tanh(dot(self._h1, self._w2, self._h2_act), self._h2_act)
+        out = dot(self._h2, self._w3, self._out)
+        mean = float(out[-1])
+        if self._with_spread:
+            self._set_spread(mean)
+        return mean
 
     def _step_lstm(self, window: np.ndarray) -> float:
         xn = np.multiply(window, self._scale, out=self._xnorm)
@@ -256,7 +271,10 @@ class OnlinePredictor:
             self._h[:, 0] = s[:, 3 * hid:] * np.tanh(self._c)
         np.sum(self._h[:, 0] * self._w_out, axis=1, out=self._members)
         self._members += self._b_out
-        return self._members_out()
+        mean = float(np.dot(self._members, self._mean_weights))
+        if self._with_spread:
+            self._set_spread(mean)
+        return mean
 
 
 def load_predictor(path: str | Path) -> OnlinePredictor:
