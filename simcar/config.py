@@ -196,6 +196,10 @@ class MpcParams:
     """A model folder from `simcar train LOGS --residual-of actuator.json`: the learned error of the
     identified actuator model at the end of the pipeline, subtracted from the MPC's rolled-forward
     road-wheel angle each tick ("": none)."""
+    actuator_residual_gain: float = 1.0
+    """How much of the learned residual is taken off (0: none, 1: all). `simcar compare` uses the gain
+    rule's choice from {0, 0.5, 1} on the training roads (tools/tune_mpc.py), so that a residual that
+    does harm there is switched off."""
 
 
 @dataclass(frozen=True)
@@ -431,6 +435,8 @@ def validate(cfg: SimConfig) -> None:
         positive("mpc", key, allow_zero=True)
     for key in ("r_rate", "cg_to_rear_axle_m", "yaw_inertia_kg_m2", "actuator_gain"):
         positive("mpc", key)
+    if not 0.0 <= cfg.mpc.actuator_residual_gain <= 1.0:
+        raise SimcarError(f"config [mpc] actuator_residual_gain = {cfg.mpc.actuator_residual_gain} must be in [0, 1]")
     if cfg.mpc.cg_to_rear_axle_m >= cfg.vehicle.wheelbase_m:
         raise SimcarError(f"config [mpc] cg_to_rear_axle_m = {cfg.mpc.cg_to_rear_axle_m} must be below the "
                           f"wheelbase ({cfg.vehicle.wheelbase_m} m)")

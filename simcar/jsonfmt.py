@@ -1,7 +1,9 @@
-"""JSON for people: printed and written summaries with floats rounded to 6 significant digits.
+"""The one JSON writer: strict JSON (NaN and inf become null; NumPy values, arrays and paths become
+plain ones) for every JSON file, printed `--json` line and log's metadata.
 
-Logs keep full precision; this is for `--json` output, compare.json and the like, where
-`12.200000000000001` is noise. NaN and inf become null (strict JSON).
+Summaries people read (compare.json, `--json` output) round floats to 6 significant digits, where
+`12.200000000000001` is noise; files that programs read back (manifests, model.json, analysis
+results) keep full precision (`digits=None`).
 """
 from __future__ import annotations
 
@@ -22,6 +24,8 @@ def rounded(obj: Any, digits: int | None = SIGNIFICANT_DIGITS) -> Any:
         return {k: rounded(v, digits) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [rounded(v, digits) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return rounded(obj.tolist(), digits)
     if isinstance(obj, (bool, np.bool_)):
         return bool(obj)
     if isinstance(obj, (float, np.floating)):
@@ -39,3 +43,10 @@ def rounded(obj: Any, digits: int | None = SIGNIFICANT_DIGITS) -> Any:
 def dumps(obj: Any, indent: int | None = None, digits: int | None = SIGNIFICANT_DIGITS) -> str:
     """Strict JSON of `obj`, floats rounded to `digits` significant digits (None: full precision)."""
     return json.dumps(rounded(obj, digits), indent=indent, allow_nan=False)
+
+
+def write_json(path: str | Path, obj: Any, digits: int | None = None, indent: int | None = 1) -> Path:
+    """Write `obj` as strict JSON (a final newline) by temporary file and rename; full precision unless
+    `digits` is given."""
+    from simcar.logs import atomic_write_text
+    return atomic_write_text(path, dumps(obj, indent=indent, digits=digits) + "\n")

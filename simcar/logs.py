@@ -19,6 +19,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from simcar.jsonfmt import dumps
 from simcar.errors import SimcarError
 
 REQUIRED_COLUMNS: tuple[str, ...] = (
@@ -90,19 +91,9 @@ def write_log(path: str | Path, columns: dict[str, np.ndarray], meta: dict[str, 
     arrays = {name: pa.array(np.asarray(values, dtype=np.float64)) for name, values in columns.items()}
     table = pa.table(arrays)
     meta = dict(meta, log_format_version=LOG_FORMAT_VERSION)
-    table = table.replace_schema_metadata({METADATA_KEY: json.dumps(meta, default=_json_default).encode()})
+    table = table.replace_schema_metadata({METADATA_KEY: dumps(meta, digits=None).encode()})
     _atomic_write_table(table, Path(path))
     return Path(path)
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj)}")
 
 
 def read_meta(path: str | Path) -> dict[str, Any]:

@@ -1,5 +1,6 @@
 """The learned actuator residual: the identified model's h-step prediction is timed right, the
-derived target is its error, and the MPC loads a residual model only for the dead time it is told."""
+derived target is its error, the pipeline takes it off the rolled-forward wheel angle at its gain,
+and the MPC loads a residual model only for the dead time it is told."""
 import json
 
 import numpy as np
@@ -7,6 +8,7 @@ import pytest
 
 from simcar.cli import main
 from simcar.config import SimConfig
+from simcar.control.lateral_model import DELTA, ActuatorModel, CarModel, LateralModel, Pipeline
 from simcar.control.mpc import MpcTracker
 from simcar.errors import SimcarError
 from simcar.learn.actuator_id import identify
@@ -71,9 +73,44 @@ def test_train_residual_of_and_the_mpc_that_uses_it(tiny_collection, tmp_path, c
     ticks = round(fit["dead_time_ticks"] + fit["remainder_ticks"])
     assert meta["horizon_ticks"] == max(1, ticks) and "identified actuator model's error" in meta["training"]["target"]
     told = SimConfig().replace("mpc", actuator_dead_time_s=ticks * 0.05, actuator_residual_model=str(model))
-    assert MpcTracker(load_track("dlc"), told).residual is not None
+    assert MpcTracker(load_track("dlc"), told).pipeline.residual is not None
     wrong = told.replace("mpc", actuator_dead_time_s=(ticks + 1) * 0.05)
     with pytest.raises(SimcarError, match="predicts"):
         MpcTracker(load_track("dlc"), wrong)
     assert main(["train", str(tiny_collection), "--residual-of", str(tmp_path / "nope.json"),
                  "--out", str(tmp_path / "x")]) == 2
+
+
+class _ConstantResidual:
+    """A stand-in for a learned residual: predicts `value` rad, `horizon_ticks` ahead."""
+
+    def __init__(self, value, horizon_ticks):
+        self.value, self.horizon_ticks = value, horizon_ticks
+
+    def step(self, obs):
+        return self.value
+
+    def reset(self):
+        pass
+
+
+def test_the_pipeline_takes_the_residual_off_the_rolled_forward_angle_at_its_gain():
+    car = CarModel.from_config(SimConfig())
+    model = LateralModel(car, ActuatorModel(2, 0.1, 0.97), 0.05)
+    model.discretise(8.0)
+    obs = {"wz": 0.05, "lateral_error": 0.1, "heading_error": -0.02, "vy": 0.01, "steering_wheel_angle": 0.3}
+    states = {}
+    for gain in (0.0, 0.5, 1.0):
+        pipe = Pipeline(model, _ConstantResidual(0.04, 2), gain)
+        pipe.push(0.35)
+        pipe.push(0.4)
+        states[gain] = pipe.state_after(obs, [0.01, 0.01])
+    plain = Pipeline(model)
+    plain.push(0.35)
+    plain.push(0.4)
+    np.testing.assert_allclose(states[0.0], plain.state_after(obs, [0.01, 0.01]), atol=1e-15)
+    for gain in (0.5, 1.0):   # all of gain x residual off the wheel angle at the pipeline's end
+        assert states[gain][DELTA] == pytest.approx(states[0.0][DELTA] - gain * 0.04 / car.steering_ratio, abs=1e-12)
+    assert states[1.0][0] != states[0.0][0]   # and it acted along the rollout, on the lateral error too
+    with pytest.raises(ValueError, match="3 ticks ahead"):
+        Pipeline(model, _ConstantResidual(0.04, 3))

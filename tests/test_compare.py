@@ -1,13 +1,12 @@
 """The compensator in the loop: drive --compensate, the loop compensators, compare's outputs."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from simcar.experiments.compare import RUNS
 from simcar.cli import main
-from simcar.config import SimConfig, load_config
+from simcar.config import SimConfig
 from simcar.control.compensators import ModelBasedCompensator
 from simcar.control.lateral_model import ActuatorModel
 from simcar.logs import read_log, read_meta

@@ -75,4 +75,5 @@ def test_mpc_sends_its_command_through_the_loop_and_knows_the_pipeline():
                                         "heading_error", "speed", "steering_wheel_angle")}
     tracker.command(dict(obs, steering_wheel_angle_cmd_prev=0.0))
     tracker.command(dict(obs, steering_wheel_angle_cmd_prev=0.25))
-    assert list(tracker._sent)[-1] == 0.25 and len(tracker._sent) == tracker.actuator.dead_time_ticks
+    d = tracker.actuator.dead_time_ticks
+    assert d == 2 and tracker.pipeline.pending(obs["steering_wheel_angle"]) == [obs["steering_wheel_angle"], 0.25]

@@ -4,7 +4,6 @@ speed, climbs the slope; simulate() is deterministic in its seed and stops a car
 import math
 
 import numpy as np
-import pybullet as p
 import pytest
 
 from simcar.config import SimConfig

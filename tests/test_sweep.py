@@ -1,5 +1,4 @@
 """`simcar sweep` on the local backend: grid validation, shared work, per-cell results, failures, resume."""
-import json
 import os
 import signal
 import subprocess

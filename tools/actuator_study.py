@@ -7,7 +7,8 @@ roads with the baseline tracker, identify the actuator (simcar identify) and tel
 the training roads again with that MPC (its own closed-loop data); train on them (a) the actuator
 residual (`simcar train --residual-of`) and (b) the paper's compensator (eq. 5 on the MPC); then on
 the evaluation roads, over SEEDS, compare the identified-model MPC, the MPC with the learned
-residual and the MPC + eq. (5) with the gain rule's kp for it (kp = 0: the rule switches it off). Writes runs/actuator_study/{study.json, study.md, study.png} and the
+residual at the gain rule's residual gain and the MPC + eq. (5) with the gain rule's kp for it (a gain
+of 0: the rule switches it off, the do-no-harm guard). Writes runs/actuator_study/{study.json, study.md, study.png} and the
 README's videos/actuator_study.png.
 Run: `.venv/bin/python tools/actuator_study.py [--workers 2] [--out DIR] [--runs N] [--ensemble N]`.
 """
@@ -22,10 +23,10 @@ import numpy as np
 from simcar.config import SimConfig
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
 from simcar.experiments.compare import run_comparison, summarise
-from simcar.experiments.tuning import MPC_KP_GRID, choose_gains
+from simcar.experiments.tuning import MPC_KP_GRID, choose_gains, residual_gain_scores
 from simcar.figures import new_figure, save_figure
 from simcar.learn.actuator_id import identify, mpc_values
-from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, residual_logs
+from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, multi_step_rmse, residual_logs
 from simcar.learn.nn.artifact import save_artifact
 from simcar.learn.nn.train import train_model
 from simcar.logs import atomic_write_text, find_logs, read_log
@@ -34,9 +35,14 @@ from simcar.plant.tracks import load_track
 VARIANTS = {
     "default EPS": {},
     "soft column (eps_kp 10)": {"eps_kp_nm_rad": 10.0},
+    "integrating column (eps_ki 20)": {"eps_ki_nm_rad_s": 20.0},
     "low assist (0.6)": {"power_assist_ratio": 0.6},
     "sticky column (Coulomb 4 N m)": {"eps_coulomb_friction_nm": 4.0},
+    "dead time 0.1 s": {"dead_time_s": 0.1},
     "dead time 0.25 s": {"dead_time_s": 0.25},
+    "dead time 0.3 s": {"dead_time_s": 0.3},
+    "linear, lag 0.03 s": {"model": "dead_time", "lag_tau_s": 0.03},
+    "linear, lag 0.27 s": {"model": "dead_time", "lag_tau_s": 0.27},
     "Autoware's actuator + backlash": {"model": "dead_time", "dead_time_s": 0.25, "lag_tau_s": 0.27,
                                        "backlash_rad": 0.05},
 }
@@ -68,11 +74,14 @@ def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, worker
     mlogs = [read_log(p) for p in find_logs([work / "collect_mpc"])]
     h = horizon_of(ident["fit"])
     runs = RUNS if h >= 1 else tuple(r for r in RUNS if r != "mpc_learned_actuator")   # no pipeline: no residual
-    residual = None
+    residual, residual_gain, per_step = None, None, None
     if h >= 1:
         residual = train_model(residual_logs(mlogs, ident["fit"], h), "tdnn", RESIDUAL_FEATURES, None, h, ensemble)
         residual.training["actuator_fit"] = ident["fit"]
         save_artifact(residual, work / "residual", force=True)
+        residual_gain = min(residual_gain_scores(mpc_cfg, work / "residual", "mpc", workers))   # (score, gain)
+        mpc_cfg = mpc_cfg.replace("mpc", actuator_residual_gain=residual_gain[1])
+        per_step = multi_step_rmse([lg for lg in mlogs if lg.meta.get("split") == "test"], ident["fit"], h)
     save_artifact(train_model(mlogs, ensemble=ensemble), work / "tdnn_mpc", force=True)
     gains = choose_gains(work / "tdnn_mpc", mpc_cfg, MPC_KP_GRID, (0.0,), (0.0,), workers)   # the gain rule
     cells = []
@@ -85,6 +94,8 @@ def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, worker
             cells.append({"track": track, "seed": seed, "summary": summarise(results)})
     return {"name": name, "changes": changes, "identified": ident["fit"], "pure_delay": ident["pure_delay"],
             "mpc_compensator_gains": gains,
+            "residual_gain": None if residual_gain is None else {"gain": residual_gain[1], "score": residual_gain[0]},
+            "linear_model_rmse_per_step_rad": per_step,
             "residual_test_rmse_rad": residual.metrics["test"]["all"]["rmse"] if residual else None,
             "residual_test_ce": residual.metrics["test"]["all"]["ce"] if residual else None, "cells": cells}
 
@@ -101,9 +112,10 @@ def gains(variant: dict, run: str) -> dict:
 
 
 def markdown(study: dict) -> str:
-    lines = ["| actuator | identified (dead time, lag, gain) | fit RMSE (rad) | MPC max error (m) | "
-             "learned residual: max error / oscillation vs MPC | MPC + eq. (5): max error / oscillation vs MPC |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| actuator | identified (dead time, lag, gain) | fit RMSE (rad) | h-step RMSE: linear / learned (rad) "
+             "| MPC max error (m) | residual gain (rule) | learned residual: max error / oscillation vs MPC "
+             "| eq. (5) kp (rule) | MPC + eq. (5): max error / oscillation vs MPC |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for v in study["variants"]:
         f = v["identified"]
         mpc_err = np.median([c["summary"]["mpc"]["max_abs_lateral_error"] for c in v["cells"]])
@@ -112,8 +124,12 @@ def markdown(study: dict) -> str:
             g = gains(v, run)
             cols.append(" / ".join(f"{g[k]['median']:+.1f} % (worst {g[k]['worst']:+.1f})" if g[k]["median"] is not None
                                    else "n/a" for k in ("max_abs_lateral_error", "steering_oscillation")))
+        steps = (f"{v['linear_model_rmse_per_step_rad'][-1]:.4f} / {v['residual_test_rmse_rad']:.4f}"
+                 if v.get("linear_model_rmse_per_step_rad") else "n/a (no whole tick of dead time)")
+        rgain = f"{v['residual_gain']['gain']:g}" if v.get("residual_gain") else "n/a"
         lines.append(f"| {v['name']} | {f['dead_time_s']:.3f} s, {f['lag_tau_s']:.3f} s, {f['gain']:.3f} | "
-                     f"{f['rmse_rad']:.4f} | {mpc_err:.3f} | {cols[0]} | {cols[1]} |")
+                     f"{f['rmse_rad']:.4f} | {steps} | {mpc_err:.3f} | {rgain} | {cols[0]} | "
+                     f"{v['mpc_compensator_gains']['kp']:g} | {cols[1]} |")
     return "\n".join(lines) + "\n"
 
 

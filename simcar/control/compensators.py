@@ -19,8 +19,7 @@ from typing import Any, Protocol
 
 from simcar.config import SimConfig
 from simcar.control.feedforward import FeedforwardCompensator
-from simcar.control.lateral_model import (E_PSI, E_Y, ActuatorModel, CarModel, LateralModel, measured_state,
-                                          roll_through_pipeline)
+from simcar.control.lateral_model import E_PSI, E_Y, ActuatorModel, CarModel, LateralModel, Pipeline
 from simcar.control.drive_by_wire import DbwSteering
 from simcar.control.tracker import PreviewTracker
 from simcar.plant.tracks import Track
@@ -184,11 +183,14 @@ class ModelBasedCompensator:
     is rolled forward through the commands still in the actuator's pipeline with the controllers'
     dynamic bicycle (`simcar.control.lateral_model`: linear tyres) behind the actuator model it is
     told, and the tracker's command at that predicted state is sent now. Told the true dead time
-    only (`ActuatorModel(d)`: no lag, gain 1) or the identified model (dead time, lag, gain).
+    only (`ActuatorModel(d)`: no lag, gain 1) or the identified model (dead time, lag, gain); with a
+    learned `residual` of the told model (an OnlinePredictor, simcar.learn.actuator_residual), the
+    rollout's end is corrected by `residual_gain` times it (lateral_model.Pipeline).
     """
 
     def __init__(self, track: Track, cfg: SimConfig, actuator: ActuatorModel, name: str = "model_based",
-                 speed_override_m_s: float | None = None, speed_scale: float = 1.0) -> None:
+                 speed_override_m_s: float | None = None, speed_scale: float = 1.0, residual=None,
+                 residual_gain: float = 1.0) -> None:
         self.name = name
         self.cfg = cfg
         self.actuator = ActuatorModel.ideal() if cfg.actuator.ideal else actuator
@@ -197,31 +199,28 @@ class ModelBasedCompensator:
         self.track = track
         self.car = CarModel.from_config(cfg)
         self.model = LateralModel(self.car, self.actuator, self.period_s)
+        self.pipeline = Pipeline(self.model, None if cfg.actuator.ideal else residual, residual_gain)
         self.tracker = PreviewTracker(track, cfg, speed_override_m_s, speed_scale)
         self.dbw = DbwSteering(cfg.vehicle, cfg.control)
         self._curvature = track.curvature_1_m.tolist()
-        self.sent: deque[float] = deque(maxlen=max(self.delay_ticks, 1))
         self.faults = 0
         self.authority = math.nan
         self.last_spread_rad = math.nan
         self.predictor = None
 
     def reset(self) -> None:
-        self.sent.clear()
+        self.pipeline.reset()
 
     def compensate(self, row: dict[str, float]) -> tuple[float, float]:
         d, period = self.delay_ticks, self.period_s
         speed = max(row["vx"], 0.0)
-        # commands in the pipeline, oldest first; before the buffer fills the wheels hold the measured angle
-        pending = [row["steering_wheel_angle"]] * (d - len(self.sent)) + list(self.sent)
         s = row["s"]
         kappas = [self._curvature[self.track.index_at(s + speed * period * (j + 0.5))] for j in range(d)]
         self.model.discretise(speed)
-        z = roll_through_pipeline(self.model, measured_state(row, self.car), pending[-d:] if d else [], kappas)
+        z = self.pipeline.state_after(row, kappas)
         s_future = s + speed * period * d
         plan = self.tracker.plan(s_future, float(z[E_Y]), float(z[E_PSI]), speed)
         future = self.dbw.nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s, speed, row["wz"])
         u = future - row["steering_wheel_angle_cmd_nominal"]
-        if d:
-            self.sent.append(row["steering_wheel_angle_cmd_nominal"] + u)
+        self.pipeline.push(row["steering_wheel_angle_cmd_nominal"] + u)
         return u, math.nan

@@ -20,6 +20,8 @@ is discretised exactly (zero-order hold, matrix exponential `expm_small`) at the
 from __future__ import annotations
 
 import math
+from collections import deque
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +34,8 @@ MIN_MODEL_SPEED_M_S = 1.0
 """The tyre terms divide by the speed; below this the model is evaluated at this speed."""
 MIN_LAG_S = 1e-3
 """A lag of zero is modelled as this (the road wheels then follow the command within the period)."""
+MAX_RESIDUAL_RAD = 0.3
+"""A learned actuator residual is trusted up to this (steering-wheel rad); beyond, it is clipped."""
 
 
 @dataclass(frozen=True)
@@ -149,6 +153,63 @@ def roll_through_pipeline(model: LateralModel, z: np.ndarray, pending_swa_rad, c
     for u, kappa in zip(pending_swa_rad, curvatures_1_m):
         z = model.step(z, u, kappa)
     return z
+
+
+class Pipeline:
+    """The steering-wheel commands sent and not yet acting behind the told dead time (d ticks, oldest
+    first), and the car's state once they have acted: what the model-based compensator and the MPC
+    decide on.
+
+    Timing: at tick k the pipeline holds the commands of ticks k - d .. k - 1 (`push` each one as it is
+    sent); before d have been sent the missing ones are the measured angle (the wheels hold it). With a
+    learned `residual` (an OnlinePredictor of the told model's error d ticks ahead,
+    simcar.learn.actuator_residual), stepped every tick on the observation, `residual_gain` times its
+    prediction (clipped to MAX_RESIDUAL_RAD) is taken off the rolled-forward road-wheel angle."""
+
+    def __init__(self, model: LateralModel, residual=None, residual_gain: float = 1.0) -> None:
+        self.model, self.residual, self.residual_gain = model, residual, float(residual_gain)
+        self.dead_time_ticks = d = model.actuator.dead_time_ticks
+        if residual is not None and (residual.horizon_ticks != d or not d):
+            raise ValueError(f"an actuator residual predicting {residual.horizon_ticks} ticks ahead needs a told "
+                             f"dead time of as many ticks (told {d})")
+        self._sent: deque[float] = deque(maxlen=max(d, 1))
+
+    def reset(self) -> None:
+        self._sent.clear()
+        if self.residual is not None:
+            self.residual.reset()
+
+    def push(self, swa_cmd_rad: float) -> None:
+        """Record the command sent this tick (it acts d ticks from now)."""
+        if self.dead_time_ticks:
+            self._sent.append(swa_cmd_rad)
+
+    def pending(self, measured_swa_rad: float) -> list[float]:
+        """The d commands not yet acting, oldest first (steering-wheel rad): the measured angle for those not sent."""
+        return [measured_swa_rad] * (self.dead_time_ticks - len(self._sent)) + list(self._sent)
+
+    def state_after(self, obs: Mapping[str, float], curvatures_1_m: Sequence[float]) -> np.ndarray:
+        """z once the pending commands have acted, from this tick's observation; `curvatures_1_m`: the
+        path's curvature under the car over each of the d ticks (the model is discretised already)."""
+        d, car = self.dead_time_ticks, self.model.car
+        if not d:
+            return measured_state(obs, car)
+        pending = self.pending(obs["steering_wheel_angle"])
+        z = measured_state(obs, car)
+        e_lin = self.residual.step(obs) if self.residual is not None else math.nan
+        if not math.isfinite(e_lin):
+            return roll_through_pipeline(self.model, z, pending, curvatures_1_m)
+        # the learned error of the linear model at the pipeline's end, taken off the road-wheel angle in d
+        # equal parts along the rollout (the error builds up from none at the measurement), the remainder
+        # that the lag let decay added at the end: the rolled-forward angle is corrected by all of it
+        correction = self.residual_gain * min(max(e_lin, -MAX_RESIDUAL_RAD), MAX_RESIDUAL_RAD) / car.steering_ratio
+        part, applied, decay = correction / d, 0.0, float(self.model.ad[DELTA, DELTA])
+        for u, kappa in zip(pending, curvatures_1_m):
+            z = self.model.step(z, u, kappa)
+            z[DELTA] -= part
+            applied = decay * applied + part
+        z[DELTA] -= correction - applied
+        return z
 
 
 def dead_time_ticks(cfg_dead_time_s: float, period_s: float) -> int:

@@ -15,13 +15,12 @@ tick's speed along the path's curvature preview (linear time-varying across tick
 (horizon_ticks unknowns, the command changes) and dense: its unconstrained optimum is one Cholesky
 solve; where that violates the rate limit it is solved again with those bounds (scipy's bounded least
 squares). The first command is sent, within the steering-wheel angle limit. With `[mpc] actuator_residual_model` a learned model of the
-identified actuator model's error (simcar.learn.actuator_residual) corrects the road-wheel angle
-at the pipeline's end before the horizon is optimised. Pure NumPy/SciPy.
+identified actuator model's error (simcar.learn.actuator_residual), times `[mpc] actuator_residual_gain`,
+corrects the road-wheel angle at the pipeline's end before the horizon is optimised. Pure NumPy/SciPy.
 """
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Mapping
 
 import numpy as np
@@ -29,15 +28,11 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import lsq_linear
 
 from simcar.config import SimConfig
-from simcar.control.lateral_model import (DELTA, E_PSI, E_Y, N_STATES, ActuatorModel, CarModel, LateralModel,
-                                          dead_time_ticks, measured_state, roll_through_pipeline)
+from simcar.control.lateral_model import (E_PSI, E_Y, N_STATES, ActuatorModel, CarModel, LateralModel, Pipeline,
+                                          dead_time_ticks)
 from simcar.control.tracker import PlanCommand, PreviewTracker
 from simcar.errors import SimcarError
 from simcar.plant.tracks import Track
-
-MAX_RESIDUAL_RAD = 0.3
-"""A learned actuator residual is trusted up to this (steering-wheel rad); beyond, it is clipped."""
-
 
 def told_actuator(cfg: SimConfig) -> ActuatorModel:
     """The actuator model the MPC is told: the ideal one on the ideal actuator, else `[mpc]`'s."""
@@ -46,6 +41,16 @@ def told_actuator(cfg: SimConfig) -> ActuatorModel:
     m = cfg.mpc
     return ActuatorModel(dead_time_ticks(m.actuator_dead_time_s, cfg.control.control_period_s),
                          m.actuator_lag_tau_s, m.actuator_gain)
+
+
+def load_residual(model_dir: str, actuator: ActuatorModel, option: str):
+    """The learned actuator residual in `model_dir` as an OnlinePredictor, checked against the told actuator."""
+    from simcar.learn.nn.infer import load_predictor
+    residual = load_predictor(model_dir)
+    if residual.horizon_ticks != actuator.dead_time_ticks or not actuator.dead_time_ticks:
+        raise SimcarError(f"{option} {model_dir} predicts {residual.horizon_ticks} ticks ahead, the controller "
+                          f"is told a dead time of {actuator.dead_time_ticks} ticks; train it on the same actuator.json")
+    return residual
 
 
 class MpcTracker:
@@ -73,20 +78,14 @@ class MpcTracker:
         self._causal = lower >= 0
         self._cumsum = np.tril(np.ones((n, n)))                            # u = u_prev + cumsum(D)
         self._curvature = track.curvature_1_m.tolist()
-        self.residual = None
+        residual = None
         if p.actuator_residual_model and not cfg.actuator.ideal:
-            from simcar.learn.nn.infer import load_predictor
-            self.residual = load_predictor(p.actuator_residual_model)
-            if self.residual.horizon_ticks != self.actuator.dead_time_ticks or not self.actuator.dead_time_ticks:
-                raise SimcarError(f"[mpc] actuator_residual_model {p.actuator_residual_model} predicts "
-                                  f"{self.residual.horizon_ticks} ticks ahead, the MPC is told a dead time of "
-                                  f"{self.actuator.dead_time_ticks} ticks; train it on the same actuator.json")
+            residual = load_residual(p.actuator_residual_model, self.actuator, "[mpc] actuator_residual_model")
+        self.pipeline = Pipeline(self.model, residual, p.actuator_residual_gain)
         self.reset()
 
     def reset(self) -> None:
-        if self.residual is not None:
-            self.residual.reset()
-        self._sent: deque[float] = deque([0.0] * self.actuator.dead_time_ticks, maxlen=max(self.actuator.dead_time_ticks, 1))
+        self.pipeline.reset()
         self._last_cmd = 0.0
         self._started = False
 
@@ -97,14 +96,11 @@ class MpcTracker:
         """This tick's (v_d, w_d, kappa) and steering-wheel command; obs is the tick's observation."""
         v_des = self.speed.target_speed_m_s(obs["s"], obs["vx"])
         if not self._started:   # before the first command the pipeline holds the measured angle
-            self._sent = deque([obs["steering_wheel_angle"]] * self.actuator.dead_time_ticks,
-                               maxlen=max(self.actuator.dead_time_ticks, 1))
             self._last_cmd = obs["steering_wheel_angle"]
             self._started = True
         else:
             self._last_cmd = obs["steering_wheel_angle_cmd_prev"]
-            if self.actuator.dead_time_ticks:
-                self._sent.append(self._last_cmd)
+            self.pipeline.push(self._last_cmd)
         v = max(obs["vx"], 0.0)
         ds = v * self.period_s
         d = self.actuator.dead_time_ticks
@@ -112,11 +108,7 @@ class MpcTracker:
         kappas = [self._kappa(s0 + ds * (j + 0.5)) for j in range(d + self.n)]
         model = self.model
         model.discretise(v)
-        z = roll_through_pipeline(model, measured_state(obs, self.car), list(self._sent)[-d:] if d else [], kappas[:d])
-        if self.residual is not None:   # the learned error of the linear model at the pipeline's end
-            e_lin = self.residual.step(obs)
-            if math.isfinite(e_lin):
-                z[DELTA] -= min(max(e_lin, -MAX_RESIDUAL_RAD), MAX_RESIDUAL_RAD) / self.car.steering_ratio
+        z = self.pipeline.state_after(obs, kappas[:d])
         swa = self._solve(z, kappas[d:], v)
         swa = min(max(swa, -self._max_swa), self._max_swa)
         kappa_now = kappas[d] if len(kappas) > d else 0.0

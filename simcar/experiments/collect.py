@@ -30,9 +30,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from simcar.jsonfmt import write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
-from simcar.logs import atomic_write_text, write_log
+from simcar.logs import write_log
 from simcar.experiments.run_options import actuator_overrides, config_from_args
 from simcar.plant.tracks import load_track
 
@@ -176,7 +177,7 @@ def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: Si
         order = {s.file_name: i for i, s in enumerate(specs)}
         manifest["runs"] = sorted(done.values(), key=lambda e: order.get(e["file"], 1 << 30))
         manifest["total_rows"] = sum(e["rows"] for e in manifest["runs"])
-        atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1))
+        write_json(out / MANIFEST, manifest)
 
     t_start = time.perf_counter()
     save()
@@ -211,7 +212,7 @@ def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: Si
         bar.close()
         _remove_temp_files(out)
     manifest["rows_by_split"] = {sp: sum(e["rows"] for e in manifest["runs"] if e.get("split") == sp) for sp in SPLITS}
-    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1))
+    write_json(out / MANIFEST, manifest)
     return dict(manifest, seconds=round(time.perf_counter() - t_start, 1))   # the time is not written: same input, same file
 
 

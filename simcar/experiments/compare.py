@@ -8,9 +8,11 @@
 - learned: baseline tracker + the paper's TDNN + eq. (5) compensator;
 - model_based_dead_time / model_based: baseline tracker + the model-based compensator (a dynamic
   bicycle rolled through the pipeline), told the true dead time only / the identified actuator;
+- model_based_learned_actuator: the same, its rollout corrected by the learned actuator residual (at
+  the gain rule's residual gain);
 - mpc / mpc_no_delay: the delay-aware MPC told the identified actuator / on the ideal actuator;
 - mpc_learned_actuator: the MPC with a learned residual of its actuator model (`[mpc]
-  actuator_residual_model`; the committed models/actuator_residual);
+  actuator_residual_model`; the committed models/actuator_residual), at the gain rule's residual gain;
 - mpc_learned: the MPC + the learned compensator, trained on the MPC's own closed-loop runs (the
   committed models/tdnn_mpc, `--mpc-model`).
 Changes are against the delayed baseline; gap closure against the same tracker's no-delay run
@@ -38,19 +40,21 @@ from simcar.jsonfmt import dumps
 from simcar.plant.tracks import Track, load_track
 
 RUNS = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned",
-        "model_based_dead_time", "model_based", "mpc_no_delay", "mpc", "mpc_learned_actuator", "mpc_learned")
+        "model_based_dead_time", "model_based", "model_based_learned_actuator", "mpc_no_delay", "mpc", "mpc_learned_actuator", "mpc_learned")
 LABELS = {"no_delay": "no delay (baseline tracker, ideal actuator)",
           "eps_no_dead_time": "EPS without dead time (baseline tracker)", "baseline": "delayed baseline",
           "retuned_no_delay": "tracker retuned for the delay, ideal actuator",
           "retuned": "delayed, tracker retuned for the delay", "learned": "delayed + learned compensator",
           "model_based_dead_time": "delayed + model-based compensator told the dead time",
           "model_based": "delayed + model-based compensator told the identified actuator",
+          "model_based_learned_actuator": "delayed + model-based compensator with a learned actuator residual",
           "mpc_no_delay": "MPC, ideal actuator", "mpc": "delayed, MPC told the identified actuator",
           "mpc_learned_actuator": "delayed, MPC with a learned actuator residual",
           "mpc_learned": "delayed, MPC + learned compensator (the gain rule's kp)",
           "learned_paper": "delayed + learned, paper-faithful (swa, torque, vx)"}
 NO_DELAY_OF = {"eps_no_dead_time": "no_delay", "baseline": "no_delay", "learned": "no_delay",
                "model_based_dead_time": "no_delay", "model_based": "no_delay", "learned_paper": "no_delay",
+               "model_based_learned_actuator": "no_delay",
                "retuned": "retuned_no_delay", "mpc": "mpc_no_delay", "mpc_learned": "mpc_no_delay",
                "mpc_learned_actuator": "mpc_no_delay"}
 """Each run's gap end: the same tracker's run on the ideal actuator (plug-ins: the baseline tracker's)."""
@@ -109,7 +113,7 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
     mpc_cfg = mpc_cfg.replace("compensator", **mpc_gains)
     mpc_learned = build_learned(mpc_model_dir, mpc_cfg, strict, check_model) if "mpc_learned" in runs else None
     if residual_model_dir is None:
-        runs = tuple(r for r in runs if r != "mpc_learned_actuator")
+        runs = tuple(r for r in runs if r not in ("mpc_learned_actuator", "model_based_learned_actuator"))
     if ("retuned" in runs or "retuned_no_delay" in runs) and retuned_params is None:
         retuned_params = resolve_retuned(cfg)
     if plugin is not None:
@@ -163,7 +167,7 @@ def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str,
     from simcar.control.compensators import ModelBasedCompensator
     from simcar.control.lateral_model import ActuatorModel, dead_time_ticks
     from simcar.control.mpc import told_actuator
-    from simcar.experiments.tuning import mpc_weights
+    from simcar.experiments.tuning import model_based_with_residual, mpc_weights
     ideal = cfg.replace("actuator", ideal=True)
     mpc = cfg.replace("control", tracker="mpc")
     mpc_ideal = mpc.replace("actuator", ideal=True)
@@ -177,14 +181,26 @@ def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str,
         return cfg, ModelBasedCompensator(track, cfg, told, name, speed_override_m_s, speed_scale), None
     if name == "model_based":
         return cfg, ModelBasedCompensator(track, cfg, told_actuator(cfg), name, speed_override_m_s, speed_scale), None
+    if name == "model_based_learned_actuator":
+        run_cfg = cfg.replace("mpc", actuator_residual_gain=_residual_gain(cfg, "model_based"))
+        return run_cfg, model_based_with_residual(track, run_cfg, residual_model_dir, speed_override_m_s,
+                                                  speed_scale), None
     configs = {"no_delay": ideal, "eps_no_dead_time": cfg.replace("actuator", dead_time_s=0.0),
                "mpc_no_delay": mpc_ideal, "mpc": mpc, "mpc_learned": mpc}
     if name == "mpc_learned_actuator":
-        configs[name] = mpc.replace("mpc", actuator_residual_model=str(residual_model_dir))
+        configs[name] = mpc.replace("mpc", actuator_residual_model=str(residual_model_dir),
+                                    actuator_residual_gain=_residual_gain(mpc, "mpc"))
     if name == "mpc_learned":   # eq. (5)'s gains on the MPC: the gain rule's own choice for that pairing
         configs[name] = mpc.replace("compensator", **(mpc_gains or {}))
     comp = {"learned": learned, "mpc_learned": mpc_learned}.get(name)
     return configs.get(name, cfg), comp, None
+
+
+def _residual_gain(cfg: SimConfig, pairing: str) -> float:
+    """The residual gain of `pairing`: the gain rule's stored choice, else `[mpc] actuator_residual_gain`."""
+    from simcar.experiments.tuning import stored_residual_gain
+    gain = stored_residual_gain(cfg, pairing)
+    return cfg.mpc.actuator_residual_gain if gain is None else gain
 
 
 def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[int],

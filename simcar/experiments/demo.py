@@ -8,7 +8,6 @@ once everything is complete. `--fast` runs a reduced version.
 """
 from __future__ import annotations
 
-import json
 import platform
 import shutil
 import sys
@@ -17,11 +16,12 @@ from pathlib import Path
 from typing import Any
 
 from simcar import __version__
+from simcar.jsonfmt import write_json
 from simcar.experiments.collect import DEFAULT_MINUTES, DEFAULT_TRACKS, collect, runs_for_minutes
 from simcar.experiments.compare import LABELS, markdown_table, run_seeds, write_comparison
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
-from simcar.logs import atomic_write_text, find_logs, read_log
+from simcar.logs import find_logs, read_log
 from simcar.experiments.report import write_report
 from simcar.plant.tracks import load_track
 
@@ -86,7 +86,7 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
     st.run("train_paper", _train, logs, ("paper",), ensemble, epochs, work / "model_paper")
     sizes = (250, 1000, 4000) if fast else (250, 1000, 4000, 16000)
     learning = st.run("learning", learning_report, art, logs, work / "learning", sizes)
-    atomic_write_text(work / "learning" / "learning.json", json.dumps(learning, indent=1))
+    write_json(work / "learning" / "learning.json", learning)
     # the paper's Table II compares TDNN and NARX; the demo leaves out the LSTM rows (about 170 s of its
     # 5-minute budget); `simcar evaluate --table2` runs all four networks
     t2 = None if fast else st.run("table2", table2, logs, ensemble=10, out_dir=work / "table2",
@@ -109,8 +109,8 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
         st.run("render", render_logs, [cmp_dir / "baseline.parquet", cmp_dir / "learned.parquet"], video_path,
                size=size, labels=[LABELS["baseline"], LABELS["learned"]],
                ghost_paths=[cmp_dir / "no_delay.parquet"])
-    atomic_write_text(work / "timings.json", json.dumps({"stages_s": st.seconds, "fast": fast,
-                                                         "total_s": round(sum(st.seconds.values()), 1)}, indent=1))
+    write_json(work / "timings.json", {"stages_s": st.seconds, "fast": fast,
+                                       "total_s": round(sum(st.seconds.values()), 1)})
     md = _report_markdown(analysis, summary, t2, st.seconds, cfg, fast, video_path is not None,
                           summary_markdown(analysis), table2_markdown(t2) if t2 else None, headline(analysis))
     md += _learning_markdown(manifest, art, learning, roads_markdown(roads))

@@ -23,7 +23,6 @@ iterations.png.
 """
 from __future__ import annotations
 
-import json
 import shutil
 import sys
 import time
@@ -33,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from simcar.jsonfmt import write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.experiments.collect import DEFAULT_TRACKS, TRAIN_SPEED_SCALES, RunSpec, plan_runs
@@ -155,7 +155,7 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
                             f"max error is more than {NO_WORSE_THAN_FIRST_PERCENT:g} % above the first model's"),
               "dlc_baseline": {k: dlc_base[k] for k in ("max_abs_lateral_error", "steering_oscillation")},
               "target": "nominal - measured + compensation(t - dead time)"}
-    atomic_write_text(out / "iterations.json", json.dumps(result, indent=1))
+    write_json(out / "iterations.json", result)
     atomic_write_text(out / "iterations.md", iterations_markdown(result))
     plot_iterations(result, out / "iterations.png")
     return result

@@ -10,12 +10,12 @@ model ever trained on. Writes roads.json and roads.md.
 """
 from __future__ import annotations
 
-import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from simcar.jsonfmt import dumps, write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import Log, atomic_write_text
@@ -85,7 +85,7 @@ def roads_markdown(rows: list[dict[str, Any]]) -> str:
 
 def write_roads(rows: list[dict[str, Any]], out_dir: str | Path) -> None:
     out = Path(out_dir)
-    atomic_write_text(out / "roads.json", json.dumps(rows, indent=1))
+    write_json(out / "roads.json", rows)
     atomic_write_text(out / "roads.md", "# Evaluation roads: learned compensator against the uncompensated run\n\n"
                       + roads_markdown(rows))
 
@@ -100,7 +100,7 @@ def main(args) -> int:
     rows = check_roads(model, cfg, args.tracks, args.workers)
     write_roads(rows, args.out)
     if args.json:
-        print(json.dumps(rows))
+        print(dumps(rows, digits=None))
     else:
         print(roads_markdown(rows))
         print(f"wrote {Path(args.out) / 'roads.md'}, roads.json", file=sys.stderr)

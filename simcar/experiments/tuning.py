@@ -58,27 +58,52 @@ MPC_KP_GRID = (0.0, 0.1, 0.25, 0.5)
 tracker); kp = 0 is the MPC alone, so the rule may say that learning adds nothing there."""
 
 
+RESIDUAL_GAIN_GRID = (0.0, 0.5, 1.0)
+"""The gain rule's grid for a learned actuator residual (`[mpc] actuator_residual_gain`); 0 is the
+controller without it, so a residual that does harm on the training roads is switched off."""
+RESIDUAL_PAIRINGS = ("mpc", "model_based")
+"""The controllers a learned actuator residual goes into: the MPC and the model-based compensator."""
+
+
 def tuning_cases() -> list[tuple[str, float, int]]:
     """(training track, speed scale, seed) of every tuning run."""
     return [(name, scale, seed) for name in builtin_names_by_role("training")
             for scale in TUNING_SPEED_SCALES for seed in TUNING_SEEDS]
 
 
-def _run_case(args: tuple[SimConfig, str, float, int, Any]) -> dict[str, Any]:
+def _run_case(args: tuple[SimConfig, str, float, int, Any, Any]) -> dict[str, Any]:
     from simcar.sim import simulate
-    cfg, track_name, scale, seed, model_dir = args
+    cfg, track_name, scale, seed, model_dir, residual_dir = args
     run_cfg = cfg.replace("run", seed=seed)
+    track = load_track(track_name)
     comp = None
     if model_dir is not None:
         from simcar.experiments.drive import build_learned
         comp = build_learned(model_dir, run_cfg)
-    return simulate(load_track(track_name), run_cfg, speed_scale=scale, compensator=comp).metrics
+    if residual_dir is not None:
+        comp = model_based_with_residual(track, run_cfg, residual_dir, speed_scale=scale)
+    return simulate(track, run_cfg, speed_scale=scale, compensator=comp).metrics
 
 
-def _case_metrics(cfgs: list[SimConfig], model_dir: str | Path | None, workers: int) -> list[list[dict]]:
-    """Metrics of every tuning case for each config (in order), run over `workers` processes."""
+def model_based_with_residual(track, cfg: SimConfig, residual_dir: str | Path, speed_override_m_s: float | None = None,
+                              speed_scale: float = 1.0):
+    """The model-based compensator told `[mpc]`'s actuator, with the learned residual in `residual_dir` at
+    `[mpc] actuator_residual_gain`."""
+    from simcar.control.compensators import ModelBasedCompensator
+    from simcar.control.mpc import load_residual, told_actuator
+    told = told_actuator(cfg)
+    residual = None if cfg.actuator.ideal else load_residual(str(residual_dir), told, "the actuator residual")
+    return ModelBasedCompensator(track, cfg, told, "model_based_learned_actuator", speed_override_m_s, speed_scale,
+                                 residual, cfg.mpc.actuator_residual_gain)
+
+
+def _case_metrics(cfgs: list[SimConfig], model_dir: str | Path | None, workers: int,
+                  residual_dir: str | Path | None = None) -> list[list[dict]]:
+    """Metrics of every tuning case for each config (in order), run over `workers` processes; with
+    `model_dir` the learned compensator is in the loop, with `residual_dir` the model-based compensator
+    with that actuator residual."""
     cases = tuning_cases()
-    jobs = [(cfg, t, sc, seed, model_dir) for cfg in cfgs for t, sc, seed in cases]
+    jobs = [(cfg, t, sc, seed, model_dir, residual_dir) for cfg in cfgs for t, sc, seed in cases]
     if workers > 1:
         with ProcessPoolExecutor(workers) as pool:
             flat = list(pool.map(_run_case, jobs, chunksize=4))
@@ -182,6 +207,30 @@ def gain_scores(model_dir: str | Path, cfg: SimConfig, kp: tuple[float, ...], ki
     baseline = _case_metrics([cfg], None, workers)[0]
     runs = _case_metrics([cfg.replace("compensator", kp=p, ki=i, kd=d) for p, i, d in grid], model_dir, workers)
     return [(relative_score(m, baseline), p, i, d) for m, (p, i, d) in zip(runs, grid)]
+
+
+def residual_gain_scores(cfg: SimConfig, residual_dir: str | Path, pairing: str,
+                         workers: int = 1) -> list[tuple[float, float]]:
+    """(score, gain) of the learned actuator residual in `residual_dir` at each RESIDUAL_GAIN_GRID gain, in
+    the MPC (`pairing` "mpc": cfg's tracker set to it) or the model-based compensator ("model_based", on
+    cfg's tracker); the reference is gain 0 (the controller without it), so 2.0 means no change."""
+    if pairing == "mpc":
+        base, comp_dir = cfg.replace("control", tracker="mpc").replace("mpc", actuator_residual_model=str(residual_dir)), None
+    else:
+        base, comp_dir = cfg, residual_dir
+    runs = _case_metrics([base.replace("mpc", actuator_residual_gain=g) for g in RESIDUAL_GAIN_GRID], None, workers,
+                         comp_dir)
+    return [(relative_score(m, runs[0]), g) for m, g in zip(runs, RESIDUAL_GAIN_GRID)]
+
+
+def stored_residual_gain(cfg: SimConfig, pairing: str) -> float | None:
+    """The residual gain the rule chose for `pairing` on cfg's plant and dead time (mpc.json); None where the
+    rule was not run (the caller keeps `[mpc] actuator_residual_gain`)."""
+    table = stored_table(MPC_FILE, cfg)
+    entry = (table or {}).get("residual_gains", {})
+    if cfg.actuator.ideal or entry.get("dead_time_s") != cfg.actuator.dead_time_s or pairing not in entry:
+        return None
+    return float(entry[pairing]["gain"])
 
 
 def choose_gains(model_dir: str | Path, cfg: SimConfig, kp: tuple[float, ...], ki: tuple[float, ...],

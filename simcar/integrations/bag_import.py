@@ -12,7 +12,6 @@ twist command with the Dataspeed yaw-control formula (`twist`), or left out.
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -22,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from simcar import __version__
+from simcar.jsonfmt import dumps
 from simcar.config import ControlParams, VehicleParams
 from simcar.control.drive_by_wire import DbwSteering
 from simcar.errors import SimcarError
@@ -216,5 +216,5 @@ def main(args) -> int:
                   f"in {r['seconds']:.2f} s; nominal command: {r['nominal_source']}")
             print(f"  not in a real log: {', '.join(r['missing_columns'])}")
     if args.json:
-        print(json.dumps(results))
+        print(dumps(results, digits=None))
     return 0

@@ -9,14 +9,14 @@ by what they tell about the future error e(t + tau).
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from simcar.jsonfmt import dumps, rounded, write_json
 from simcar.errors import SimcarError
-from simcar.logs import Log, atomic_write_text, find_logs, finite_or_none, read_meta
+from simcar.logs import Log, atomic_write_text, find_logs, read_meta
 from simcar.learn.training_logs import common_period_s, load_logs
 from simcar.metrics import rms
 from simcar.learn.analysis_summary import PAPER, summary_markdown
@@ -296,18 +296,8 @@ def analyze(logs: list[Log], out_dir: str | Path | None = None) -> dict[str, Any
         _plot_fig6(result["fig6"], delay, out / "fig6_steering.png")
         _plot_fig7(delay, out / "fig7_delay.png")
         atomic_write_text(out / "summary.md", summary_markdown(result))
-        atomic_write_text(out / "analysis.json", json.dumps(_jsonable(result), indent=1))
+        write_json(out / "analysis.json", result)
     return result
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float):
-        return finite_or_none(obj)
-    return obj
 
 
 def headline(result: dict[str, Any]) -> dict[str, Any]:
@@ -315,19 +305,19 @@ def headline(result: dict[str, Any]) -> dict[str, Any]:
     d = result["delay"]
     keys = ("tau_hat", "tau_hat_refined", "delay_share", "rmse_straight", "rmse_curve", "rmse_total",
             "rmse_at_zero", "rmse_at_tau_hat", "actuator_delay_s")
-    return _jsonable({**{k: d[k] for k in keys}, "n_logs": result["n_logs"], "n_rows": result["n_rows"],
+    return rounded({**{k: d[k] for k in keys}, "n_logs": result["n_logs"], "n_rows": result["n_rows"],
                       "pca_selected_raw": result["pca_raw"]["selected"],
                       "pca_selected_standardised": result["pca_standardised"]["selected"],
                       "table1": [{k: r[k] for k in ("feature", "eigenvalue", "cr")} for r in result["pca_raw"]["rows"]],
                       "preset_tap_r2": result["ranking"]["preset_tap_r2"] if result["ranking"] else None,
-                      "preset_support": result["preset_support"]})
+                      "preset_support": result["preset_support"]}, digits=None)
 
 
 def main(args) -> int:
     logs = load_analysis_logs(args.logs)
     result = analyze(logs, args.out)
     if args.json:
-        print(json.dumps(headline(result)))
+        print(dumps(headline(result), digits=None))
     else:
         d = result["delay"]
         print(f"Table I (raw PCA) selects: {', '.join(result['pca_raw']['selected'])}")

@@ -26,7 +26,6 @@ the joints move to the actuator's output over one control period.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pybullet as p

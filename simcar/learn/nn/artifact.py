@@ -23,6 +23,7 @@ from safetensors.numpy import load as load_safetensors
 from safetensors.numpy import save as save_safetensors
 
 from simcar import __version__
+from simcar.jsonfmt import dumps
 from simcar.errors import SimcarError
 from simcar.learn.nn.data import FEATURE_COLUMNS, Normalisation
 from simcar.learn.nn.spec import ARCHS, NetSpec
@@ -79,7 +80,7 @@ def save_artifact(art: ModelArtifact, out_dir: str | Path, force: bool = False) 
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir()
         (tmp / WEIGHTS_FILE).write_bytes(blob)
-        (tmp / META_FILE).write_text(json.dumps(meta, indent=1, allow_nan=False) + "\n")
+        (tmp / META_FILE).write_text(dumps(meta, indent=1, digits=None) + "\n")
         if out.exists():
             os.replace(out, old)
         os.replace(tmp, out)

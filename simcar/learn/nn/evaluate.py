@@ -13,13 +13,13 @@ the paper's values beside ours.
 """
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from simcar.jsonfmt import dumps, write_json
 from simcar.errors import SimcarError
 from simcar.logs import Log, atomic_write_text
 from simcar.learn.training_logs import common_period_s, load_logs, log_fingerprint
@@ -168,7 +168,7 @@ def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | Non
         _plot_predictions(panels, out / "fig8_predictions.png", "Fig 8: " + title)
         _plot_scatter(panels, out / "fig9_scatter.png", "Fig 9: " + title)
         atomic_write_text(out / "table2.md", table2_markdown(result))
-        atomic_write_text(out / "table2.json", json.dumps(result, indent=1))
+        write_json(out / "table2.json", result)
     return result
 
 
@@ -231,7 +231,7 @@ def main(args) -> int:
         logs = load_logs(args.items, FEATURE_PRESETS["paper"] + ERROR_COLUMNS + ("steering_wheel_angle_cmd",))
         result = table2(logs, args.ensemble, args.seed, args.epochs, args.out, progress=not args.json)
         if args.json:
-            print(json.dumps(result))
+            print(dumps(result, digits=None))
         else:
             print(table2_markdown(result))
             print(f"wrote {Path(args.out) / 'table2.md'}, table2.json, fig8_predictions.png, fig9_scatter.png")
@@ -243,8 +243,8 @@ def main(args) -> int:
     if args.learning:
         from simcar.learn.nn.learning import learning_report
         report = learning_report(art, logs, args.out)
-        atomic_write_text(Path(args.out) / "learning.json", json.dumps(report, indent=1))
-        print(json.dumps(report) if args.json else learning_markdown(report))
+        write_json(Path(args.out) / "learning.json", report)
+        print(dumps(report, digits=None) if args.json else learning_markdown(report))
         return 0
     result = evaluate_model(art, logs)
     summary = model_json(art, result)
@@ -256,9 +256,9 @@ def main(args) -> int:
     title = f"{art.spec.arch.upper()} x{art.ensemble_size}, {args.items[0]}"
     _plot_predictions(panels, out / "predictions.png", title)
     _plot_scatter(panels, out / "scatter.png", title)
-    atomic_write_text(out / "evaluate.json", json.dumps(summary, indent=1))
+    write_json(out / "evaluate.json", summary)
     if args.json:
-        print(json.dumps(summary))
+        print(dumps(summary, digits=None))
     else:
         parts = [entry["part"] for entry in result["logs"]]
         print(f"{art.spec.arch} x{art.ensemble_size} on {len(logs)} logs: {parts.count('unseen')} unseen and "

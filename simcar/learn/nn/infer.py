@@ -245,7 +245,7 @@ class OnlinePredictor:
         if self._q:
             h1 += dot(self._ewin[self._epos], self._w1e, self._h1e)
         tanh(h1, h1)
-        h2 = tanh(dot(self._h1, self._w2, self._h2_act), self._h2_act)
+        tanh(dot(self._h1, self._w2, self._h2_act), self._h2_act)
         out = dot(self._h2, self._w3, self._out)
         mean = float(out[-1])
         if self._with_spread:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from simcar import __version__
+from simcar.jsonfmt import dumps
 from simcar.errors import SimcarError
 from simcar.logs import Log, atomic_write
 from simcar.learn.nn.artifact import ModelArtifact, check_compatible, load_artifact
@@ -172,7 +173,7 @@ def main(args) -> int:
     if logs is not None:
         result["check"] = check_parity(art, out, log_feature_windows(art, logs))
     if args.json:
-        print(json.dumps(result))
+        print(dumps(result, digits=None))
         return 0
     print(f"wrote {out} ({result['bytes']} bytes): {art.spec.arch} x{art.ensemble_size}, input {INPUT} "
           f"(N, {art.spec.taps}, {art.spec.n_features}) = {', '.join(art.features)}; output {OUTPUT}, "

@@ -249,7 +249,7 @@ def main_residual(args) -> int:
     if out.exists() and not args.force:
         raise SimcarError(f"{out} already exists; pass --force to replace it or choose another --out")
     logs = load_logs(args.logs, tuple(dict.fromkeys(feats + ERROR_COLUMNS + (COMMAND, MEASURED))))
-    period = common_period_s(logs)
+    common_period_s(logs)   # one control period across the logs, else SimcarError
     h = horizon_of(fit)
     if h < 1:
         raise SimcarError(f"{args.residual_of} identifies no whole tick of dead time: the MPC then has no pipeline "
