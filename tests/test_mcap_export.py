@@ -74,3 +74,35 @@ def test_drive_mcap_without_out_writes_one_run(tmp_path):
     assert main(["drive", "--track", "dlc", "--no-delay", "--mcap", str(out)]) == 0
     topics, counts, _ = _read(out)
     assert len(topics) == 4 and counts["/no_delay/tf"] > 100
+
+
+def _scenes(path):
+    """{topic: decoded foxglove.SceneUpdate} of the file's scene topics (protobuf, from the file's own schema)."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+    out = {}
+    with open(path, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            if channel.topic.endswith("/scene"):
+                pool = descriptor_pool.DescriptorPool()
+                for file in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+                    pool.Add(file)
+                cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+                out[channel.topic] = cls.FromString(message.data)
+    return out
+
+
+def test_each_car_is_the_bodys_box_in_its_runs_colour_with_its_name(compared):
+    from simcar.run_styles import RUN_LABELS, RUN_RGB
+    wheel_radius_m = 0.33   # base_link (the rear axle's centre) above the road
+    scenes = _scenes(compared / "runs.mcap")
+    colours = set()
+    for run in ("baseline", "learned", "mpc"):
+        (car,) = [e for e in scenes[f"/{run}/scene"].entities if e.id.endswith("_car")]
+        (box,), (text,) = car.cubes, car.texts
+        assert box.pose.position.z - box.size.z / 2 > -wheel_radius_m          # not into the road
+        assert box.pose.position.x == pytest.approx(1.44, abs=0.05)            # the body's centre, not the axle
+        assert 1.0 < box.size.z < 1.2 and 4.8 < box.size.x < 5.0
+        rgb = tuple(round(255 * c) for c in (box.color.r, box.color.g, box.color.b))
+        assert rgb == RUN_RGB[run] and text.text == RUN_LABELS[run]
+        colours.add(rgb)
+    assert len(colours) == 3

@@ -25,7 +25,6 @@ from simcar.plant.tracks import load_track
 
 W, H = 320, 180
 FPS = 20
-BLUE = (61, 139, 255)   # the first run's paint (render.PALETTE_RGB[0])
 BODY_CENTRE_M = 1.44    # the car body's centre ahead of the rear axle (tools/make_urdf.py)
 HUD_PX = (130, 80)      # the HUD box's extent at this size
 

@@ -37,21 +37,12 @@ from simcar.figures import new_figure, save_figure
 from simcar.experiments.run_options import (actuator_overrides, config_from_args, parse_seeds, scenario,
                                             scenario_line, speed_from_kmh)
 from simcar.jsonfmt import dumps
+from simcar.run_styles import RUN_LABELS, mpl_colour
 from simcar.plant.tracks import Track, load_track
 
 RUNS = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned",
         "model_based_dead_time", "model_based", "model_based_learned_actuator", "mpc_no_delay", "mpc", "mpc_learned_actuator", "mpc_learned")
-LABELS = {"no_delay": "no delay (baseline tracker, ideal actuator)",
-          "eps_no_dead_time": "EPS without dead time (baseline tracker)", "baseline": "delayed baseline",
-          "retuned_no_delay": "tracker retuned for the delay, ideal actuator",
-          "retuned": "delayed, tracker retuned for the delay", "learned": "delayed + learned compensator",
-          "model_based_dead_time": "delayed + model-based compensator told the dead time",
-          "model_based": "delayed + model-based compensator told the identified actuator",
-          "model_based_learned_actuator": "delayed + model-based compensator with a learned actuator residual",
-          "mpc_no_delay": "MPC, ideal actuator", "mpc": "delayed, MPC told the identified actuator",
-          "mpc_learned_actuator": "delayed, MPC with a learned actuator residual",
-          "mpc_learned": "delayed, MPC + learned compensator (the gain rule's kp)",
-          "learned_paper": "delayed + learned, paper-faithful (swa, torque, vx)"}
+LABELS = RUN_LABELS
 NO_DELAY_OF = {"eps_no_dead_time": "no_delay", "baseline": "no_delay", "learned": "no_delay",
                "model_based_dead_time": "no_delay", "model_based": "no_delay", "learned_paper": "no_delay",
                "model_based_learned_actuator": "no_delay",
@@ -320,18 +311,17 @@ def markdown_table(medians: dict[str, Any], title: str, seeds: list[int], labels
 
 def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> list[Path]:
     """Fig 11 (path and lateral error) and Fig 12 (steering-wheel angle)."""
-    colours = {"no_delay": "0.4", "baseline": "tab:red", "retuned": "tab:orange", "learned": "tab:blue",
-               "model_based": "tab:green", "mpc": "tab:purple", "mpc_learned": "tab:cyan",
-               "mpc_learned_actuator": "tab:olive",
-               PLUGIN: "tab:pink", TRACKER_PLUGIN: "tab:brown"}
+    colours = {name: mpl_colour(name, k) for k, name in enumerate(results)}
+    # the no-delay run (the bar the others are measured against) dashed and on top, so no line hides it
+    style = {name: ({"ls": "--", "lw": 1.6, "zorder": 4} if name == "no_delay" else {"lw": 1.2}) for name in results}
     labels = run_labels(results)
     fig = new_figure(9, 6)
     ax1, ax2 = fig.subplots(2, 1)
     ax1.plot(track.xyz[:, 0], track.xyz[:, 1], "k--", lw=1, label="reference")
     for name, r in results.items():
         c = r.columns
-        ax1.plot(c["x"], c["y"], color=colours[name], lw=1.2, label=labels[name])
-        ax2.plot(c["s"], c["lateral_error"], color=colours[name], lw=1.2, label=labels[name])
+        ax1.plot(c["x"], c["y"], color=colours[name], label=labels[name], **style[name])
+        ax2.plot(c["s"], c["lateral_error"], color=colours[name], label=labels[name], **style[name])
     ax1.set(xlabel="x (m)", ylabel="y (m)", title=f"Fig 11: path tracking on {track.name}")
     ax2.set(xlabel="distance along path (m)", ylabel="lateral error (m)")
     ax1.legend(fontsize=8)
@@ -340,7 +330,8 @@ def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> lis
     fig = new_figure(9, 4)
     ax = fig.subplots()
     for name, r in results.items():
-        ax.plot(r.columns["t"], r.columns["steering_wheel_angle"], color=colours[name], lw=1.2, label=labels[name])
+        ax.plot(r.columns["t"], r.columns["steering_wheel_angle"], color=colours[name], label=labels[name],
+                **style[name])
     ax.set(xlabel="time (s)", ylabel="steering-wheel angle (rad)", title="Fig 12: steering-wheel angle (measured)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)

@@ -7,7 +7,10 @@ Each run gets its own topics under its label (log time = the log's `t`, in ns):
 | `/<label>/tf` | foxglove.FrameTransforms: `world` -> `<label>/base_link` (x, y, z, qx..qw) | one per tick |
 | `/<label>/signals` | `simcar.Signals` (JSON): every logged column, SI units (NaN as null) | one per tick |
 | `/<label>/driven_path` | foxglove.PosesInFrame: the whole driven path in `world` | one, at t = 0 |
-| `/<label>/scene` | foxglove.SceneUpdate: reference path, cones, the car's box on `<label>/base_link` | one, at t = 0 |
+| `/<label>/scene` | foxglove.SceneUpdate: reference path, cones, the car's box on `<label>/base_link` (the body's extent in the URDF, in the run's colour) and its label above it | one, at t = 0 |
+
+`base_link` is the rear axle's centre at wheel-centre height (the URDF's, as in the logs' x, y, z); each
+run's car is drawn in its colour of simcar.run_styles and labelled with its name.
 
 Written with foxglove-sdk (its own Context, so nothing else is recorded) to a temporary
 file that is renamed; needs the 'mcap' extra.
@@ -28,9 +31,8 @@ from simcar.logs import Log, atomic_write, read_log
 from simcar.plant.road import CONE_BASE_RADIUS_M, CONE_HEIGHT_M, CONE_RGBA
 from simcar.plant.tracks import Track
 from simcar.render.replay import track_of_log
+from simcar.run_styles import RUN_LABELS, run_name, run_rgb
 
-CAR_SIZE_M = (4.9, 1.9, 1.5)
-"""The car's box in the scene: length, width, height (MKZ-like)."""
 SCHEMA_NAME = "simcar.Signals"
 
 
@@ -70,8 +72,25 @@ def _stamp(m, t_s: float):
     return m.Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
 
 
-def _scene(m, track: Track, label: str):
-    """Reference path, cones and the car's box (frame-locked to the car) as one SceneUpdate."""
+def car_box_m(urdf: Path | None = None) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(centre, size) in m, in `base_link`, of the box around the body's visual boxes in the car's URDF."""
+    import xml.etree.ElementTree as ET
+    from simcar.resources import urdf_file
+    link = ET.parse(urdf or urdf_file()).getroot().find("link[@name='base_link']")
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for visual in link.findall("visual"):
+        box = visual.find("geometry/box")
+        if box is None:
+            continue
+        origin = visual.find("origin")
+        centre = np.array([float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()])
+        half = np.array([float(v) for v in box.get("size").split()]) / 2
+        lo, hi = np.minimum(lo, centre - half), np.maximum(hi, centre + half)
+    return tuple(float(v) for v in (lo + hi) / 2), tuple(float(v) for v in hi - lo)
+
+
+def _scene(m, track: Track, label: str, rgb: tuple[int, int, int], text: str):
+    """Reference path, cones and the car's box and label (frame-locked to the car) as one SceneUpdate."""
     identity = m.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
     ref = m.LinePrimitive(type=m.LinePrimitiveLineType.LineStrip, thickness=0.15, scale_invariant=False,
                           points=[m.Point3(x=float(x), y=float(y), z=float(z) + 0.05) for x, y, z in track.xyz],
@@ -83,15 +102,19 @@ def _scene(m, track: Track, label: str):
                                  size=m.Vector3(x=2 * CONE_BASE_RADIUS_M, y=2 * CONE_BASE_RADIUS_M, z=CONE_HEIGHT_M),
                                  bottom_scale=1.0, top_scale=0.0, color=m.Color(r=r, g=g, b=b, a=a))
              for x, y in track.cones_xy]
-    length, width, height = CAR_SIZE_M
-    car = m.CubePrimitive(pose=m.Pose(position=m.Vector3(x=0.0, y=0.0, z=0.2), orientation=identity),
-                          size=m.Vector3(x=length, y=width, z=height), color=m.Color(r=0.2, g=0.4, b=0.9, a=0.8))
+    (cx, cy, cz), (length, width, height) = car_box_m()
+    r, g, b = (c / 255 for c in rgb)
+    car = m.CubePrimitive(pose=m.Pose(position=m.Vector3(x=cx, y=cy, z=cz), orientation=identity),
+                          size=m.Vector3(x=length, y=width, z=height), color=m.Color(r=r, g=g, b=b, a=0.8))
+    name = m.TextPrimitive(pose=m.Pose(position=m.Vector3(x=cx, y=cy, z=cz + height / 2 + 0.6), orientation=identity),
+                           billboard=True, font_size=14.0, scale_invariant=True, color=m.Color(r=r, g=g, b=b, a=1.0),
+                           text=text)
     stamp = _stamp(m, 0.0)
     return m.SceneUpdate(entities=[
         m.SceneEntity(timestamp=stamp, frame_id="world", id="reference_path", lines=[ref]),
         m.SceneEntity(timestamp=stamp, frame_id="world", id="cones", cylinders=cones),
         m.SceneEntity(timestamp=stamp, frame_id=f"{label}/base_link", id=f"{label}_car", frame_locked=True,
-                      cubes=[car]),
+                      cubes=[car], texts=[name]),
     ])
 
 
@@ -100,7 +123,7 @@ def _signals_schema(columns: Sequence[str]) -> bytes:
                        "properties": {c: {"type": ["number", "null"]} for c in columns}}).encode()
 
 
-def _write_run(fox, ch, m, ctx, log: Log, label: str, track: Track) -> dict[str, int]:
+def _write_run(fox, ch, m, ctx, log: Log, label: str, track: Track, index: int) -> dict[str, int]:
     c = log.columns
     t = c["t"]
     tf = ch.FrameTransformsChannel(f"/{label}/tf", context=ctx)
@@ -109,7 +132,8 @@ def _write_run(fox, ch, m, ctx, log: Log, label: str, track: Track) -> dict[str,
                           schema=fox.Schema(name=SCHEMA_NAME, encoding="jsonschema", data=_signals_schema(names)))
     path = ch.PosesInFrameChannel(f"/{label}/driven_path", context=ctx)
     scene = ch.SceneUpdateChannel(f"/{label}/scene", context=ctx)
-    scene.log(_scene(m, track, label), log_time=0)
+    name = run_name(log.meta)
+    scene.log(_scene(m, track, label, run_rgb(name, index), RUN_LABELS.get(name, label)), log_time=0)
     xyz = np.column_stack([c["x"], c["y"], c["z"]]).tolist()
     quat = np.column_stack([c["qx"], c["qy"], c["qz"], c["qw"]]).tolist()
     path.log(m.PosesInFrame(timestamp=_stamp(m, 0.0), frame_id="world", poses=[
@@ -148,8 +172,8 @@ def export_mcap(log_paths: Sequence[str | Path], out: str | Path, labels: Sequen
     def write(tmp: Path) -> None:
         ctx = fox.Context()
         with fox.open_mcap(tmp, allow_overwrite=True, context=ctx):
-            for log, label, track in zip(logs, names, tracks):
-                counts.update(_write_run(fox, ch, m, ctx, log, label, track))
+            for k, (log, label, track) in enumerate(zip(logs, names, tracks)):
+                counts.update(_write_run(fox, ch, m, ctx, log, label, track, k))
 
     atomic_write(out, write)
     return counts

@@ -132,6 +132,7 @@ class StripChart:
         for side in ax.spines.values():
             side.set_color("0.45")
         ax.set_ylabel("lat. err [m]", color="0.8", fontsize=font_pt, labelpad=1)
+        ax.set_xlabel("time [s]", color="0.8", fontsize=font_pt, labelpad=1)
         ax.legend(loc="upper right", fontsize=font_pt, ncol=len(series), frameon=False, labelcolor="0.9",
                   borderaxespad=0.1, handlelength=1.5)
         fig.canvas.draw()

@@ -33,11 +33,10 @@ from simcar.logs import REQUIRED_COLUMNS, Log, check_finite, read_log
 from simcar.render.replay_scene import ReplayScene, egl_status
 from simcar.plant.tracks import Track, load_track
 from simcar.render.video_writer import H264Writer
+from simcar.run_styles import run_name, run_rgb
 
 LAYOUTS = ("side-by-side", "overlay")
 RENDERER_CHOICES = ("auto", "egl", "tiny")
-PALETTE_RGB = ((61, 139, 255), (255, 77, 77), (176, 124, 255), (46, 196, 182), (250, 250, 250), (255, 205, 60))
-"""Car paint and chart colour of the 1st, 2nd, ... run."""
 GHOST_RGB = (225, 225, 235)
 GHOST_ALPHA = 0.35
 MIN_SIDE_PX, MAX_WIDTH_PX, MAX_HEIGHT_PX = 64, 3840, 2160
@@ -166,7 +165,7 @@ def _load_runs(log_paths: Sequence[str | Path], labels: Sequence[str] | None,
         track = this
         ghost = k >= len(log_paths)
         label = labels[k] if labels is not None and not ghost else str(log.meta.get("label") or Path(path).stem)
-        rgb = GHOST_RGB if ghost else PALETTE_RGB[k % len(PALETTE_RGB)]
+        rgb = GHOST_RGB if ghost else run_rgb(run_name(log.meta), k)   # a comparison run's own colour
         runs.append(Run(k, label + (" (ghost)" if ghost else ""), rgb, ghost, log))
     return track, runs
 
