@@ -136,3 +136,13 @@ def test_sweep_interrupted_keeps_only_finished_files(tmp_path):
     assert _leftovers(tmp_path) == []
     for path in (tmp_path / "sw").rglob("*.json"):
         json.loads(path.read_text())
+
+
+def test_demo_interrupted_in_its_pool_is_quiet_and_leaves_no_hidden_folder(tmp_path):
+    proc = start_simcar("demo", "--fast", "--no-video", "--out", "d", cwd=tmp_path)
+    work = tmp_path / ".d.incomplete"
+    _wait_for(lambda: len(_manifest_runs(work / "collect")) >= 1, proc, timeout_s=120)
+    rc, _, err = interrupt(proc, group=True)   # as a terminal's Ctrl-C: the pool's workers get it too
+    assert rc == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert not work.exists() and not (tmp_path / "d").exists()

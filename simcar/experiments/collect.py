@@ -22,7 +22,7 @@ import os
 import shutil
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,6 +34,7 @@ from simcar.jsonfmt import write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import write_log
+from simcar.pools import worker_pool
 from simcar.experiments.run_options import actuator_overrides, config_from_args
 from simcar.plant.tracks import load_track
 
@@ -191,7 +192,7 @@ def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: Si
                 save()
                 bar.update()
         else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
+            with worker_pool(workers) as pool:
                 futures = [pool.submit(run_one, spec, cfg, str(out)) for spec in todo]
                 try:
                     for fut in as_completed(futures):

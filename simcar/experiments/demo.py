@@ -59,9 +59,7 @@ def _train(logs, features, ensemble, epochs, out: Path):
 
 def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: int = 0,
              force: bool = True) -> dict[str, Any]:
-    from simcar.learn.analysis import analyze, headline, summary_markdown
-    from simcar.learn.nn.evaluate import table2, table2_markdown
-
+    """The demo into `out_dir`, built in a hidden folder beside it that replaces it only once complete."""
     final = Path(out_dir)
     if final.exists() and not final.is_dir():
         raise SimcarError(f"--out {final} is a file; give a folder")
@@ -71,6 +69,26 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
+    try:
+        summary, seconds = _build_demo(work, fast, video, seed)
+    except BaseException:   # an interrupt or an error leaves no half-built folder behind
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    if final.exists():
+        old = final.parent / f".{final.name}.old"
+        shutil.rmtree(old, ignore_errors=True)
+        final.rename(old)
+        work.rename(final)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        work.rename(final)
+    return {"summary": summary, "timings": seconds, "out": str(final)}
+
+
+def _build_demo(work: Path, fast: bool, video: bool, seed: int) -> tuple[dict[str, Any], dict[str, float]]:
+    """Every stage of the demo into `work`; returns the comparison's summary and the stage timings (s)."""
+    from simcar.learn.analysis import analyze, headline, summary_markdown
+    from simcar.learn.nn.evaluate import table2, table2_markdown
     from simcar.experiments.roads import check_roads, roads_markdown, write_roads
     from simcar.learn.nn.learning import learning_report
     cfg = SimConfig().replace("run", seed=seed)
@@ -115,15 +133,7 @@ def run_demo(out_dir: str | Path, fast: bool = False, video: bool = True, seed: 
                           summary_markdown(analysis), table2_markdown(t2) if t2 else None, headline(analysis))
     md += _learning_markdown(manifest, art, learning, roads_markdown(roads))
     write_report(work, md, "simcar reproduction report")
-    if final.exists():
-        old = final.parent / f".{final.name}.old"
-        shutil.rmtree(old, ignore_errors=True)
-        final.rename(old)
-        work.rename(final)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        work.rename(final)
-    return {"summary": summary, "timings": st.seconds, "out": str(final)}
+    return summary, st.seconds
 
 
 def _report_markdown(analysis, summary, t2, seconds, cfg, fast, has_video, analysis_md, table2_md, head) -> str:

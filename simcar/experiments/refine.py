@@ -26,7 +26,6 @@ from __future__ import annotations
 import shutil
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +36,7 @@ from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.experiments.collect import DEFAULT_TRACKS, TRAIN_SPEED_SCALES, RunSpec, plan_runs
 from simcar.figures import new_figure, save_figure
+from simcar.pools import worker_pool
 from simcar.logs import atomic_write_text, read_log, write_log
 from simcar.plant.tracks import load_track
 
@@ -66,7 +66,7 @@ def closed_loop_run(spec: RunSpec, cfg: SimConfig, model_dir: str | None, out_di
 def _map(func, items: list, workers: int) -> list:
     if workers == 1:
         return [func(*a) for a in items]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with worker_pool(workers) as pool:
         return list(pool.map(func, *zip(*items)))
 
 

@@ -11,13 +11,13 @@ model ever trained on. Writes roads.json and roads.md.
 from __future__ import annotations
 
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 from simcar.jsonfmt import dumps, write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
+from simcar.pools import worker_pool
 from simcar.logs import Log, atomic_write_text
 from simcar.metrics import change_percent
 from simcar.plant.tracks import builtin_names_by_role, load_track
@@ -60,7 +60,7 @@ def check_roads(model_dir: str | Path, cfg: SimConfig, tracks: list[str] | None 
         raise SimcarError(f"--workers {workers} must be between 1 and 64")
     if workers == 1:
         return [check_road(n, str(model_dir), cfg) for n in names]
-    with ProcessPoolExecutor(max_workers=min(workers, len(names))) as pool:
+    with worker_pool(min(workers, len(names))) as pool:
         return list(pool.map(check_road, names, [str(model_dir)] * len(names), [cfg] * len(names)))
 
 

@@ -8,9 +8,10 @@ so the results never depend on the backend or the number of workers.
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from typing import Any, Callable, Iterator
 
+from simcar.pools import new_pool
 from simcar.errors import SimcarError
 
 BACKENDS = ("local", "ray")
@@ -22,7 +23,7 @@ class LocalBackend:
 
     def __init__(self, workers: int):
         self.workers = workers
-        self._pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+        self._pool = new_pool(workers) if workers > 1 else None
 
     def run(self, fn: Callable[[Any], Any], items: list[Any]) -> Iterator[tuple[int, Any]]:
         if self._pool is None:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import itertools
 import json
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +29,7 @@ import numpy as np
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.plant.tracks import builtin_names_by_role, load_track
+from simcar.pools import worker_pool
 from simcar.resources import data_dir
 
 TUNING_SPEED_SCALES = (0.9, 1.1)
@@ -105,7 +105,7 @@ def _case_metrics(cfgs: list[SimConfig], model_dir: str | Path | None, workers: 
     cases = tuning_cases()
     jobs = [(cfg, t, sc, seed, model_dir, residual_dir) for cfg in cfgs for t, sc, seed in cases]
     if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
+        with worker_pool(workers) as pool:
             flat = list(pool.map(_run_case, jobs, chunksize=4))
     else:
         flat = [_run_case(j) for j in jobs]
