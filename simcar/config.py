@@ -360,7 +360,8 @@ def load_config(path: str | Path | None) -> SimConfig:
     return from_dict(read_toml(path, "config"))
 
 
-def _toml_value(value: Any) -> str:
+def toml_value(value: Any) -> str:
+    """`value` as TOML text that reads back equal: floats by their shortest repr, strings quoted."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
@@ -374,7 +375,7 @@ def to_toml(cfg: SimConfig) -> str:
     """The whole config as TOML (one table per section, every key); `load_config` reads it back equal."""
     lines = []
     for section, cls in _CLASSES.items():
-        lines += [f"[{section}]", *(f"{f.name} = {_toml_value(getattr(getattr(cfg, section), f.name))}"
+        lines += [f"[{section}]", *(f"{f.name} = {toml_value(getattr(getattr(cfg, section), f.name))}"
                                     for f in dataclasses.fields(cls)), ""]
     return "\n".join(lines)
 

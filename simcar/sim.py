@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from collections.abc import Mapping
 from typing import Any, Callable
 
 import numpy as np
 
 from simcar import __version__
-from simcar.config import SimConfig
+from simcar.config import RunParams, SimConfig
 from simcar.constants import GRAVITY_M_S2
 from simcar.control.compensators import CommandCompensator
 from simcar.control.drive_by_wire import DbwSteering, SpeedController, clamp
@@ -32,6 +33,31 @@ from simcar.plant.vehicle import steering_wheel_torque_nm
 
 COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + EXTRA_COLUMNS
 STATUSES = ("completed", "off_road", "rolled_over", "stalled", "timeout")
+FINISH_MARGIN_M = 1.0
+"""A run completes once the car is this close to the track's end (along the path)."""
+STALL_SPEED_M_S = 0.3
+"""Below this speed (after STALL_GRACE_S from the start) the stall clock runs; `[run] stall_time_s` of it
+ends the run as stalled."""
+STALL_GRACE_S = 1.0
+"""The first second of a run never counts towards a stall (the car may start slowly)."""
+
+
+def end_status(row: Mapping[str, float], roll_rad: float, pitch_rad: float, track_length_m: float, run: RunParams,
+               slow_since_s: float | None) -> tuple[str | None, float | None]:
+    """(how the run ends on this tick or None, when the car became slow or None), judged on the tick's log
+    row (t, s, speed, lateral_error) and attitude; `slow_since_s` is the last tick's answer. Used by the
+    closed loop, so the Gymnasium env's terminated / truncated follow it too (timeout is the loop's own)."""
+    t, speed = row["t"], row["speed"]
+    if row["s"] >= track_length_m - FINISH_MARGIN_M:
+        return "completed", slow_since_s
+    if abs(row["lateral_error"]) > run.max_lateral_error_m:
+        return "off_road", slow_since_s
+    if abs(roll_rad) > run.max_roll_pitch_rad or abs(pitch_rad) > run.max_roll_pitch_rad:
+        return "rolled_over", slow_since_s
+    if speed < STALL_SPEED_M_S and t > STALL_GRACE_S:
+        slow_since_s = t if slow_since_s is None else slow_since_s
+        return ("stalled" if t - slow_since_s > run.stall_time_s else None), slow_since_s
+    return None, None
 
 
 def default_tracker(track: Track, cfg: SimConfig, speed_override_m_s: float | None = None,
@@ -186,20 +212,8 @@ class Simulation:
             cmd = nominal
         self.rows.append(row)
         self._last_cmd = cmd
-        t, s, speed = row["t"], row["s"], row["speed"]
-        # end conditions, judged on this tick's state
-        if s >= self.track.length_m - 1.0:
-            self.status = "completed"
-        elif abs(row["lateral_error"]) > run.max_lateral_error_m:
-            self.status = "off_road"
-        elif abs(state.roll_rad) > run.max_roll_pitch_rad or abs(state.pitch_rad) > run.max_roll_pitch_rad:
-            self.status = "rolled_over"
-        elif speed < 0.3 and t > 1.0:
-            self._slow_since = t if self._slow_since is None else self._slow_since
-            if t - self._slow_since > run.stall_time_s:
-                self.status = "stalled"
-        else:
-            self._slow_since = None
+        self.status, self._slow_since = end_status(row, state.roll_rad, state.pitch_rad, self.track.length_m, run,
+                                                   self._slow_since)
         if self.status is not None:
             return self.status
         self._prev_swa_true = self._swa_true

@@ -18,7 +18,7 @@ SCALES = (1.0, 1.3)
 
 
 def _ratio(args) -> float:
-    from simcar.experiments.drive import build_learned
+    from simcar.control.learned_model import build_learned
     from simcar.plant.tracks import load_track
     from simcar.sim import simulate
     model, track, scale, tau, band = args

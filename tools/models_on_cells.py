@@ -17,7 +17,7 @@ WORSE_PERCENT = 5.0
 
 
 def cell(args: tuple[str, float, int, str]) -> float:
-    from simcar.experiments.drive import build_learned
+    from simcar.control.learned_model import build_learned
     from simcar.sim import simulate
     track, kmh, seed, model = args
     cfg = SimConfig().replace("run", seed=seed)

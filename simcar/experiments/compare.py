@@ -38,6 +38,7 @@ from simcar.experiments.run_options import (actuator_overrides, config_from_args
                                             scenario_line, speed_from_kmh)
 from simcar.jsonfmt import dumps
 from simcar.run_styles import RUN_LABELS, mpl_colour
+from simcar.table_cells import MISSING
 from simcar.plant.tracks import Track, load_track
 
 RUNS = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned",
@@ -93,7 +94,7 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
     or `file.py:Class`) adds a delayed run with that compensator under the name PLUGIN; `sim_options`
     go to every `simulate` (the live GUI's plant_factory and on_tick). `tracker` adds a delayed,
     uncompensated run with that plug-in tracker under the name TRACKER_PLUGIN."""
-    from simcar.experiments.drive import build_learned
+    from simcar.control.learned_model import build_learned
     from simcar.sim import simulate
 
     learned = build_learned(model_dir, cfg, strict, check_model) if "learned" in runs else None   # fail first
@@ -202,7 +203,7 @@ def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[i
               residual_model_dir: str | Path | None = None) -> dict[int, dict[str, Any]]:
     """run_comparison at each noise seed; {seed: {name: RunResult}}. The model is checked once, first
     (unless the caller already has: `check_model=False`)."""
-    from simcar.experiments.drive import build_learned
+    from simcar.control.learned_model import build_learned
     if "learned" in runs and check_model:
         build_learned(model_dir, cfg, strict)
     retuned = resolve_retuned(cfg) if ("retuned" in runs or "retuned_no_delay" in runs) else None
@@ -266,7 +267,7 @@ def aggregate(per_seed: dict[int, dict[str, Any]]) -> dict[str, Any]:
 
 def _cell(stat: dict[str, float], fmt: str = "{:.3f}", unit: str = "") -> str:
     if not math.isfinite(stat["median"]):
-        return "n/a"
+        return MISSING
     if stat["min"] == stat["max"]:
         return fmt.format(stat["median"]) + unit
     return f"{fmt.format(stat['median'])}{unit} [{fmt.format(stat['min'])}, {fmt.format(stat['max'])}]"
@@ -370,7 +371,8 @@ def write_comparison(per_seed: dict[int, dict[str, Any]], track: Track, out_dir:
 
 
 def main_compare(args) -> int:
-    from simcar.experiments.drive import DEFAULT_MODEL, build_learned, check_output, gui_options
+    from simcar.control.learned_model import build_learned
+    from simcar.experiments.drive import DEFAULT_MODEL, check_output, gui_options
 
     seeds = parse_seeds(args.seeds)
     cfg = config_from_args(args.config, seeds[0], actuator=actuator_overrides(args))

@@ -7,18 +7,17 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from simcar.config import SimConfig
+from simcar.control.learned_model import build_learned
 from simcar.errors import SimcarError
 from simcar.jsonfmt import dumps
 from simcar.logs import write_log
 from simcar.experiments.run_options import (actuator_overrides, config_from_args, scenario, scenario_line,
                                             speed_from_kmh)
 from simcar.plant.tracks import load_track
-from simcar.resources import default_model_dir, display_path, paper_model_dir
+from simcar.resources import default_model_dir, paper_model_dir
 
 DEFAULT_MODEL = default_model_dir()
 PAPER_MODEL = paper_model_dir()
-MAX_HORIZON_S = 2.0
 
 
 def check_output(path: str | None, force: bool, suffix: str) -> Path | None:
@@ -39,60 +38,6 @@ def check_output(path: str | None, force: bool, suffix: str) -> Path | None:
     if not probe.is_dir() or not os.access(probe, os.W_OK):
         raise SimcarError(f"cannot write {out}: {probe} is not a writable folder; choose another path")
     return out
-
-
-_WARNED: set[str] = set()
-
-
-def check_trained_on(predictor, path: Path, cfg: SimConfig, strict: bool = False) -> None:
-    """Warn in one line on stderr (SimcarError with `strict`) when the run's actuator or tracker
-    differs from the one the model was trained on, or when the model does not record it."""
-    from simcar.learn.nn.artifact import training_mismatch
-
-    art, path = predictor.artifact, display_path(path)
-    if not art.trained_on:
-        problem = f"model {path} does not record the actuator it was trained on"
-    else:
-        diffs = training_mismatch(art, cfg.to_dict())
-        if not diffs:
-            return
-        problem = f"model {path} was trained with {'; '.join(diffs)}"
-    if strict:
-        raise SimcarError(f"{problem}; retrain it for this actuator or drop --strict")
-    if problem not in _WARNED:
-        _WARNED.add(problem)
-        print(f"warning: {problem}; pass --strict to refuse", file=sys.stderr)
-
-
-def load_compensator_predictor(model_dir: str | Path, cfg: SimConfig, strict: bool = False, check: bool = True):
-    """Load a model for the loop and check it fits the run (SimcarError otherwise).
-
-    With `check` a model trained on another actuator or tracker warns (refused with `strict`)."""
-    from simcar.learn.nn.infer import load_predictor
-    from simcar.sim import COLUMNS
-
-    path = Path(model_dir)
-    if not path.exists():
-        raise SimcarError(f"model {path} does not exist; train one with `simcar train` or omit --model")
-    predictor = load_predictor(path)
-    period = cfg.control.control_period_s
-    if abs(predictor.sample_period_s - period) > 1e-9:
-        raise SimcarError(f"model {path} was trained at a {predictor.sample_period_s} s sample period, the run "
-                          f"controls every {period} s; retrain on logs of this control period")
-    unknown = [f for f in predictor.features if f not in COLUMNS]
-    if unknown:
-        raise SimcarError(f"model {path} needs feature(s) {', '.join(unknown)} that the simulation does not log")
-    if not 1 <= predictor.horizon_ticks <= MAX_HORIZON_S / period:
-        raise SimcarError(f"model {path} predicts {predictor.horizon_ticks} ticks ahead; the compensator needs "
-                          f"1 to {int(MAX_HORIZON_S / period)} ticks")
-    if check:
-        check_trained_on(predictor, path, cfg, strict)
-    return predictor
-
-
-def build_learned(model_dir: str | Path, cfg: SimConfig, strict: bool = False, check: bool = True):
-    from simcar.control.compensators import LearnedCompensator
-    return LearnedCompensator(load_compensator_predictor(model_dir, cfg, strict, check), cfg)
 
 
 def gui_options(args, command: str) -> dict[str, Any]:

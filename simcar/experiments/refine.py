@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from simcar.table_cells import cell
 from simcar.jsonfmt import write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
@@ -51,7 +52,7 @@ REPORT_TRACK = "dlc"
 def closed_loop_run(spec: RunSpec, cfg: SimConfig, model_dir: str | None, out_dir: str | None) -> dict[str, Any]:
     """One run of `spec`, with the model's compensator in the loop (None: uncompensated); writes its log to
     `out_dir` when given. Returns its metrics."""
-    from simcar.experiments.drive import build_learned
+    from simcar.control.learned_model import build_learned
     from simcar.sim import simulate
     run_cfg = cfg.replace("run", seed=spec.seed)
     comp = build_learned(model_dir, run_cfg) if model_dir else None
@@ -161,10 +162,6 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
     return result
 
 
-def _f(x: float | None) -> str:
-    return "n/a" if x is None else f"{x:.3f}"
-
-
 def iterations_markdown(result: dict[str, Any]) -> str:
     b = result["dlc_baseline"]
     lines = ["# Closed-loop retraining", "",
@@ -180,8 +177,8 @@ def iterations_markdown(result: dict[str, Any]) -> str:
              "worst run vs first | accepted | DLC max error (m) | DLC oscillation (rad/s) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["iterations"]:
-        lines.append(f"| {r['iteration']} | {r['logs']} | {r['train_samples']} | {_f(r['heldout_cc'])} | "
-                     f"{_f(r['heldout_ce'])} | {_f(r['heldout_curve_cc'])} | {_f(r['heldout_curve_ce'])} | "
+        lines.append(f"| {r['iteration']} | {r['logs']} | {r['train_samples']} | {cell(r['heldout_cc'])} | "
+                     f"{cell(r['heldout_ce'])} | {cell(r['heldout_curve_cc'])} | {cell(r['heldout_curve_ce'])} | "
                      f"{r['training_road_score']:.3f} | {r['worst_run_change_vs_first_percent']:+.1f} % | "
                      f"{'yes' if r['accepted'] else 'no'} | {r['dlc_max_abs_lateral_error']:.3f} | "
                      f"{r['dlc_steering_oscillation']:.3f} |")

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from simcar.table_cells import cell
 from simcar.jsonfmt import dumps, write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
@@ -30,7 +31,7 @@ KEYS = ("max_abs_lateral_error", "steering_oscillation")
 
 def check_road(track_name: str, model_dir: str, cfg: SimConfig) -> dict[str, Any]:
     """Baseline and compensated run of one road; their metrics, changes and the model's scores."""
-    from simcar.experiments.drive import build_learned
+    from simcar.control.learned_model import build_learned
     from simcar.learn.nn.artifact import load_artifact
     from simcar.learn.nn.data import whole_windows
     from simcar.learn.nn.scoring import strip_arrays, window_scores
@@ -64,10 +65,6 @@ def check_roads(model_dir: str | Path, cfg: SimConfig, tracks: list[str] | None 
         return list(pool.map(check_road, names, [str(model_dir)] * len(names), [cfg] * len(names)))
 
 
-def _f(x: float | None, fmt: str = ".3f") -> str:
-    return "n/a" if x is None else format(x, fmt)
-
-
 def roads_markdown(rows: list[dict[str, Any]]) -> str:
     lines = ["| road | max error base -> learned (m) | change | oscillation base -> learned (rad/s) | change | "
              f"no harm (<= +{MAX_ERROR_BOUND_PERCENT:g} % / +{OSCILLATION_BOUND_PERCENT:g} %) | "
@@ -77,8 +74,8 @@ def roads_markdown(rows: list[dict[str, Any]]) -> str:
         lines.append(f"| {r['track']} | {b['max_abs_lateral_error']:.3f} -> {lr['max_abs_lateral_error']:.3f} | "
                      f"{ch['max_abs_lateral_error']:+.1f} % | {b['steering_oscillation']:.3f} -> "
                      f"{lr['steering_oscillation']:.3f} | {ch['steering_oscillation']:+.1f} % | "
-                     f"{'yes' if r['no_harm'] else 'NO'} | {_f(p['all']['cc'])} | {_f(p['all']['ce'])} | "
-                     f"{_f(p['curve']['cc'])} | {_f(p['curve']['ce'])} |")
+                     f"{'yes' if r['no_harm'] else 'NO'} | {cell(p['all']['cc'])} | {cell(p['all']['ce'])} | "
+                     f"{cell(p['curve']['cc'])} | {cell(p['curve']['ce'])} |")
     lines += ["", "Prediction scores: the model on the uncompensated run of each road (never trained on).", ""]
     return "\n".join(lines)
 

@@ -78,7 +78,7 @@ def _run_case(args: tuple[SimConfig, str, float, int, Any, Any]) -> dict[str, An
     track = load_track(track_name)
     comp = None
     if model_dir is not None:
-        from simcar.experiments.drive import build_learned
+        from simcar.control.learned_model import build_learned
         comp = build_learned(model_dir, run_cfg)
     if residual_dir is not None:
         comp = model_based_with_residual(track, run_cfg, residual_dir, speed_scale=scale)

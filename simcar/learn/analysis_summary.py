@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 
+from simcar.table_cells import cell
 from simcar.learn.nn.data import FEATURE_PRESETS, NOMINAL
 
 PAPER = {
@@ -18,10 +18,6 @@ PAPER = {
     "tau_hat": 0.2, "rmse_at_tau_hat": 0.0713, "delay_share": 0.713,
 }
 """The paper's section III.B numbers."""
-
-
-def _fmt(x: float | None, spec: str = ".4f") -> str:
-    return "n/a" if x is None or not np.isfinite(x) else format(x, spec)
 
 
 def summary_markdown(result: dict[str, Any]) -> str:
@@ -75,13 +71,13 @@ def _ranking_markdown(rank: dict[str, Any] | None) -> list[str]:
 def _delay_markdown(d: dict[str, Any]) -> list[str]:
     return ["## Fig 6: command vs measured steering-wheel angle", "",
               "| RMSE (rad) | ours | paper |", "|---|---|---|",
-              f"| straight, abs(cmd) <= 0.2 rad ({d['n_straight']} rows) | {_fmt(d['rmse_straight'])} | {PAPER['rmse_straight']} |",
-              f"| curve, abs(cmd) > 0.2 rad ({d['n_curve']} rows) | {_fmt(d['rmse_curve'])} | {PAPER['rmse_curve']} |",
-              f"| total | {_fmt(d['rmse_total'])} | {PAPER['rmse_total']} |", "",
+              f"| straight, abs(cmd) <= 0.2 rad ({d['n_straight']} rows) | {cell(d['rmse_straight'], '.4f')} | {PAPER['rmse_straight']} |",
+              f"| curve, abs(cmd) > 0.2 rad ({d['n_curve']} rows) | {cell(d['rmse_curve'], '.4f')} | {PAPER['rmse_curve']} |",
+              f"| total | {cell(d['rmse_total'], '.4f')} | {PAPER['rmse_total']} |", "",
               "## Fig 7: delay sweep", "",
               "| | ours | paper |", "|---|---|---|",
               f"| tau_hat (s) | {d['tau_hat']:.2f} (parabolic {d['tau_hat_refined']:.3f}) | {PAPER['tau_hat']} |",
-              f"| actuator effective delay, dead time + lag (s) | {_fmt(d['actuator_delay_s'], '.3f')} | |",
+              f"| actuator effective delay, dead time + lag (s) | {cell(d['actuator_delay_s'])} | |",
               f"| RMSE(0) (rad) | {d['rmse_at_zero']:.4f} | |",
               f"| RMSE(tau_hat) (rad) | {d['rmse_at_tau_hat']:.4f} | {PAPER['rmse_at_tau_hat']} |",
               f"| delay share 1 - RMSE(tau_hat)/RMSE(0) | {100 * d['delay_share']:.1f} % | {100 * PAPER['delay_share']:.1f} % |",

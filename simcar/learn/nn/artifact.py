@@ -23,6 +23,7 @@ from safetensors.numpy import load as load_safetensors
 from safetensors.numpy import save as save_safetensors
 
 from simcar import __version__
+from simcar.config import toml_value
 from simcar.jsonfmt import dumps
 from simcar.errors import SimcarError
 from simcar.learn.nn.data import FEATURE_COLUMNS, Normalisation
@@ -193,9 +194,6 @@ def training_mismatch(art: ModelArtifact, run_config: dict[str, Any]) -> list[st
             same = (trained == used if not isinstance(trained, float) or not isinstance(used, (int, float))
                     else abs(trained - used) <= 1e-9 * max(1.0, abs(trained)))
             if trained is not None and not same:
-                diffs.append(f"[{section}] {key} = {_toml_value(trained)}, this run uses {_toml_value(used)}")
+                diffs.append(f"[{section}] {key} = {toml_value(trained)}, this run uses {toml_value(used)}")
     return diffs
 
-
-def _toml_value(value: Any) -> str:
-    return str(value).lower() if isinstance(value, bool) else f"{value:g}" if isinstance(value, float) else str(value)

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from simcar.table_cells import cell
 from simcar.jsonfmt import dumps, write_json
 from simcar.errors import SimcarError
 from simcar.logs import Log, atomic_write_text
@@ -150,7 +151,7 @@ def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | Non
                     row.update(free_run_cc=free["cc"], free_run_ce=free["ce"])
                 rows.append(row)
                 if case == "curve" and size == TABLE2_SIZES[0] and out_dir is not None:
-                    label = f"{arch.upper()} ({preset} features)  CC {_f(row['cc'])}  CE {_f(row['ce'])}"
+                    label = f"{arch.upper()} ({preset} features)  CC {cell(row['cc'])}  CE {cell(row['ce'])}"
                     panels.append((label, *_case_predictions(art, logs, case)))
     from simcar.learn.nn.data import run_splits, split_summary
     splits, by = run_splits(logs)
@@ -179,10 +180,6 @@ def _case_predictions(art: ModelArtifact, logs: list[Log], case: str) -> tuple[n
     return scored["y"], scored["y_hat"]
 
 
-def _f(x: float | None) -> str:
-    return "n/a" if x is None else f"{x:.3f}"
-
-
 def table2_markdown(result: dict[str, Any]) -> str:
     presets = result["presets"]
     lines = ["# Table II: predicting e(t + tau) on the straight and curve cases", "",
@@ -197,13 +194,13 @@ def table2_markdown(result: dict[str, Any]) -> str:
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         lines.append(f"| {r['case']} | {r['samples']} | {r['n_train']} | {r['n_test']} | {r['network'].upper()} | "
-                     f"{r['features']} | {_f(r['cc'])} | {_f(r['ce'])} | {_f(r['rmse'])} | {_f(r['paper_cc'])} | "
-                     f"{_f(r['paper_ce'])} |")
+                     f"{r['features']} | {cell(r['cc'])} | {cell(r['ce'])} | {cell(r['rmse'])} | {cell(r['paper_cc'])} | "
+                     f"{cell(r['paper_ce'])} |")
     free = [r for r in result["rows"] if "free_run_cc" in r]
     if free:
         lines += ["", "NARX in free run (its own predictions fed back instead of measured errors):", "",
                   "| case | samples | CC | CE |", "|---|---|---|---|"]
-        lines += [f"| {r['case']} | {r['samples']} | {_f(r['free_run_cc'])} | {_f(r['free_run_ce'])} |" for r in free]
+        lines += [f"| {r['case']} | {r['samples']} | {cell(r['free_run_cc'])} | {cell(r['free_run_ce'])} |" for r in free]
     lines += ["", "Figures: fig8_predictions.png (time), fig9_scatter.png (scatter), curve case.", ""]
     return "\n".join(lines)
 
@@ -211,9 +208,9 @@ def table2_markdown(result: dict[str, Any]) -> str:
 def learning_markdown(report: dict[str, Any]) -> str:
     """The size curve and the ceiling as text."""
     h = report["heldout_scores"]
-    lines = [f"held-out run {report['heldout_run']}: CC {_f(h['cc'])}, CE {_f(h['ce'])}", "",
+    lines = [f"held-out run {report['heldout_run']}: CC {cell(h['cc'])}, CE {cell(h['ce'])}", "",
              "| training samples | CC | CE | curve CC | curve CE |", "|---|---|---|---|---|"]
-    lines += [f"| {r['samples']} | {_f(r['cc'])} | {_f(r['ce'])} | {_f(r['curve_cc'])} | {_f(r['curve_ce'])} |"
+    lines += [f"| {r['samples']} | {cell(r['cc'])} | {cell(r['ce'])} | {cell(r['curve_cc'])} | {cell(r['curve_ce'])} |"
               for r in report["size_curve"]]
     for case, c in report["ceiling"].items():
         lines.append(f"\nceiling ({case}, held-out runs): CC <= {c['cc']:.3f}, CE <= {c['ce']:.3f} "
