@@ -17,8 +17,8 @@ from pathlib import Path
 
 def _timed_sweep(out: Path, prepared: Path, grid, backend: str, workers: int) -> float:
     from simcar.config import SimConfig
-    from simcar.experiments.sweep import sweep
-    from simcar.experiments.sweep_grid import plan
+    from simcar.experiments.sweep.run import sweep
+    from simcar.experiments.sweep.grid import plan
     out.mkdir(parents=True)
     for plant in prepared.glob("plant_*"):
         (out / plant.name).symlink_to(plant.resolve())
@@ -30,8 +30,8 @@ def _timed_sweep(out: Path, prepared: Path, grid, backend: str, workers: int) ->
 
 def measure_sweep(dead_time_s: float = 0.2) -> dict:
     from simcar.config import SimConfig
-    from simcar.experiments.sweep import sweep
-    from simcar.experiments.sweep_grid import make_grid
+    from simcar.experiments.sweep.run import sweep
+    from simcar.experiments.sweep.grid import make_grid
     grid = make_grid({"axes": {"actuator.dead_time_s": [dead_time_s]}}, SimConfig())
     n_cells = len(grid.tracks) * len(grid.speeds_kmh) * grid.seeds
     out: dict = {"grid": f"dead time {dead_time_s} s, tracks {list(grid.tracks)}, speeds {list(grid.speeds_kmh)}, "

@@ -415,7 +415,7 @@ HANDLERS = {
     "train": ("simcar.learn.nn.train", "main"),
     "evaluate": ("simcar.learn.nn.evaluate", "main"),
     "compare": ("simcar.experiments.compare", "main_compare"),
-    "sweep": ("simcar.experiments.sweep", "main"),
+    "sweep": ("simcar.experiments.sweep.run", "main"),
     "roads": ("simcar.experiments.roads", "main"),
     "identify": ("simcar.experiments.identify", "main"),
     "refine": ("simcar.experiments.refine", "main"),

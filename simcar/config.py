@@ -126,7 +126,7 @@ class ActuatorParams:
 
 @dataclass(frozen=True)
 class ControlParams:
-    """Planning layer (preview tracker, see control.py) and drive-by-wire layer at 20 Hz."""
+    """Planning layer (the preview tracker, simcar/control/tracker.py) and drive-by-wire layer at 20 Hz."""
 
     control_period_s: float = 0.05
     physics_hz: float = 240.0

@@ -9,7 +9,7 @@ from tiny import train_tiny
 
 @pytest.fixture(scope="session")
 def tiny_collection(tmp_path_factory) -> Path:
-    """A finished `collect` folder: one run on each RFS track, default config, seed 0."""
+    """A finished `collect` folder: one run on each of TINY_TRACKS (three of the four RFS training roads), default config, seed 0."""
     return build_collection(tmp_path_factory.mktemp("tiny") / "collect")
 
 

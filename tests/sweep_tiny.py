@@ -4,7 +4,7 @@ import textwrap
 from pathlib import Path
 
 from simcar.config import SimConfig
-from simcar.experiments.sweep_grid import make_grid
+from simcar.experiments.sweep.grid import make_grid
 from tiny import SHORT_TRACK_TOML, write_track
 
 

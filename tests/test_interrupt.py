@@ -125,7 +125,7 @@ def test_render_interrupted_leaves_no_partial_video(tmp_path, tiny_collection):
 
 
 def test_sweep_interrupted_keeps_only_finished_files(tmp_path):
-    if importlib.util.find_spec("simcar.experiments.sweep") is None:
+    if importlib.util.find_spec("simcar.experiments.sweep.run") is None:
         pytest.skip("simcar sweep is not available yet (the lead is writing it)")
     proc = start_simcar("sweep", "--dead-times", "0.1", "0.2", "--speeds", "20", "--seeds", "1", "--tracks", "dlc",
                         "--workers", "1", "--out", "sw", cwd=tmp_path)

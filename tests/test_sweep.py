@@ -8,9 +8,9 @@ import pytest
 
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
-from simcar.experiments import sweep as sweep_mod
-from simcar.experiments.sweep import CELLS_FILE, sweep
-from simcar.experiments.sweep_grid import load_grid_file, make_grid, plan
+from simcar.experiments.sweep import run as sweep_mod
+from simcar.experiments.sweep.run import CELLS_FILE, sweep
+from simcar.experiments.sweep.grid import load_grid_file, make_grid, plan
 from subproc import child_env, run_simcar, simcar_cmd
 from sweep_tiny import grid_toml, reuse_plants, tiny_grid
 
@@ -120,7 +120,7 @@ def test_killed_sweep_resumes_without_recomputing_finished_cells(folder, referen
 def test_ray_backend_without_ray_says_what_to_install(monkeypatch):
     import sys
 
-    from simcar.experiments.sweep_backends import make_backend
+    from simcar.experiments.sweep.backends import make_backend
     monkeypatch.setitem(sys.modules, "ray", None)   # import ray now fails as if it were not installed
     with pytest.raises(SimcarError, match=r"needs the 'ray' extra: pip install 'simcar\[ray\]'"):
         make_backend("ray", 2)

@@ -1,5 +1,5 @@
 """Two models side by side on the sweep's cells at the default plant (the sweep's default tracks,
-speeds and seeds: simcar.experiments.sweep_grid.DEFAULTS), the learned compensator with each model, against the same
+speeds and seeds: simcar.experiments.sweep.grid.DEFAULTS), the learned compensator with each model, against the same
 delayed baseline. Prints each cell's max |lateral error| and how much the second model is worse
 than the first, and the count of cells more than 5 % worse (issue 14's check of closed-loop
 retraining: a later iteration must never be worse than the first model by more than that).
@@ -10,7 +10,7 @@ import itertools
 from concurrent.futures import ProcessPoolExecutor
 
 from simcar.config import SimConfig
-from simcar.experiments.sweep_grid import DEFAULTS as SWEEP_DEFAULTS
+from simcar.experiments.sweep.grid import DEFAULTS as SWEEP_DEFAULTS
 from simcar.plant.tracks import load_track
 
 WORSE_PERCENT = 5.0

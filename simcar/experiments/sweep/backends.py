@@ -9,13 +9,27 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import as_completed
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Protocol
 
 from simcar.pools import new_pool
 from simcar.errors import SimcarError
 
 BACKENDS = ("local", "ray")
 MAX_LOCAL_WORKERS = 8
+
+
+class Backend(Protocol):
+    """Where the sweep's tasks run."""
+
+    workers: int
+
+    def run(self, fn: Callable[[Any], Any], items: list[Any]) -> Iterator[tuple[int, Any]]:
+        """Run `fn(item)` for every item; yield (index, result or the exception) as each finishes."""
+        ...
+
+    def close(self) -> None:
+        """Stop the workers (a backend that joined a running cluster leaves it running)."""
+        ...
 
 
 class LocalBackend:
@@ -44,7 +58,7 @@ class LocalBackend:
             self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def make_backend(name: str, workers: int, address: str | None = None, cpus_per_task: float = 1.0):
+def make_backend(name: str, workers: int, address: str | None = None, cpus_per_task: float = 1.0) -> Backend:
     """The backend `name` with `workers` processes (Ray: CPUs of the local instance)."""
     if name not in BACKENDS:
         raise SimcarError(f"--backend {name!r} is unknown; choose one of {', '.join(BACKENDS)}")
@@ -57,5 +71,5 @@ def make_backend(name: str, workers: int, address: str | None = None, cpus_per_t
         if address is not None:
             raise SimcarError("--address needs --backend ray")
         return LocalBackend(workers)
-    from simcar.integrations.ray_backend import RayBackend
+    from simcar.experiments.sweep.ray_backend import RayBackend   # imports ray itself, only now
     return RayBackend(workers, address, cpus_per_task)

@@ -19,9 +19,10 @@ def _call(fn: Callable[[Any], Any], item: Any) -> Any:
 
 
 class RayBackend:
-    """The `run(fn, items)` interface of simcar.experiments.sweep_backends on Ray."""
+    """simcar.experiments.sweep.backends.Backend on Ray."""
 
     def __init__(self, workers: int, address: str | None = None, cpus_per_task: float = 1.0):
+        self.workers = workers
         try:
             import ray
         except ImportError:
