@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -77,29 +78,38 @@ def resolve_retuned(cfg: SimConfig, workers: int = 2) -> dict[str, float]:
     return params
 
 
-def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
-                   speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
-                   retuned_params: dict[str, float] | None = None, strict: bool = False,
-                   check_model: bool = True, plugin: str | None = None,
-                   sim_options: dict[str, Any] | None = None, tracker: str | None = None,
-                   mpc_model_dir: str | Path | None = None,
-                   residual_model_dir: str | Path | None = None,
-                   mpc_gains: dict[str, float] | None = None) -> dict[str, Any]:
-    """The runs of one comparison at cfg's seed; returns {name: RunResult}. `mpc_model_dir` is the learned
+@dataclass
+class Contender:
+    """One run of a comparison, built once and driven at every seed: its config (at the comparison's seed;
+    each seed replaces `[run] seed`), compensator (reset by the loop at each run's start) or None, tracker
+    factory or None (the config's tracker) and label."""
+
+    name: str
+    cfg: SimConfig
+    compensator: Any
+    tracker_factory: Any
+    label: str
+
+
+def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
+                     speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
+                     retuned_params: dict[str, float] | None = None, strict: bool = False,
+                     check_model: bool = True, plugin: str | None = None, tracker: str | None = None,
+                     mpc_model_dir: str | Path | None = None, residual_model_dir: str | Path | None = None,
+                     mpc_gains: dict[str, float] | None = None) -> list[Contender]:
+    """The comparison's runs, each model and plug-in loaded once. `mpc_model_dir` is the learned
     compensator of `mpc_learned` (None: the committed models/tdnn_mpc, else `model_dir`), `residual_model_dir`
-    the actuator residual of `mpc_learned_actuator` (None: the committed models/actuator_residual; without
-    one that run is left out), `mpc_gains` eq. (5)'s gains on the MPC (None: the gain rule's stored choice,
-    else `[compensator]`'s). `check_model` compares the
-    model's training actuator with cfg's (a warning, or an error with `strict`). `plugin` (`module:Class`
-    or `file.py:Class`) adds a delayed run with that compensator under the name PLUGIN; `sim_options`
-    go to every `simulate` (the live GUI's plant_factory and on_tick). `tracker` adds a delayed,
-    uncompensated run with that plug-in tracker under the name TRACKER_PLUGIN."""
+    the actuator residual of the `*_learned_actuator` runs (None: the committed models/actuator_residual;
+    without one those runs are left out), `mpc_gains` eq. (5)'s gains on the MPC (None: the gain rule's stored
+    choice, else `[compensator]`'s). `check_model` compares the model's training actuator with cfg's (a
+    warning, or an error with `strict`). `plugin` (`module:Class` or `file.py:Class`) adds a delayed run with
+    that compensator under the name PLUGIN; `tracker` a delayed, uncompensated run with that plug-in tracker
+    under the name TRACKER_PLUGIN."""
     from simcar.control.learned_model import build_learned
-    from simcar.sim import simulate
+    from simcar.experiments.tuning import mpc_compensator_gains
 
     learned = build_learned(model_dir, cfg, strict, check_model) if "learned" in runs else None   # fail first
     mpc_model_dir, residual_model_dir = mpc_models(model_dir, mpc_model_dir, residual_model_dir)
-    from simcar.experiments.tuning import mpc_compensator_gains
     mpc_cfg = cfg.replace("control", tracker="mpc")
     mpc_gains = {k: v for k, v in (mpc_gains or mpc_compensator_gains(mpc_cfg) or {}).items() if k in ("kp", "ki", "kd")}
     mpc_cfg = mpc_cfg.replace("compensator", **mpc_gains)
@@ -108,35 +118,55 @@ def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_ov
         runs = tuple(r for r in runs if r not in ("mpc_learned_actuator", "model_based_learned_actuator"))
     if ("retuned" in runs or "retuned_no_delay" in runs) and retuned_params is None:
         retuned_params = resolve_retuned(cfg)
+    out = []
+    for name in runs:
+        run_cfg, comp, factory = contender(name, track, cfg, retuned_params, speed_override_m_s, speed_scale,
+                                           learned, mpc_learned, residual_model_dir, mpc_gains)
+        out.append(Contender(name, run_cfg, comp, factory, LABELS[name]))
     if plugin is not None:
         from simcar.integrations.plugins import build_compensator
         user = build_compensator(plugin, cfg, track)
-        runs = tuple(runs) + (PLUGIN,)
+        out.append(Contender(PLUGIN, cfg, user, None, f"delayed + {user.name} (plug-in)"))
     if tracker is not None:
         from simcar.integrations.plugins import tracker_factory
-        user_tracker = tracker_factory(tracker, cfg)
-        runs = tuple(runs) + (TRACKER_PLUGIN,)
+        out.append(Contender(TRACKER_PLUGIN, cfg, None, tracker_factory(tracker, cfg),
+                             f"delayed, tracker {tracker.rpartition(':')[2]} (plug-in)"))
+    return out
+
+
+def run_contenders(track: Track, contenders: list[Contender], seed: int, speed_override_m_s: float | None = None,
+                   speed_scale: float = 1.0, sim_options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every contender at noise seed `seed`; returns {name: RunResult}. `sim_options` go to every `simulate`
+    (the live GUI's plant_factory and on_tick)."""
+    from simcar.sim import simulate
     results = {}
-    for name in runs:
-        run_cfg, comp, tracker_factory = contender(name, track, cfg, retuned_params, speed_override_m_s,
-                                                   speed_scale, learned, mpc_learned, residual_model_dir, mpc_gains)
-        if name == PLUGIN:
-            comp = user
-        if name == TRACKER_PLUGIN:
-            tracker_factory = user_tracker
-        label = {PLUGIN: lambda: f"delayed + {user.name} (plug-in)",
-                 TRACKER_PLUGIN: lambda: f"delayed, tracker {tracker.rpartition(':')[2]} (plug-in)"}.get(
-                     name, lambda: LABELS[name])()
-        result = simulate(track, run_cfg, speed_override_m_s=speed_override_m_s, speed_scale=speed_scale,
-                          compensator=comp, label=label, extra_meta={"compare_run": name},
-                          tracker_factory=tracker_factory, **(sim_options or {}))
+    for c in contenders:
+        comp = c.compensator
+        result = simulate(track, c.cfg.replace("run", seed=seed), speed_override_m_s=speed_override_m_s,
+                          speed_scale=speed_scale, compensator=comp, label=c.label,
+                          extra_meta={"compare_run": c.name}, tracker_factory=c.tracker_factory,
+                          **(sim_options or {}))
         if comp is not None:
             result.metrics["compensator_faults"] = comp.faults
             result.meta["metrics"] = result.metrics
-        if name == PLUGIN:
-            result.meta["compensator_fault"] = user.fault_summary()
-        results[name] = result
+        if c.name == PLUGIN:
+            result.meta["compensator_fault"] = comp.fault_summary()
+        results[c.name] = result
     return results
+
+
+def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
+                   speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
+                   retuned_params: dict[str, float] | None = None, strict: bool = False,
+                   check_model: bool = True, plugin: str | None = None,
+                   sim_options: dict[str, Any] | None = None, tracker: str | None = None,
+                   mpc_model_dir: str | Path | None = None,
+                   residual_model_dir: str | Path | None = None,
+                   mpc_gains: dict[str, float] | None = None) -> dict[str, Any]:
+    """One comparison at cfg's seed (build_contenders, then run_contenders); returns {name: RunResult}."""
+    contenders = build_contenders(track, cfg, model_dir, speed_override_m_s, speed_scale, runs, retuned_params,
+                                  strict, check_model, plugin, tracker, mpc_model_dir, residual_model_dir, mpc_gains)
+    return run_contenders(track, contenders, cfg.run.seed, speed_override_m_s, speed_scale, sim_options)
 
 
 def mpc_models(model_dir: str | Path, mpc_model_dir: str | Path | None,
@@ -201,16 +231,11 @@ def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[i
               sim_options: dict[str, Any] | None = None, check_model: bool = True,
               tracker: str | None = None, mpc_model_dir: str | Path | None = None,
               residual_model_dir: str | Path | None = None) -> dict[int, dict[str, Any]]:
-    """run_comparison at each noise seed; {seed: {name: RunResult}}. The model is checked once, first
-    (unless the caller already has: `check_model=False`)."""
-    from simcar.control.learned_model import build_learned
-    if "learned" in runs and check_model:
-        build_learned(model_dir, cfg, strict)
-    retuned = resolve_retuned(cfg) if ("retuned" in runs or "retuned_no_delay" in runs) else None
-    return {seed: run_comparison(track, cfg.replace("run", seed=seed), model_dir, speed_override_m_s,
-                                 runs=runs, retuned_params=retuned, strict=strict, check_model=False,
-                                 plugin=plugin, sim_options=sim_options, tracker=tracker,
-                                 mpc_model_dir=mpc_model_dir, residual_model_dir=residual_model_dir)
+    """The comparison at each noise seed, its contenders built (and models loaded) once; {seed: {name: RunResult}}."""
+    contenders = build_contenders(track, cfg, model_dir, speed_override_m_s, runs=runs, strict=strict,
+                                  check_model=check_model, plugin=plugin, tracker=tracker,
+                                  mpc_model_dir=mpc_model_dir, residual_model_dir=residual_model_dir)
+    return {seed: run_contenders(track, contenders, seed, speed_override_m_s, sim_options=sim_options)
             for seed in seeds}
 
 
@@ -371,7 +396,6 @@ def write_comparison(per_seed: dict[int, dict[str, Any]], track: Track, out_dir:
 
 
 def main_compare(args) -> int:
-    from simcar.control.learned_model import build_learned
     from simcar.experiments.drive import DEFAULT_MODEL, check_output, gui_options
 
     seeds = parse_seeds(args.seeds)
@@ -387,18 +411,16 @@ def main_compare(args) -> int:
         raise SimcarError(f"--out {out} already holds a comparison; pass --force to replace it or choose another --out")
     model = Path(args.model or DEFAULT_MODEL)
     scene = scenario(track, cfg, args.speed, model.resolve())
-    build_learned(model, cfg, args.strict)   # a bad model or plug-in fails here, in one line, before anything runs
-    if args.compensator:
-        from simcar.integrations.plugins import build_compensator
-        build_compensator(args.compensator, cfg, track)
-    if args.tracker:
-        from simcar.integrations.plugins import tracker_factory
-        tracker_factory(args.tracker, cfg)(track, cfg, speed, 1.0)
+    # a bad model or plug-in fails here, in one line, before anything runs; each is loaded this once
+    contenders = build_contenders(track, cfg, model, speed, strict=args.strict, plugin=args.compensator,
+                                  tracker=args.tracker, mpc_model_dir=args.mpc_model,
+                                  residual_model_dir=args.residual_model)
+    for c in contenders:
+        if c.name == TRACKER_PLUGIN:
+            c.tracker_factory(track, cfg, speed, 1.0)   # the plug-in tracker builds on this track
     sim_options = gui_options(args, "compare")
     print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}", file=sys.stderr)
-    per_seed = run_seeds(track, cfg, model, seeds, speed, strict=args.strict, plugin=args.compensator,
-                         mpc_model_dir=args.mpc_model, residual_model_dir=args.residual_model,
-                         sim_options=sim_options, check_model=False, tracker=args.tracker)
+    per_seed = {seed: run_contenders(track, contenders, seed, speed, sim_options=sim_options) for seed in seeds}
     if PLUGIN in per_seed[seeds[0]]:
         from simcar.experiments.drive import warn_plugin_faults
         for results in per_seed.values():
