@@ -79,3 +79,27 @@ def test_example_rollout_prints_both_returns_and_the_learned_one_is_better():
                          timeout=120, cwd=root, env=dict(os.environ, PYTHONPATH=str(root))).stdout
     returns = {line.split()[0]: float(line.split()[2]) for line in out.splitlines() if " return " in line}
     assert set(returns) == {"zero", "learned"} and returns["learned"] > returns["zero"]
+
+
+def test_the_normalised_env_scales_actions_and_bounds_observations_by_the_training_statistics():
+    env = gym.make("simcar/SteeringDelay-v0", normalised=True)
+    assert env.spec.max_episode_steps == simcar.integrations.gym_env.MAX_EPISODE_STEPS > 1000
+    raw = env.unwrapped
+    check_env(raw, skip_render_check=True)
+    assert (raw.action_space.low[0], raw.action_space.high[0]) == (-1.0, 1.0)
+    assert np.all(np.isfinite(raw.observation_space.high)) and raw.observation_space.shape == (70,)
+    obs, info = env.reset(seed=0)
+    assert np.all(np.abs(obs) <= raw.observation_space.high)
+    mean, std = simcar.integrations.gym_env.observation_stats()
+    row = info["row"]
+    last = obs[-len(mean):]   # the newest tick: (value - mean) / std of each observed column
+    expected = [(row[c] - m) / s for c, m, s in zip(simcar.integrations.gym_env.OBSERVED, mean, std)]
+    np.testing.assert_allclose(last, np.clip(expected, -10, 10), rtol=1e-5, atol=1e-5)
+    seen = []
+    for _ in range(30):
+        obs, _, _, _, info = env.step(np.ones(1, np.float32))
+        seen.append(raw._sim.rows[-1]["compensation"])   # the row the action was sent on
+    limit = SimConfig().compensator.max_compensation_rad
+    assert max(seen) == pytest.approx(limit, rel=1e-6)   # action 1 is the full compensation
+    assert np.all(np.abs(obs) <= 10.0)
+    env.close()
