@@ -127,7 +127,10 @@ def _gui_args(p: argparse.ArgumentParser) -> None:
                    "headless: xvfb-run -a simcar ...)")
     p.add_argument("--realtime", type=float, default=1.0, metavar="FACTOR",
                    help="with --gui: simulated seconds per wall-clock second (default 1)")
-    p.add_argument("--screenshot", metavar="FILE.png", help="with --gui: save the view when each run ends")
+    p.add_argument("--screenshot", metavar="FILE.png", help="with --gui: save what the window shows (trail and "
+                   "texts included) when each run ends")
+    p.add_argument("--screenshot-every", type=float, metavar="S", help="with --screenshot: also every S "
+                   "simulated seconds (FILE_<t>s.png)")
 
 
 def _build_parser() -> argparse.ArgumentParser:

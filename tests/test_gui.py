@@ -29,7 +29,7 @@ def test_gui_under_xvfb_drives_and_saves_a_non_blank_screenshot(tmp_path):
     env = {k: v for k, v in child_env().items() if k != "DISPLAY"}
     proc = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1280x800x24",
                            *simcar_cmd("drive", "--track", "dlc", "--gui", "--realtime", "20", "--config", cfg,
-                                       "--screenshot", shot, "--json")],
+                                       "--screenshot", shot, "--screenshot-every", "0.25", "--json")],
                           env=env, capture_output=True, text=True, timeout=180, cwd=os.getcwd())
     assert proc.returncode == 1, proc.stderr[-2000:]          # 0.5 s of a 200 m track: a timeout, by design
     assert '"status": "timeout"' in proc.stdout
@@ -37,3 +37,8 @@ def test_gui_under_xvfb_drives_and_saves_a_non_blank_screenshot(tmp_path):
     assert image.shape == (540, 960, 3)
     assert image.std() > 10.0                                  # road, grass, sky and car, not one colour
     assert len(np.unique(image.reshape(-1, 3) // 32, axis=0)) >= 5
+    # what the window shows: the driven trail (blue, 0.1 0.3 0.9) is drawn only in the window
+    trail = (image[..., 2] > 150) & (image[..., 0] < 60) & (image[..., 1] < 110)
+    assert trail.sum() > 20
+    assert sorted(p.name for p in tmp_path.glob("gui*.png")) == ["gui.png", "gui_0.25s.png"]
+    assert "--realtime 20 held" in proc.stderr or "held" not in proc.stderr   # said only when it fell short

@@ -45,10 +45,15 @@ def gui_options(args, command: str) -> dict[str, Any]:
     if not getattr(args, "gui", False):
         if getattr(args, "screenshot", None):
             raise SimcarError("--screenshot needs --gui")
+        if getattr(args, "screenshot_every", None) is not None:
+            raise SimcarError("--screenshot-every needs --gui and --screenshot")
         return {}
     from simcar.integrations.gui import LiveView, check_display
     check_display(command)
-    view = LiveView(args.realtime, check_output(args.screenshot, args.force, ".png"))
+    every = getattr(args, "screenshot_every", None)
+    if every is not None and not args.screenshot:
+        raise SimcarError("--screenshot-every needs --screenshot FILE.png")
+    view = LiveView(args.realtime, check_output(args.screenshot, args.force, ".png"), every)
     return {"plant_factory": view.plant_factory, "on_tick": view.on_tick}
 
 

@@ -5,16 +5,20 @@ bodies), paced so that simulated time runs `realtime` x the wall clock. Each con
 (20 Hz) the chase camera follows the car, the driven path is drawn behind it, and three debug
 texts above it show the speed (km/h), lateral error (m) and steering command vs measured
 steering-wheel angle (rad). The reference path and cones are in the scene from the start.
-`screenshot` saves the window's view (PNG) when each run ends.
+`screenshot` saves what the window shows (PNG: the scene with its trail and texts), read back from
+the X server's framebuffer (PIL's ImageGrab; the window at the screen's top-left corner, where it
+opens under xvfb-run), when each run ends and, with `screenshot_every_s`, every that many simulated
+seconds. PyBullet's window renders in its own thread; when rendering is slower than `realtime` asks,
+the run says so in one line at its end.
 """
 from __future__ import annotations
 
 import math
 import os
+import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pybullet as p
 
 from simcar.config import SimConfig
@@ -26,8 +30,9 @@ from simcar.plant.tracks import Track
 CHASE_DISTANCE_M, CHASE_PITCH_DEG, CHASE_HEIGHT_M = 9.0, -18.0, 1.0
 TRAIL_EVERY_TICKS = 2
 TEXT_RGB = (0.05, 0.05, 0.05)
-SCREENSHOT_SIZE = (960, 540)
 WINDOW_SIZE = (960, 540)
+REALTIME_SHORTFALL = 0.9
+"""A run whose achieved real-time factor is below this share of the one asked for says so."""
 
 
 def check_display(command: str) -> None:
@@ -43,6 +48,12 @@ def check_realtime(factor: float) -> float:
     return float(factor)
 
 
+def check_every(seconds: float | None) -> float | None:
+    if seconds is not None and not (math.isfinite(seconds) and 0.05 <= seconds <= 3600.0):
+        raise SimcarError(f"--screenshot-every {seconds} is impossible; give 0.05 to 3600 simulated seconds")
+    return None if seconds is None else float(seconds)
+
+
 class _GuiPlant(PyBulletPlant):
     """The PyBullet car in a GUI window with the road's pictures; saves the view before closing."""
 
@@ -52,19 +63,22 @@ class _GuiPlant(PyBulletPlant):
         self.view = view
 
     def close(self) -> None:
-        if self._open and self.view.screenshot is not None:
-            self.view.screenshots.append(self.view._save_screenshot(self.client, len(self.view.screenshots)))
+        if self._open:
+            self.view.run_ended()
         super().close()
 
 
 class LiveView:
     """A `plant_factory` that opens the car in a GUI window, and the `on_tick` that draws and paces it."""
 
-    def __init__(self, realtime: float = 1.0, screenshot: Path | None = None) -> None:
+    def __init__(self, realtime: float = 1.0, screenshot: Path | None = None,
+                 screenshot_every_s: float | None = None) -> None:
         self.realtime = check_realtime(realtime)
         self.screenshot = screenshot
+        self.every_s = check_every(screenshot_every_s)
         self.plant: PyBulletPlant | None = None
         self.screenshots: list[Path] = []
+        self.achieved_realtime: list[float] = []
 
     def plant_factory(self, track: Track, cfg: SimConfig, start_speed_m_s: float) -> PyBulletPlant:
         try:
@@ -81,6 +95,9 @@ class LiveView:
         self._texts = [-1, -1, -1]
         self._last_xyz: tuple[float, float, float] | None = None
         self._t0_wall = time.perf_counter()
+        self._t_sim = 0.0
+        self._next_shot_s = self.every_s
+        self._run_index = len(self.achieved_realtime)
         return plant
 
     def on_tick(self, row: dict[str, float]) -> None:
@@ -99,19 +116,33 @@ class LiveView:
         for i, text in enumerate(lines):
             self._texts[i] = p.addUserDebugText(text, (x, y, z + 3.2 - 0.45 * i), TEXT_RGB, 1.3,
                                                 replaceItemUniqueId=self._texts[i], physicsClientId=c)
-        ahead_s = (row["t"] + self._period_s) / self.realtime - (time.perf_counter() - self._t0_wall)
+        self._t_sim = row["t"] + self._period_s
+        if self.screenshot is not None and self._next_shot_s is not None and row["t"] >= self._next_shot_s - 1e-9:
+            self.screenshots.append(self._save_screenshot(f"_{self._next_shot_s:g}s"))
+            self._next_shot_s += self.every_s
+        ahead_s = self._t_sim / self.realtime - (time.perf_counter() - self._t0_wall)
         if ahead_s > 0:
             time.sleep(ahead_s)
 
-    def _save_screenshot(self, client: int, index: int) -> Path:
-        from PIL import Image
+    def run_ended(self) -> None:
+        """At the run's end: the last screenshot, and one line if the real-time factor fell short."""
+        if self.screenshot is not None:
+            self.screenshots.append(self._save_screenshot(f"_{self._run_index + 1}" if self._run_index else ""))
+        wall = time.perf_counter() - self._t0_wall
+        achieved = self._t_sim / wall if wall > 0 else math.inf
+        self.achieved_realtime.append(achieved)
+        if self._t_sim > 1.0 and achieved < REALTIME_SHORTFALL * self.realtime:
+            print(f"simcar: --realtime {self.realtime:g} held {achieved:.2f}x: the window renders slower than "
+                  "that here", file=sys.stderr)
 
-        cam = p.getDebugVisualizerCamera(physicsClientId=client)
-        w, h = SCREENSHOT_SIZE
-        _, _, rgba, _, _ = p.getCameraImage(w, h, viewMatrix=cam[2], projectionMatrix=cam[3],
-                                            renderer=p.ER_BULLET_HARDWARE_OPENGL, physicsClientId=client)
-        image = np.reshape(np.asarray(rgba, dtype=np.uint8), (h, w, 4))[..., :3]
-        path = self.screenshot if index == 0 else self.screenshot.with_name(
-            f"{self.screenshot.stem}_{index + 1}{self.screenshot.suffix}")
+    def _save_screenshot(self, suffix: str) -> Path:
+        """What the window shows, from the X server's framebuffer, as `screenshot` with `suffix` in its name."""
+        from PIL import ImageGrab
+        w, h = WINDOW_SIZE
+        try:
+            image = ImageGrab.grab(bbox=(0, 0, w, h), xdisplay=os.environ.get("DISPLAY"))
+        except OSError as exc:
+            raise SimcarError(f"--screenshot could not read the window from the X server ({exc})") from None
+        path = self.screenshot.with_name(f"{self.screenshot.stem}{suffix}{self.screenshot.suffix}")
         from simcar.logs import atomic_write
-        return atomic_write(path, lambda tmp: Image.fromarray(image).save(tmp, format="PNG"))
+        return atomic_write(path, lambda tmp: image.convert("RGB").save(tmp, format="PNG"))
