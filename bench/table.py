@@ -58,7 +58,11 @@ def table(results: dict[str, Any]) -> str:
         rows += [("training", f"{t.get('members')}-member ensemble, {t.get('fixed_epochs')} epochs, vectorised",
                   _fmt(t["vectorised_s"], " s")),
                  ("", "looped over members", _fmt(t["loop_s"], " s")),
-                 ("", "loop / vectorised", _fmt(t.get("loop_over_vectorised"), "x"))]
+                 ("", "loop / vectorised", _fmt(t.get("loop_over_vectorised"), "x")),
+                 ("", f"default `simcar train` (batch {t.get('batch_size')}, lr {t.get('lr')}, "
+                      f"{t.get('default_epochs_run')} epochs; target <= 10 s)", _fmt(t.get("default_train_s"), " s")),
+                 ("", "samples x epochs per second", _fmt(t.get("samples_epochs_per_s"))),
+                 ("", "held-out CC / CE", f"{_fmt(t.get('heldout_cc'))} / {_fmt(t.get('heldout_ce'))}")]
     pr = results.get("predictor", {})
     if "numpy_median_us" in pr:
         rows += [("predictor", "NumPy per tick with the spread (median, target <= 10 us)",

@@ -53,7 +53,10 @@ def measure_training(n_rows_total: int = 6000, members: int = 10, loop_epochs: i
     return {"data": source, "rows": int(sum(len(lg) for lg in logs)), "n_train": art.training["n_train"],
             "members": members, "torch_threads": torch.get_num_threads(),
             "default_train_s": round(default_total_s, 3),
-            "default_epochs_run": art.training["epochs_run"],
+            "default_epochs_run": art.training["epochs_run"], "batch_size": art.training["batch_size"],
+            "lr": art.training["lr"],
+            "samples_epochs_per_s": round(art.training["n_train"] * art.training["epochs_run"] / default_total_s),
+            "heldout_cc": round(art.metrics["test"]["all"]["cc"], 4), "heldout_ce": round(art.metrics["test"]["all"]["ce"], 4),
             "fixed_epochs": loop_epochs, "repeats": repeats, "vectorised_s": round(vectorised_s, 3), "loop_s": round(loop_s, 3),
             "speedup": round(loop_s / vectorised_s, 2)}
 

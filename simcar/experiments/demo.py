@@ -12,13 +12,14 @@ import platform
 import shutil
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from simcar import __version__
 from simcar.jsonfmt import write_json
 from simcar.experiments.collect import DEFAULT_MINUTES, DEFAULT_TRACKS, collect, runs_for_minutes
-from simcar.experiments.compare import LABELS, markdown_table, run_seeds, write_comparison
+from simcar.experiments.compare import LABELS, RUNS, markdown_table, run_seeds, write_comparison
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import find_logs, read_log
@@ -28,10 +29,29 @@ from simcar.plant.tracks import load_track
 
 DEMO_TITLE = f"dlc, 30 km/h, dead time {SimConfig().actuator.dead_time_s:g} s + EPS"
 """The demo's comparison: the built-in DLC at its own 30 km/h with the default plant."""
-DEMO_SEEDS = [0, 1, 2, 3, 4]
-"""The headline is the median over these noise seeds."""
 DEMO_TABLE2_ARCHS = ("tdnn", "narx", "bp")
 """Table II networks in the demo (the LSTM's rows run with `simcar evaluate --table2`)."""
+
+
+@dataclass(frozen=True)
+class DemoPlan:
+    """How much of each stage the demo runs."""
+
+    runs_per_track: int | None    # collection runs per training road (None: the default collection's)
+    test_runs_per_track: int
+    ensemble: int
+    max_epochs: int | None        # None: the architecture's default (early stopping)
+    learning_sizes: tuple[int, ...]   # training-set sizes of the size curve (samples)
+    table2: bool
+    seeds: tuple[int, ...]        # the comparison's noise seeds (the headline is their median)
+    compare_runs: tuple[str, ...]
+    video_size: tuple[int, int]
+
+
+FULL = DemoPlan(None, 2, 10, None, (250, 1000, 4000, 16000), True, (0, 1, 2, 3, 4), RUNS, (1280, 720))
+FAST = DemoPlan(3, 1, 3, 30, (250, 1000), False, (0, 1, 2),
+                ("no_delay", "baseline", "retuned", "learned", "model_based", "mpc"), (480, 270))
+"""`--fast`: every stage, smaller (a smoke test of the whole story, not its figures)."""
 
 
 class Stages:
@@ -92,28 +112,29 @@ def _build_demo(work: Path, fast: bool, video: bool, seed: int) -> tuple[dict[st
     from simcar.experiments.roads import check_roads, roads_markdown, write_roads
     from simcar.learn.nn.learning import learning_report
     cfg = SimConfig().replace("run", seed=seed)
-    runs_per_track = 5 if fast else runs_for_minutes(list(DEFAULT_TRACKS), DEFAULT_MINUTES,
-                                                     cfg.control.control_period_s)
-    ensemble, epochs = (3, 40) if fast else (10, None)
+    plan = FAST if fast else FULL
+    runs_per_track = plan.runs_per_track or runs_for_minutes(list(DEFAULT_TRACKS), DEFAULT_MINUTES,
+                                                             cfg.control.control_period_s)
+    ensemble, epochs = plan.ensemble, plan.max_epochs
     st = Stages()
     manifest = st.run("collect", collect, work / "collect", list(DEFAULT_TRACKS), runs_per_track, cfg, workers=2,
-                      test_runs_per_track=1 if fast else 2)
+                      test_runs_per_track=plan.test_runs_per_track)
     logs = [read_log(p) for p in find_logs([work / "collect"])]
     analysis = st.run("analyze", analyze, logs, work / "analyze")
     art = st.run("train", _train, logs, None, ensemble, epochs, work / "model")
     st.run("train_paper", _train, logs, ("paper",), ensemble, epochs, work / "model_paper")
-    sizes = (250, 1000, 4000) if fast else (250, 1000, 4000, 16000)
-    learning = st.run("learning", learning_report, art, logs, work / "learning", sizes)
+    learning = st.run("learning", learning_report, art, logs, work / "learning", plan.learning_sizes)
     write_json(work / "learning" / "learning.json", learning)
     # the paper's Table II compares TDNN and NARX; the demo leaves out the LSTM rows (about 170 s of its
     # 5-minute budget); `simcar evaluate --table2` runs all four networks
-    t2 = None if fast else st.run("table2", table2, logs, ensemble=10, out_dir=work / "table2",
+    t2 = None if not plan.table2 else st.run("table2", table2, logs, ensemble=10, out_dir=work / "table2",
                                   archs=DEMO_TABLE2_ARCHS)
     track = load_track("dlc")
-    per_seed = st.run("compare", run_seeds, track, cfg, work / "model", DEMO_SEEDS)
+    seeds = list(plan.seeds)
+    per_seed = st.run("compare", run_seeds, track, cfg, work / "model", seeds, runs=plan.compare_runs)
     roads = st.run("roads", check_roads, work / "model", cfg, workers=2)
     write_roads(roads, work / "roads")
-    paper = st.run("compare_paper", run_seeds, track, cfg, work / "model_paper", DEMO_SEEDS, runs=("learned",))
+    paper = st.run("compare_paper", run_seeds, track, cfg, work / "model_paper", seeds, runs=("learned",))
     cmp_dir = work / "compare"
     for seed, results in per_seed.items():
         results["learned_paper"] = paper[seed]["learned"]
@@ -123,7 +144,7 @@ def _build_demo(work: Path, fast: bool, video: bool, seed: int) -> tuple[dict[st
     if video:
         from simcar.render.replay import render_logs
         video_path = work / "dlc_compare.mp4"
-        size = (640, 360) if fast else (1280, 720)
+        size = plan.video_size
         st.run("render", render_logs, [cmp_dir / "baseline.parquet", cmp_dir / "learned.parquet"], video_path,
                size=size, labels=[LABELS["baseline"], LABELS["learned"]],
                ghost_paths=[cmp_dir / "no_delay.parquet"])
@@ -145,7 +166,7 @@ def _report_markdown(analysis, summary, t2, seconds, cfg, fast, has_video, analy
              f"{'reduced (--fast) run' if fast else 'full run'}; seed {cfg.run.seed}; total "
              f"{sum(seconds.values()):.0f} s. Rerun with `simcar demo{' --fast' if fast else ''}`.", "",
              "## DLC comparison (paper section IV.B, Figs 11-12)", "",
-             markdown_table(medians, DEMO_TITLE, DEMO_SEEDS),
+             markdown_table(medians, DEMO_TITLE, list((FAST if fast else FULL).seeds)),
              f"Paper-faithful variant (features steering-wheel angle, torque, vx; TDNN 8-6; eq. (5)), medians: "
              f"max error {paper_row['max_abs_lateral_error']['median']:.3f} m "
              f"({ch.get('max_abs_lateral_error', float('nan')):+.1f} %), oscillation "
@@ -206,6 +227,6 @@ def main(args) -> int:
     except KeyboardInterrupt:
         print(f"simcar demo: interrupted; the previous {args.out} (if any) is untouched", file=sys.stderr)
         return 130
-    print(markdown_table(result["summary"]["median"], DEMO_TITLE, DEMO_SEEDS))
+    print(markdown_table(result["summary"]["median"], DEMO_TITLE, list((FAST if args.fast else FULL).seeds)))
     print(f"report: {result['out']}/report.md and report.html", file=sys.stderr)
     return 0
