@@ -142,9 +142,19 @@ def test_negative_transfer_time_constant_is_rejected():
         make(transfer_time_constant_s=-1.0)
 
 
-def test_default_params_are_usable():
-    comp = FeedforwardCompensator(CompensatorParams(), T)
-    assert math.isfinite(comp.step(0.1, 0.0))
+def test_default_params_give_the_laws_own_outputs():
+    """The shipped gains: on a straight (PI) u = kp e + ki T sum(e); in a curve (PD) u = kp e + kd de/dt,
+    with no derivative on the first tick."""
+    p = CompensatorParams()
+    straight = FeedforwardCompensator(p, T)
+    out = [straight.step(0.1, 0.0) for _ in range(3)]
+    assert straight.mode == "pi"
+    assert out == pytest.approx([p.kp * 0.1 + p.ki * T * 0.1 * (k + 1) for k in range(3)], abs=1e-12)
+    curve = FeedforwardCompensator(p, T)
+    errors = [0.1, 0.2, 0.3]
+    out = [curve.step(e, 10 * p.yaw_rate_threshold_rad_s) for e in errors]
+    assert curve.mode == "pd"
+    assert out == pytest.approx([p.kp * 0.1] + [p.kp * e + p.kd * 0.1 / T for e in errors[1:]], abs=1e-12)
 
 
 def test_imports_neither_pybullet_nor_torch():

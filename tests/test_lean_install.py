@@ -1,5 +1,6 @@
 """Without torch (the `train` extra), simcar drives with the committed model, and training says
 in one line what to install."""
+import json
 import subprocess
 import sys
 
@@ -15,7 +16,10 @@ def run_without_torch(*args, cwd):
 def test_drive_with_the_committed_model_needs_no_torch(tmp_path):
     proc = run_without_torch("drive", "--track", "dlc", "--compensate", "--json", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert '"completed"' in proc.stdout
+    result = json.loads(proc.stdout)
+    assert result["status"] == "completed" and result["scenario"]["compensator"] == "learned"
+    assert result["compensator_faults"] == 0
+    assert result["max_abs_lateral_error"] < 0.15   # the learned compensator at work (delayed baseline: 0.19 m)
 
 
 def test_training_without_torch_names_the_extra(tmp_path):
