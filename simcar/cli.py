@@ -7,10 +7,10 @@ a SimcarError into one line on stderr with exit status 2.
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import signal
 import sys
+from collections.abc import Callable
 
 from simcar import __version__
 from simcar.config import ActuatorParams
@@ -98,9 +98,15 @@ def _finish(sub: argparse._SubParsersAction) -> None:
         p.epilog = f"{example}{EXIT_CODES}"
 
 
-def _common_run_args(p: argparse.ArgumentParser) -> None:
+def _config_arg(p: argparse.ArgumentParser) -> None:
+    """The one --config of every command that runs the car."""
     p.add_argument("--config", metavar="FILE.toml", help="TOML file overriding default parameters "
-                   "(tables [vehicle] [actuator] [control] [compensator] [run])")
+                   "(tables [vehicle] [actuator] [control] [mpc] [compensator] [run]; `simcar config --show` "
+                   "prints them all)")
+
+
+def _common_run_args(p: argparse.ArgumentParser) -> None:
+    _config_arg(p)
     p.add_argument("--seed", type=int, default=0, help="seed of every random stream (default 0)")
 
 
@@ -262,8 +268,7 @@ def _build_parser() -> argparse.ArgumentParser:
     _gui_args(p)
     _add_actuator_args(p)
     _add_strict(p)
-    p.add_argument("--config", metavar="FILE.toml", help="TOML file overriding default parameters "
-                   "(tables [vehicle] [actuator] [control] [compensator] [run])")
+    _config_arg(p)
     p.add_argument("--seeds", default="0-4", metavar="SEEDS",
                    help="noise seeds, a range 0-4 or a list 0,3,7; figures are medians over them")
 
@@ -320,7 +325,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speeds", nargs="+", type=float, metavar="KMH", help="speeds (default 20 30 40)")
     p.add_argument("--seeds", type=int, metavar="N", help="noise seeds per cell (default 3)")
     p.add_argument("--tracks", nargs="+", metavar="TRACK", help="evaluation tracks (default dlc iso_lane_change slalom crest_road)")
-    p.add_argument("--config", metavar="FILE.toml", help="TOML overrides")
+    _config_arg(p)
 
     p = sub.add_parser("render", help="render logs to a browser-playable MP4 (headless EGL)",
                        description="Rebuild the scene from each log's metadata and replay the logged poses; "
@@ -404,31 +409,52 @@ def _build_parser() -> argparse.ArgumentParser:
                        description="Print every parameter of a run (the defaults of simcar/config.py, overridden "
                                    "by --config) as a TOML file that --config accepts.")
     p.add_argument("--show", action="store_true", help="print the effective config as TOML")
-    p.add_argument("--config", metavar="FILE.toml", help="TOML file overriding default parameters")
+    _config_arg(p)
     _finish(sub)
     parser.commands = sub.choices
     return parser
 
 
-# sub-command -> (module, function); each function takes the parsed args and returns an exit status
-HANDLERS = {
-    "collect": ("simcar.experiments.collect", "main"),
-    "drive": ("simcar.experiments.drive", "main"),
-    "analyze": ("simcar.learn.analysis", "main"),
-    "train": ("simcar.learn.nn.train", "main"),
-    "evaluate": ("simcar.learn.nn.evaluate", "main"),
-    "compare": ("simcar.experiments.compare", "main_compare"),
-    "sweep": ("simcar.experiments.sweep.run", "main"),
-    "roads": ("simcar.experiments.roads", "main"),
-    "identify": ("simcar.experiments.identify", "main"),
-    "refine": ("simcar.experiments.refine", "main"),
-    "render": ("simcar.render.replay", "main"),
-    "demo": ("simcar.experiments.demo", "main"),
-    "config": ("simcar.experiments.run_options", "main_config"),
-    "export": ("simcar.integrations.mcap_export", "main"),
-    "import": ("simcar.integrations.bag_import", "main"),
-    "export-model": ("simcar.learn.nn.onnx_export", "main"),
-}
+def handler(command: str) -> Callable[[argparse.Namespace], int]:
+    """The function that runs `command`: it takes the parsed args and returns the exit status. Each is
+    imported here, when its command runs, so that `simcar --help` loads none of the layers below."""
+    match command:
+        case "collect":
+            from simcar.experiments.collect import main as run
+        case "drive":
+            from simcar.experiments.drive import main as run
+        case "analyze":
+            from simcar.learn.analysis import main as run
+        case "train":
+            from simcar.learn.nn.train import main as run
+        case "evaluate":
+            from simcar.learn.nn.evaluate import main as run
+        case "compare":
+            from simcar.experiments.compare import main_compare as run
+        case "sweep":
+            from simcar.experiments.sweep.run import main as run
+        case "roads":
+            from simcar.experiments.roads import main as run
+        case "identify":
+            from simcar.experiments.identify import main as run
+        case "refine":
+            from simcar.experiments.refine import main as run
+        case "render":
+            from simcar.render.replay import main as run
+        case "demo":
+            from simcar.experiments.demo import main as run
+        case "config":
+            from simcar.experiments.run_options import main_config as run
+        case "export":
+            from simcar.integrations.mcap_export import main as run
+        case "import":
+            from simcar.integrations.bag_import import main as run
+        case "export-model":
+            from simcar.learn.nn.onnx_export import main as run
+        case _:
+            raise KeyError(command)
+    return run
+
 PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "roads", "refine", "render", "demo", "export")
 
 
@@ -450,13 +476,11 @@ def main(argv: list[str] | None = None) -> int:
     args, unknown = parser.parse_known_args(argv)
     if unknown:   # name the sub-command's own --help, not simcar's
         parser.commands[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
-    module_name, func_name = HANDLERS[args.command]
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         if args.command in PYBULLET_COMMANDS:
             _import_pybullet_quietly()
-        handler = getattr(importlib.import_module(module_name), func_name)
-        status = int(handler(args) or 0)
+        status = int(handler(args.command)(args) or 0)
         return 143 if _TERMINATED and status == 130 else status
     except SimcarError as exc:
         print(f"simcar {args.command}: error: {exc}", file=sys.stderr)
