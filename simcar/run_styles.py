@@ -35,8 +35,9 @@ RUN_RGB: dict[str, tuple[int, int, int]] = {
 """Each run's colour, 0-255 RGB (matplotlib's tab10/tab20: the delayed baseline red, the learned
 compensator blue, a reference's ideal-actuator run the light shade of its colour)."""
 
-PALETTE_RGB = ((31, 119, 180), (214, 39, 40), (148, 103, 189), (23, 190, 207), (250, 250, 250), (255, 205, 60))
-"""Colours of runs that are not comparison runs (a user's own logs), by position."""
+PALETTE_RGB = ((61, 139, 255), (255, 77, 77), (176, 124, 255), (46, 196, 182), (250, 250, 250), (255, 205, 60))
+"""Colours of runs that are not comparison runs (a user's own logs), by position: bright on the
+video's dark chart and the grey road."""
 
 
 def run_name(meta: Mapping[str, Any]) -> str | None:
