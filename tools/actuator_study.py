@@ -10,7 +10,7 @@ the evaluation roads, over SEEDS, compare the identified-model MPC, the MPC with
 residual at the gain rule's residual gain and the MPC + eq. (5) with the gain rule's kp for it (a gain
 of 0: the rule switches it off, the do-no-harm guard). Writes runs/actuator_study/{study.json, study.md, study.png} and the
 README's videos/actuator_study.png.
-Run: `.venv/bin/python tools/actuator_study.py [--workers 2] [--out DIR] [--runs N] [--ensemble N]`.
+Run: `.venv/bin/python tools/actuator_study.py [--workers 2] [--out DIR] [--runs N] [--ensemble N] [--replot]`.
 """
 import argparse
 import json
@@ -142,10 +142,11 @@ def plot(study: dict, path: Path) -> None:
         ys = [gains(v, run)["max_abs_lateral_error"]["median"] for v in study["variants"]]
         ax.scatter(xs, ys, marker=marker, label=label)
         for x, y, v in zip(xs, ys, study["variants"]):
-            if y is not None:
+            if y is not None and abs(y) >= 1.0:   # the variants where learning changed something
                 ax.annotate(v["name"], (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
     ax.axhline(0.0, color="0.5", lw=0.8)
-    ax.set(xlabel="identified actuator model's RMSE (rad)", ylabel="max |lateral error| vs identified-model MPC (%)",
+    ax.set_xscale("log")
+    ax.set(xlabel="identified actuator model's RMSE (rad, log scale; unlabelled points: within 1 % of the MPC)", ylabel="max |lateral error| vs identified-model MPC (%)",
            title="Learning on top of the delay-aware MPC (medians over roads, seeds)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -158,8 +159,16 @@ def main() -> None:
     parser.add_argument("--out", default="runs/actuator_study")
     parser.add_argument("--runs", type=int, default=5, help="collection runs per training road and variant")
     parser.add_argument("--ensemble", type=int, default=5)
+    parser.add_argument("--replot", action="store_true", help="redraw study.md and study.png from study.json")
     args = parser.parse_args()
     out = Path(args.out)
+    if args.replot:
+        study = json.loads((out / "study.json").read_text())
+        atomic_write_text(out / "study.md", markdown(study))
+        plot(study, out / "study.png")
+        shutil.copy(out / "study.png", Path(__file__).resolve().parents[1] / "videos" / "actuator_study.png")
+        print(f"wrote {out}/study.md, study.png")
+        return
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     variants = []
