@@ -27,7 +27,7 @@ from simcar.metrics import steering_oscillation, tracking_metrics
 from simcar.plant.faults import fault_records
 from simcar.plant.interface import Plant
 from simcar.plant.pybullet_plant import PyBulletPlant
-from simcar.plant.steering_actuator import SteeringActuator, oscillation_floor_rad_s
+from simcar.plant.steering_actuator import SteeringActuator, make_actuator, oscillation_floor_rad_s
 from simcar.plant.tracks import Track
 from simcar.plant.vehicle import steering_wheel_torque_nm
 
@@ -102,7 +102,7 @@ class Simulation:
             v0 = speed_override_m_s if speed_override_m_s is not None else speed_scale * track.speed_at(0.0)
         self.plant = (plant_factory or PyBulletPlant)(track, cfg, v0)
         try:
-            actuator = SteeringActuator(cfg.actuator, period, rng)
+            actuator = make_actuator(cfg.actuator, period, rng)
             if actuator_wrapper is not None:
                 actuator = actuator_wrapper(actuator)
             actuator.reset(0.0)

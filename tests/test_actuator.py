@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from simcar.plant.steering_actuator import SteeringActuator
+from simcar.plant.steering_actuator import make_actuator
 from simcar.errors import SimcarError
 from simcar.config import ActuatorParams as _ActuatorParams
 
@@ -21,7 +21,7 @@ CLEAN = dict(lag_tau_s=0.0, rate_limit_rad_s=1e6, backlash_rad=0.0, disturbance_
 
 def make(seed=0, **kw):
     params = ActuatorParams(**{**CLEAN, **kw})
-    return SteeringActuator(params, T, np.random.default_rng(seed))
+    return make_actuator(params, T, np.random.default_rng(seed))
 
 
 def run(act, cmds):
@@ -29,7 +29,7 @@ def run(act, cmds):
 
 
 def outputs(params, period_s, cmds):
-    act = SteeringActuator(params, period_s, np.random.default_rng(0))
+    act = make_actuator(params, period_s, np.random.default_rng(0))
     return np.array([act.step(c)[0] for c in cmds])
 
 
@@ -137,7 +137,7 @@ def test_fixed_seed_is_identical_and_different_seed_differs():
     cmds = list(np.sin(np.arange(60) * 0.2) * 3.0)
 
     def noisy(seed):
-        return run(SteeringActuator(ActuatorParams(), T, np.random.default_rng(seed)), cmds)
+        return run(make_actuator(ActuatorParams(), T, np.random.default_rng(seed)), cmds)
 
     assert noisy(7) == noisy(7)
     assert noisy(7) != noisy(8)
@@ -158,7 +158,7 @@ def test_disturbance_and_noise_statistics():
 def test_ideal_is_pass_through_and_draws_nothing():
     rng = np.random.default_rng(3)
     state = rng.bit_generator.state
-    act = SteeringActuator(ActuatorParams(ideal=True), T, rng)
+    act = make_actuator(ActuatorParams(ideal=True), T, rng)
     cmds = [0.3, -2.0, 9.0, -50.0, 1e-3]
     assert run(act, cmds) == [(c, c) for c in np.clip(cmds, -8.2, 8.2)]
     assert rng.bit_generator.state == state
@@ -195,12 +195,12 @@ def test_reset_rests_at_the_given_angle():
 
 
 def test_effective_delay_is_dead_time_plus_lag():
-    act = SteeringActuator(ActuatorParams(dead_time_s=0.2, lag_tau_s=0.03), T, np.random.default_rng(0))
+    act = make_actuator(ActuatorParams(dead_time_s=0.2, lag_tau_s=0.03), T, np.random.default_rng(0))
     assert act.effective_delay_s == pytest.approx(0.23)
 
 
 def test_step_returns_python_floats():
-    act = SteeringActuator(ActuatorParams(), T, np.random.default_rng(0))
+    act = make_actuator(ActuatorParams(), T, np.random.default_rng(0))
     t, m = act.step(np.float64(0.4))
     assert type(t) is float and type(m) is float
 
@@ -213,7 +213,7 @@ def test_imports_neither_pybullet_nor_torch():
 def test_oscillation_floor_is_what_disturbance_and_noise_alone_give():
     from simcar.plant.steering_actuator import oscillation_floor_rad_s
     params = ActuatorParams()
-    act = SteeringActuator(params, T, np.random.default_rng(3))
+    act = make_actuator(params, T, np.random.default_rng(3))
     measured = np.array([act.step(0.0)[1] for _ in range(40000)])
     rate_rms = float(np.sqrt(np.mean((np.diff(measured) / T) ** 2)))
     assert rate_rms == pytest.approx(oscillation_floor_rad_s(params, T), rel=0.03)

@@ -6,7 +6,7 @@ import pytest
 
 from simcar.config import ActuatorParams, VehicleParams
 from simcar.plant.eps import EpsColumn
-from simcar.plant.steering_actuator import SteeringActuator
+from simcar.plant.steering_actuator import make_actuator
 
 DT = 1 / 240
 ACT, VEH = ActuatorParams(model="eps"), VehicleParams(tyre_model="fiala")
@@ -75,11 +75,11 @@ def test_small_steps_follow_with_the_loop_bandwidth_unloaded_faster_than_loaded(
 def test_eps_actuator_is_dead_time_only_its_reference_is_the_command_shifted_by_the_dead_time():
     period = 0.05
     params = ActuatorParams(model="eps", dead_time_s=0.2, eps_disturbance_std_rad=0.0, measurement_noise_std_rad=0.0)
-    act = SteeringActuator(params, period, np.random.default_rng(0))
+    act = make_actuator(params, period, np.random.default_rng(0))
     cmds = np.sin(np.arange(60) * 0.3)
     refs = np.array([act.step(c)[0] for c in cmds])
     np.testing.assert_array_equal(refs[4:], cmds[:-4])
     assert act.effective_delay_s == pytest.approx(0.2)
     assert act.measure(0.3) == 0.3
-    noisy = SteeringActuator(ActuatorParams(model="eps"), period, np.random.default_rng(0))
+    noisy = make_actuator(ActuatorParams(model="eps"), period, np.random.default_rng(0))
     assert noisy.measure(0.3) != 0.3

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from simcar.plant.steering_actuator import SteeringActuator
+from simcar.plant.steering_actuator import make_actuator
 from simcar.errors import SimcarError
 from simcar.config import ActuatorParams as _ActuatorParams, SimConfig
 
@@ -138,7 +138,7 @@ def test_a_biased_predictor_trips_the_monitor_and_the_compensation_comes_back_af
 
 # ------------------------------------------------------------------ the wrappers themselves
 def _ideal_actuator():
-    return SteeringActuator(ActuatorParams(ideal=True), T, np.random.default_rng(0))
+    return make_actuator(ActuatorParams(ideal=True), T, np.random.default_rng(0))
 
 
 def _steps(actuator, commands):
@@ -146,7 +146,7 @@ def _steps(actuator, commands):
 
 
 def test_stuck_steering_holds_its_angle_then_resumes_from_there():
-    act = FaultyActuator(SteeringActuator(ActuatorParams(disturbance_std_rad=0.0, measurement_noise_std_rad=0.0),
+    act = FaultyActuator(make_actuator(ActuatorParams(disturbance_std_rad=0.0, measurement_noise_std_rad=0.0),
                                           T, np.random.default_rng(0)), [StuckSteering(0.5, 1.0)], T)
     out = _steps(act, np.linspace(0.0, 3.0, 40))
     held = out[9]
@@ -171,7 +171,7 @@ def test_delay_spike_adds_whole_ticks_of_dead_time_for_a_while():
 
 
 def test_actuator_wrapper_passes_the_actuator_through_and_resets():
-    inner = SteeringActuator(ActuatorParams(), T, np.random.default_rng(0))
+    inner = make_actuator(ActuatorParams(), T, np.random.default_rng(0))
     act = FaultyActuator(inner, [StuckSteering(0.0, 0.1)], T)
     act.step(math.nan)
     act.step(1.0)

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from simcar.plant.steering_actuator import SteeringActuator
+from simcar.plant.steering_actuator import make_actuator
 from simcar.control.feedforward import FeedforwardCompensator
 from simcar.config import ActuatorParams as _ActuatorParams, CompensatorParams
 
@@ -39,7 +39,7 @@ def actuator_params(draw, disturbed):
 @FAST
 @given(actuator_params(disturbed=False), st.lists(finite | bad, min_size=1, max_size=60), st.floats(-20.0, 20.0))
 def test_actuator_without_disturbance_respects_angle_and_rate_limits(params, cmds, start):
-    act = SteeringActuator(params, T, np.random.default_rng(0))
+    act = make_actuator(params, T, np.random.default_rng(0))
     act.reset(start)
     prev = min(max(start, -params.max_swa_rad), params.max_swa_rad)
     for cmd in cmds:
@@ -54,7 +54,7 @@ def test_actuator_without_disturbance_respects_angle_and_rate_limits(params, cmd
 @FAST
 @given(actuator_params(disturbed=True), st.lists(finite | bad, min_size=1, max_size=60), st.integers(0, 2**32))
 def test_actuator_outputs_stay_finite_and_within_the_angle_limit(params, cmds, seed):
-    act = SteeringActuator(params, T, np.random.default_rng(seed))
+    act = make_actuator(params, T, np.random.default_rng(seed))
     for cmd in cmds:
         true, measured = act.step(cmd)
         assert math.isfinite(true) and math.isfinite(measured)

@@ -33,6 +33,7 @@ NaN or inf command holds the previous command and is counted.
 from __future__ import annotations
 
 import math
+from typing import Protocol
 
 import numpy as np
 
@@ -45,8 +46,39 @@ def dead_time_substeps(params: ActuatorParams, control_period_s: float) -> int:
     return int(round(params.dead_time_s / (control_period_s / params.substeps)))
 
 
-class SteeringActuator:
-    """Delayed, rate-limited, lagged steering at the steering wheel (rad).
+class SteeringActuator(Protocol):
+    """What the loop drives: a steering actuator at the steering wheel (rad), stepped once per control
+    period. `make_actuator` builds the one for `[actuator] model`."""
+
+    rejected_commands: int
+
+    def reset(self, swa_rad: float = 0.0) -> None:
+        """Rest at `swa_rad`, as if it had been commanded forever."""
+        ...
+
+    def step(self, cmd_swa_rad: float) -> tuple[float, float]:
+        """(true angle at the period's end, what the sensor reads) for the command of this tick."""
+        ...
+
+    def measure(self, angle_rad: float) -> float:
+        """What the angle sensor reads for the true angle `angle_rad`."""
+        ...
+
+    @property
+    def dead_time_s(self) -> float: ...
+
+    @property
+    def effective_delay_s(self) -> float: ...
+
+
+def make_actuator(params: ActuatorParams, control_period_s: float, rng: np.random.Generator) -> SteeringActuator:
+    """The actuator of `params.model`: DeadTimeActuator ("dead_time") or EpsReference ("eps")."""
+    return (EpsReference if params.model == "eps" else DeadTimeActuator)(params, control_period_s, rng)
+
+
+class _DelayedCommand:
+    """What both models share: the command's dead time (a FIFO of substeps), the angle limit, the
+    coloured disturbance and the sensor noise.
 
     Parameters
     ----------
@@ -67,7 +99,6 @@ class SteeringActuator:
         self._max_rad = float(params.max_swa_rad)
         self._substeps = int(params.substeps)
         dt_s = control_period_s / self._substeps
-        self._eps = params.model == "eps"
         self._dead_substeps = dead_time_substeps(params, control_period_s)
         self._dead_time_s = self._dead_substeps * dt_s
         # a dead time of D substeps reads the command pushed D substeps ago
@@ -76,12 +107,16 @@ class SteeringActuator:
         self._max_step_rad = float(params.rate_limit_rad_s) * dt_s
         self._lag_keep = math.exp(-dt_s / params.lag_tau_s) if params.lag_tau_s > 0 else 0.0
         self._half_backlash_rad = 0.5 * float(params.backlash_rad)
-        std = float(params.eps_disturbance_std_rad if self._eps else params.disturbance_std_rad)
+        std = self._disturbance_std_rad(params)
         self._dist_keep = math.exp(-control_period_s / params.disturbance_corr_time_s)
         self._dist_kick_rad = std * math.sqrt(1.0 - self._dist_keep ** 2)
         self._noise_std_rad = float(params.measurement_noise_std_rad)
         self.rejected_commands = 0
         self.reset(0.0)
+
+    def _disturbance_std_rad(self, params: ActuatorParams) -> float:
+        """The disturbance's standard deviation (rad) of this model."""
+        return float(params.disturbance_std_rad)
 
     def reset(self, swa_rad: float = 0.0) -> None:
         """Rest at `swa_rad` (clipped to the limit), as if it had been commanded forever.
@@ -103,20 +138,8 @@ class SteeringActuator:
         self._dist_rad = 0.0
         self.rejected_commands = 0
 
-    def step(self, cmd_swa_rad: float) -> tuple[float, float]:
-        """Advance one control period with the command of tick k held.
-
-        Parameters
-        ----------
-        cmd_swa_rad : float
-            Steering-wheel angle command computed at tick k (rad).
-
-        Returns
-        -------
-        (true_swa_rad, measured_swa_rad) : tuple of float
-            The angle at time (k+1)T, applied to the steering joints, and what
-            the sensors read at tick k+1.
-        """
+    def _accept(self, cmd_swa_rad: float) -> float:
+        """The command saturated to the angle limit; a NaN or inf one holds the last and is counted."""
         cmd = float(cmd_swa_rad)
         if math.isfinite(cmd):
             lim = self._max_rad
@@ -125,36 +148,12 @@ class SteeringActuator:
         else:
             self.rejected_commands += 1
             cmd = self._last_cmd_rad
-        if self._ideal:
-            return cmd, cmd
+        return cmd
 
-        fifo, n_fifo, head = self._fifo, self._fifo_len, self._head
-        max_step, keep, half_bl = self._max_step_rad, self._lag_keep, self._half_backlash_rad
-        rate_out, lag_out, bl_out = self._rate_out_rad, self._lag_out_rad, self._backlash_out_rad
-        for _ in range(self._substeps):
-            if n_fifo:
-                delayed = fifo[head]
-                fifo[head] = cmd
-                head += 1
-                if head == n_fifo:
-                    head = 0
-            else:
-                delayed = cmd
-            if self._eps:
-                bl_out = delayed
-                continue
-            diff = delayed - rate_out
-            rate_out += max_step if diff > max_step else (-max_step if diff < -max_step else diff)
-            lag_out = rate_out + keep * (lag_out - rate_out)
-            if lag_out - bl_out > half_bl:
-                bl_out = lag_out - half_bl
-            elif bl_out - lag_out > half_bl:
-                bl_out = lag_out + half_bl
-        self._head = head
-        self._rate_out_rad, self._lag_out_rad, self._backlash_out_rad = rate_out, lag_out, bl_out
-
+    def _finish(self, out_rad: float) -> tuple[float, float]:
+        """(true, measured) from the shaped output: the angle limit, the disturbance, the sensor noise."""
         lim = self._max_rad
-        angle = lim if bl_out > lim else (-lim if bl_out < -lim else bl_out)
+        angle = lim if out_rad > lim else (-lim if out_rad < -lim else out_rad)
         if self._dist_kick_rad > 0.0:
             self._dist_rad = self._dist_keep * self._dist_rad + self._dist_kick_rad * self._rng.standard_normal()
             angle += self._dist_rad
@@ -175,13 +174,89 @@ class SteeringActuator:
         """Dead time as simulated, rounded to the substep resolution (s); 0 when ideal."""
         return 0.0 if self._ideal else self._dead_time_s
 
+
+class DeadTimeActuator(_DelayedCommand):
+    """`model = "dead_time"`: dead time -> rate limit -> first-order lag -> backlash -> angle limit, plus
+    the disturbance (`disturbance_std_rad`) and the sensor noise (see the module docstring)."""
+
+    def step(self, cmd_swa_rad: float) -> tuple[float, float]:
+        """Advance one control period with the command of tick k held.
+
+        Parameters
+        ----------
+        cmd_swa_rad : float
+            Steering-wheel angle command computed at tick k (rad).
+
+        Returns
+        -------
+        (true_swa_rad, measured_swa_rad) : tuple of float
+            The angle at time (k+1)T, applied to the steering joints, and what
+            the sensors read at tick k+1.
+        """
+        cmd = self._accept(cmd_swa_rad)
+        if self._ideal:
+            return cmd, cmd
+        fifo, n_fifo, head = self._fifo, self._fifo_len, self._head
+        max_step, keep, half_bl = self._max_step_rad, self._lag_keep, self._half_backlash_rad
+        rate_out, lag_out, bl_out = self._rate_out_rad, self._lag_out_rad, self._backlash_out_rad
+        for _ in range(self._substeps):
+            if n_fifo:
+                delayed = fifo[head]
+                fifo[head] = cmd
+                head += 1
+                if head == n_fifo:
+                    head = 0
+            else:
+                delayed = cmd
+            diff = delayed - rate_out
+            rate_out += max_step if diff > max_step else (-max_step if diff < -max_step else diff)
+            lag_out = rate_out + keep * (lag_out - rate_out)
+            if lag_out - bl_out > half_bl:
+                bl_out = lag_out - half_bl
+            elif bl_out - lag_out > half_bl:
+                bl_out = lag_out + half_bl
+        self._head = head
+        self._rate_out_rad, self._lag_out_rad, self._backlash_out_rad = rate_out, lag_out, bl_out
+        return self._finish(bl_out)
+
     @property
     def effective_delay_s(self) -> float:
-        """Low-frequency delay: dead time plus lag time constant (s; the lag only in the "dead_time"
-        model: the EPS's lag is the plant's); 0 when ideal."""
+        """Low-frequency delay: dead time plus lag time constant (s); 0 when ideal."""
+        return 0.0 if self._ideal else self._dead_time_s + float(self.params.lag_tau_s)
+
+
+class EpsReference(_DelayedCommand):
+    """`model = "eps"`: only the dead time and the random part (`eps_disturbance_std_rad`): `step` returns
+    the delayed command at the period's end plus the disturbance, the reference of the plant's EPS
+    column (simcar.plant.eps); `measure` adds the sensor noise to the angle the EPS reached."""
+
+    def _disturbance_std_rad(self, params: ActuatorParams) -> float:
+        return float(params.eps_disturbance_std_rad)
+
+    def step(self, cmd_swa_rad: float) -> tuple[float, float]:
+        """(the EPS's reference at the period's end, its reading) for the command of tick k (rad)."""
+        cmd = self._accept(cmd_swa_rad)
         if self._ideal:
-            return 0.0
-        return self._dead_time_s + (0.0 if self._eps else float(self.params.lag_tau_s))
+            return cmd, cmd
+        fifo, n_fifo, head = self._fifo, self._fifo_len, self._head
+        out = self._backlash_out_rad
+        for _ in range(self._substeps):
+            if n_fifo:
+                out = fifo[head]
+                fifo[head] = cmd
+                head += 1
+                if head == n_fifo:
+                    head = 0
+            else:
+                out = cmd
+        self._head = head
+        self._backlash_out_rad = out
+        return self._finish(out)
+
+    @property
+    def effective_delay_s(self) -> float:
+        """The dead time (s; the EPS's own lag is the plant's); 0 when ideal."""
+        return self.dead_time_s
 
 
 def oscillation_floor_rad_s(params: ActuatorParams, control_period_s: float) -> float:
