@@ -139,14 +139,8 @@ def _gui_args(p: argparse.ArgumentParser) -> None:
                    "simulated seconds (FILE_<t>s.png)")
 
 
-def _build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
-        prog="simcar", epilog=f"{EPILOG}\n\n{EXIT_CODES}", formatter_class=_Formatter,
-        description="Delayed steering, path tracking and a learned feedforward compensator on a simulated "
-                    "Lincoln MKZ (PyBullet).")
-    parser.add_argument("--version", action="version", version=f"simcar {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-
+def _collect_parser(sub) -> None:
+    """`simcar collect`: its sub-parser and arguments."""
     p = sub.add_parser("collect", help="drive the RFS tracks and log every signal the paper used",
                        description="Drive the Richmond Field Station tracks at varied speeds and noise seeds with "
                                    "the delayed actuator; write one Parquet log per run and manifest.json.")
@@ -168,6 +162,9 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_actuator_args(p)
     _common_run_args(p)
 
+
+def _identify_parser(sub) -> None:
+    """`simcar identify`: its sub-parser and arguments."""
     p = sub.add_parser("identify", help="fit the steering actuator (dead time, lag, gain) from logs",
                        description="Fit the steering actuator from command to measured steering-wheel angle as a "
                                    "dead time (whole ticks and a sub-tick remainder), a first-order lag and a gain, "
@@ -179,6 +176,9 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_out_force(p, "actuator.json", "F.json", "where to write the fit")
     p.add_argument("--max-logs", type=int, metavar="N", help="use only the first N logs (sorted by name)")
 
+
+def _drive_parser(sub) -> None:
+    """`simcar drive`: its sub-parser and arguments."""
     p = sub.add_parser("drive", help="one run on one track; prints tracking metrics",
                        description="Drive one track once and print max/RMS lateral error, steering oscillation, "
                                    "duration and status. --compensate puts the learned feedforward compensator "
@@ -203,6 +203,9 @@ def _build_parser() -> argparse.ArgumentParser:
     _gui_args(p)
     _common_run_args(p)
 
+
+def _analyze_parser(sub) -> None:
+    """`simcar analyze`: its sub-parser and arguments."""
     p = sub.add_parser("analyze", help="the paper's Table I (PCA), Fig 6 (RMSE) and Fig 7 (delay)",
                        description="PCA of the logged features, straight/curve steering RMSE and the delay "
                                    "sweep; writes PNG figures, summary.md and analysis.json.")
@@ -210,6 +213,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="runs/analyze", metavar="DIR", help="output folder (default runs/analyze)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
+
+def _train_parser(sub) -> None:
+    """`simcar train`: its sub-parser and arguments."""
     p = sub.add_parser("train", help="train a TDNN (or BP, NARX, LSTM) ensemble to predict e(t+tau)",
                        description="Train an ensemble that predicts the future steering error "
                                    "e(t+tau) = swa_cmd_nominal - swa from tapped delay lines of features.")
@@ -230,6 +236,9 @@ def _build_parser() -> argparse.ArgumentParser:
                         "steering error: a model for [mpc] actuator_residual_model (default --out "
                         "models/actuator_residual)")
 
+
+def _evaluate_parser(sub) -> None:
+    """`simcar evaluate`: its sub-parser and arguments."""
     p = sub.add_parser("evaluate", help="score a model (CC, CE, RMSE, fit) or rebuild Table II",
                        description="Score a model on held-out test blocks (or whole unseen logs), or with "
                                    "--table2 rebuild the paper's Table II and Figs 8-9.")
@@ -245,6 +254,9 @@ def _build_parser() -> argparse.ArgumentParser:
                    "(default 100, LSTM 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first member for --table2 (default 0)")
 
+
+def _compare_parser(sub) -> None:
+    """`simcar compare`: its sub-parser and arguments."""
     p = sub.add_parser("compare", help="no delay vs delayed vs retuned tracker vs compensators vs delay-aware MPC",
                        description="The same scenario every way (no delay; EPS without dead time; delayed baseline; "
                                    "the tracker retuned for the delay, delayed and ideal; delayed + learned "
@@ -272,6 +284,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", default="0-4", metavar="SEEDS",
                    help="noise seeds, a range 0-4 or a list 0,3,7; figures are medians over them")
 
+
+def _refine_parser(sub) -> None:
+    """`simcar refine`: its sub-parser and arguments."""
     p = sub.add_parser("refine", help="closed-loop retraining: drive with the model in the loop, add, retrain",
                        description="Train on a collection, then N times: drive the training roads with the current "
                                    "compensator in the loop, add those logs (target: nominal - measured + the "
@@ -290,6 +305,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing output folder")
     _common_run_args(p)
 
+
+def _roads_parser(sub) -> None:
+    """`simcar roads`: its sub-parser and arguments."""
     p = sub.add_parser("roads", help="the learned compensator on every evaluation road vs the uncompensated run",
                        description="Drive each evaluation track (dlc, iso_lane_change, slalom, crest_road) without "
                                    "and with the learned compensator; report max error and oscillation changes, the "
@@ -302,6 +320,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON list")
     _common_run_args(p)
 
+
+def _sweep_parser(sub) -> None:
+    """`simcar sweep`: its sub-parser and arguments."""
     p = sub.add_parser("sweep", help="compare over plant variants x speed x seed x track, retraining per variant",
                        description="For each plant variant (dead time, or any config key a --grid file varies): "
                                    "collect, train, choose kp by the gain rule on the RFS tracks "
@@ -327,6 +348,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tracks", nargs="+", metavar="TRACK", help="evaluation tracks (default dlc iso_lane_change slalom crest_road)")
     _config_arg(p)
 
+
+def _render_parser(sub) -> None:
+    """`simcar render`: its sub-parser and arguments."""
     p = sub.add_parser("render", help="render logs to a browser-playable MP4 (headless EGL)",
                        description="Rebuild the scene from each log's metadata and replay the logged poses; "
                                    "H.264 MP4 through imageio-ffmpeg.")
@@ -345,6 +369,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--renderer", default="auto", choices=("auto", "egl", "tiny"),
                    help="auto: EGL (llvmpipe or GPU), else the TinyRenderer with a warning (default auto)")
 
+
+def _export_parser(sub) -> None:
+    """`simcar export`: its sub-parser and arguments."""
     p = sub.add_parser("export", help="logs to MCAP for Foxglove: poses, paths, cones, every signal",
                        description="Write logs into one MCAP file: the car's pose as transforms, the driven and "
                                    "reference paths, the cones and every logged signal, each run under its label.")
@@ -353,6 +380,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--labels", help="comma-separated labels, one per log (default: each log's run name)")
     p.add_argument("--force", action="store_true", help="overwrite OUT.mcap if it exists")
 
+
+def _import_parser(sub) -> None:
+    """`simcar import`: its sub-parser and arguments."""
     p = sub.add_parser(
         "import", help="Dataspeed drive-by-wire bags (ROS 1, ROS 2, MCAP) to simcar logs on the 20 Hz grid",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
@@ -382,6 +412,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace outputs that exist")
     p.add_argument("--json", action="store_true", help="print one JSON list, one object per bag")
 
+
+def _export_model_parser(sub) -> None:
+    """`simcar export-model`: its sub-parser and arguments."""
     p = sub.add_parser(
         "export-model", help="a trained model as one ONNX graph for a car's control node",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
@@ -398,6 +431,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite OUT.onnx if it exists")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
+
+def _demo_parser(sub) -> None:
+    """`simcar demo`: its sub-parser and arguments."""
     p = sub.add_parser("demo", help="the whole paper end to end: collect, analyze, train, compare, render, report",
                        description="Run every stage on built-in defaults into runs/demo/ and write report.md "
                                    "and report.html.")
@@ -405,11 +441,33 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_out_force(p, "runs/demo", "DIR", "output folder (replaced as a whole with --force)")
     p.add_argument("--no-video", action="store_true", help="skip rendering")
 
+
+def _config_parser(sub) -> None:
+    """`simcar config`: its sub-parser and arguments."""
     p = sub.add_parser("config", help="print the effective config as TOML",
                        description="Print every parameter of a run (the defaults of simcar/config.py, overridden "
                                    "by --config) as a TOML file that --config accepts.")
     p.add_argument("--show", action="store_true", help="print the effective config as TOML")
     _config_arg(p)
+
+
+COMMAND_PARSERS = (
+    _collect_parser, _identify_parser, _drive_parser, _analyze_parser, _train_parser, _evaluate_parser,
+    _compare_parser, _refine_parser, _roads_parser, _sweep_parser, _render_parser, _export_parser,
+    _import_parser, _export_model_parser, _demo_parser, _config_parser,
+)
+"""One parser builder per command, in the order `simcar --help` lists them."""
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="simcar", epilog=f"{EPILOG}\n\n{EXIT_CODES}", formatter_class=_Formatter,
+        description="Delayed steering, path tracking and a learned feedforward compensator on a simulated "
+                    "Lincoln MKZ (PyBullet).")
+    parser.add_argument("--version", action="version", version=f"simcar {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for add in COMMAND_PARSERS:
+        add(sub)
     _finish(sub)
     parser.commands = sub.choices
     return parser
