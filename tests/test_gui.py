@@ -42,3 +42,14 @@ def test_gui_under_xvfb_drives_and_saves_a_non_blank_screenshot(tmp_path):
     assert trail.sum() > 20
     assert sorted(p.name for p in tmp_path.glob("gui*.png")) == ["gui.png", "gui_0.25s.png"]
     assert "--realtime 20 held" in proc.stderr or "held" not in proc.stderr   # said only when it fell short
+
+
+def test_a_comparison_run_is_drawn_in_its_own_colour_and_name():
+    from simcar.integrations.gui import TRAIL_RGB, LiveView
+    from simcar.run_styles import RUN_LABELS, RUN_RGB
+    view = LiveView()
+    opts = view.options("baseline", RUN_LABELS["baseline"])
+    assert set(opts) == {"plant_factory", "on_tick"}
+    assert view._trail_rgb == tuple(c / 255 for c in RUN_RGB["baseline"]) and view._run_label == "delayed baseline"
+    view.options()
+    assert view._trail_rgb == TRAIL_RGB and view._run_label is None

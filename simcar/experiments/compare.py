@@ -135,9 +135,9 @@ def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_
 
 
 def run_contenders(track: Track, contenders: list[Contender], seed: int, speed_override_m_s: float | None = None,
-                   speed_scale: float = 1.0, sim_options: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Every contender at noise seed `seed`; returns {name: RunResult}. `sim_options` go to every `simulate`
-    (the live GUI's plant_factory and on_tick)."""
+                   speed_scale: float = 1.0, sim_options: dict[str, Any] | None = None, view=None) -> dict[str, Any]:
+    """Every contender at noise seed `seed`; returns {name: RunResult}. `sim_options` go to every `simulate`;
+    with a live GUI (`view`, a simcar.integrations.gui.LiveView) each run is drawn in its own colour and name."""
     from simcar.sim import simulate
     results = {}
     for c in contenders:
@@ -145,7 +145,7 @@ def run_contenders(track: Track, contenders: list[Contender], seed: int, speed_o
         result = simulate(track, c.cfg.replace("run", seed=seed), speed_override_m_s=speed_override_m_s,
                           speed_scale=speed_scale, compensator=comp, label=c.label,
                           extra_meta={"compare_run": c.name}, tracker_factory=c.tracker_factory,
-                          **(sim_options or {}))
+                          **(view.options(c.name, c.label) if view is not None else (sim_options or {})))
         if comp is not None:
             result.metrics["compensator_faults"] = comp.faults
             result.meta["metrics"] = result.metrics
@@ -396,7 +396,7 @@ def write_comparison(per_seed: dict[int, dict[str, Any]], track: Track, out_dir:
 
 
 def main_compare(args) -> int:
-    from simcar.experiments.drive import DEFAULT_MODEL, check_output, gui_options
+    from simcar.experiments.drive import DEFAULT_MODEL, check_output, live_view
 
     seeds = parse_seeds(args.seeds)
     cfg = config_from_args(args.config, seeds[0], actuator=actuator_overrides(args))
@@ -418,9 +418,9 @@ def main_compare(args) -> int:
     for c in contenders:
         if c.name == TRACKER_PLUGIN:
             c.tracker_factory(track, cfg, speed, 1.0)   # the plug-in tracker builds on this track
-    sim_options = gui_options(args, "compare")
+    view = live_view(args, "compare")
     print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}", file=sys.stderr)
-    per_seed = {seed: run_contenders(track, contenders, seed, speed, sim_options=sim_options) for seed in seeds}
+    per_seed = {seed: run_contenders(track, contenders, seed, speed, view=view) for seed in seeds}
     if PLUGIN in per_seed[seeds[0]]:
         from simcar.experiments.drive import warn_plugin_faults
         for results in per_seed.values():

@@ -40,21 +40,20 @@ def check_output(path: str | None, force: bool, suffix: str) -> Path | None:
     return out
 
 
-def gui_options(args, command: str) -> dict[str, Any]:
-    """simulate()'s plant_factory and on_tick for --gui (checked before driving), else nothing."""
+def live_view(args, command: str):
+    """The live GUI's LiveView for --gui (checked before driving), else None."""
     if not getattr(args, "gui", False):
         if getattr(args, "screenshot", None):
             raise SimcarError("--screenshot needs --gui")
         if getattr(args, "screenshot_every", None) is not None:
             raise SimcarError("--screenshot-every needs --gui and --screenshot")
-        return {}
+        return None
     from simcar.integrations.gui import LiveView, check_display
     check_display(command)
     every = getattr(args, "screenshot_every", None)
     if every is not None and not args.screenshot:
         raise SimcarError("--screenshot-every needs --screenshot FILE.png")
-    view = LiveView(args.realtime, check_output(args.screenshot, args.force, ".png"), every)
-    return {"plant_factory": view.plant_factory, "on_tick": view.on_tick}
+    return LiveView(args.realtime, check_output(args.screenshot, args.force, ".png"), every)
 
 
 def warn_plugin_faults(summary: str | None, command: str) -> None:
@@ -105,8 +104,9 @@ def main(args) -> int:
                   f"{args.tracker} (plug-in)" if tracker is not None else None)
     if tracker is not None:
         label += f", tracker {args.tracker.rpartition(':')[2]} (plug-in)"
+    view = live_view(args, "drive")
     result = simulate(track, cfg, speed_override_m_s=speed, compensator=compensator, label=label,
-                      tracker_factory=tracker, **gui_options(args, "drive"))
+                      tracker_factory=tracker, **(view.options() if view is not None else {}))
     warn_plugin_faults(result.meta.get("tracker_fault"), "drive")
     if compensator is not None:
         result.metrics["compensator_faults"] = compensator.faults

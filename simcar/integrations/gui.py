@@ -26,10 +26,13 @@ from simcar.errors import SimcarError
 from simcar.plant.pybullet_plant import PyBulletPlant
 from simcar.plant.road import add_reference_path
 from simcar.plant.tracks import Track
+from simcar.run_styles import run_rgb
 
 CHASE_DISTANCE_M, CHASE_PITCH_DEG, CHASE_HEIGHT_M = 9.0, -18.0, 1.0
 TRAIL_EVERY_TICKS = 2
 TEXT_RGB = (0.05, 0.05, 0.05)
+TRAIL_RGB = (0.1, 0.3, 0.9)
+"""The driven path's colour of a run that is not a comparison run (a comparison run: its own colour)."""
 WINDOW_SIZE = (960, 540)
 REALTIME_SHORTFALL = 0.9
 """A run whose achieved real-time factor is below this share of the one asked for says so."""
@@ -79,6 +82,14 @@ class LiveView:
         self.plant: PyBulletPlant | None = None
         self.screenshots: list[Path] = []
         self.achieved_realtime: list[float] = []
+        self._trail_rgb, self._run_label = TRAIL_RGB, None
+
+    def options(self, run_name: str | None = None, label: str | None = None) -> dict:
+        """simulate()'s plant_factory and on_tick for the next run: a comparison run (`run_name`, one of
+        `simcar compare`'s) has its trail in its colour (simcar.run_styles) and its label above the car."""
+        self._trail_rgb = TRAIL_RGB if run_name is None else tuple(c / 255 for c in run_rgb(run_name))
+        self._run_label = label
+        return {"plant_factory": self.plant_factory, "on_tick": self.on_tick}
 
     def plant_factory(self, track: Track, cfg: SimConfig, start_speed_m_s: float) -> PyBulletPlant:
         try:
@@ -92,7 +103,7 @@ class LiveView:
         add_reference_path(c, track, (0.96, 0.80, 0.15, 1.0))
         self.plant = plant
         self._period_s = cfg.control.control_period_s
-        self._texts = [-1, -1, -1]
+        self._texts = [-1, -1, -1, -1]
         self._last_xyz: tuple[float, float, float] | None = None
         self._t0_wall = time.perf_counter()
         self._t_sim = 0.0
@@ -107,14 +118,17 @@ class LiveView:
                                      [x, y, z + CHASE_HEIGHT_M], physicsClientId=c)
         k = int(round(row["t"] / self._period_s))
         if self._last_xyz is not None and k % TRAIL_EVERY_TICKS == 0:
-            p.addUserDebugLine(self._last_xyz, (x, y, z + 0.1), (0.1, 0.3, 0.9), 3.0, physicsClientId=c)
+            p.addUserDebugLine(self._last_xyz, (x, y, z + 0.1), self._trail_rgb, 3.0, physicsClientId=c)
         if self._last_xyz is None or k % TRAIL_EVERY_TICKS == 0:
             self._last_xyz = (x, y, z + 0.1)
         lines = (f"speed {3.6 * row['speed']:5.1f} km/h",
                  f"lateral error {row['lateral_error']:+.3f} m",
                  f"command {row['steering_wheel_angle_cmd']:+.3f} rad / angle {row['steering_wheel_angle']:+.3f} rad")
+        if self._run_label:
+            lines = (self._run_label, *lines)
         for i, text in enumerate(lines):
-            self._texts[i] = p.addUserDebugText(text, (x, y, z + 3.2 - 0.45 * i), TEXT_RGB, 1.3,
+            rgb = self._trail_rgb if self._run_label and i == 0 else TEXT_RGB
+            self._texts[i] = p.addUserDebugText(text, (x, y, z + 3.2 - 0.45 * i), rgb, 1.3,
                                                 replaceItemUniqueId=self._texts[i], physicsClientId=c)
         self._t_sim = row["t"] + self._period_s
         if self.screenshot is not None and self._next_shot_s is not None and row["t"] >= self._next_shot_s - 1e-9:
