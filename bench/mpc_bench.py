@@ -20,7 +20,7 @@ def measure_mpc() -> dict:
         inner = default_tracker(track, cfg, speed_override_m_s, speed_scale)
 
         class Timed:
-            name, faults = inner.name, inner.faults
+            name, faults, columns = inner.name, inner.faults, inner.columns
 
             def fault_summary(self):
                 return inner.fault_summary()

@@ -21,7 +21,8 @@ from simcar.constants import GRAVITY_M_S2
 from simcar.control.compensators import CommandCompensator
 from simcar.control.drive_by_wire import DbwSteering, SpeedController, clamp
 from simcar.control.mpc import MpcTracker
-from simcar.control.tracker import PreviewTracker, Tracker
+from simcar.control.tracker import OBSERVATION_COLUMNS, PreviewTracker, Tracker
+from simcar.errors import SimcarError
 from simcar.logs import EXTRA_COLUMNS, PREVIEW_TIME_S, REQUIRED_COLUMNS
 from simcar.metrics import steering_oscillation, tracking_metrics
 from simcar.plant.faults import fault_records
@@ -40,6 +41,14 @@ STALL_SPEED_M_S = 0.3
 ends the run as stalled."""
 STALL_GRACE_S = 1.0
 """The first second of a run never counts towards a stall (the car may start slowly)."""
+
+
+def require_columns(who: str, needed: tuple[str, ...], available: tuple[str, ...], what: str) -> None:
+    """SimcarError naming the columns `who` reads that `what` does not hold."""
+    missing = [c for c in needed if c not in available]
+    if missing:
+        raise SimcarError(f"{who} reads {', '.join(missing)}, which {what} does not hold "
+                          f"({', '.join(available)})")
 
 
 def end_status(row: Mapping[str, float], roll_rad: float, pitch_rad: float, track_length_m: float, run: RunParams,
@@ -108,6 +117,7 @@ class Simulation:
             actuator.reset(0.0)
             self.actuator = actuator
             self.planner: Tracker = (tracker_factory or default_tracker)(track, cfg, speed_override_m_s, speed_scale)
+            require_columns(f"tracker {self.planner.name}", self.planner.columns, OBSERVATION_COLUMNS, "the observation")
             self.dbw = DbwSteering(cfg.vehicle, cfg.control)
             self.speed_pi = SpeedController(cfg.control)
         except BaseException:
@@ -255,6 +265,7 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
                     actuator_wrapper=actuator_wrapper, plant_factory=plant_factory,
                     tracker_factory=tracker_factory) as sim:
         if compensator is not None:
+            require_columns(f"compensator {compensator.name}", compensator.columns, COLUMNS, "the log row")
             compensator.reset()
         while sim.status is None:
             row = sim.observe()

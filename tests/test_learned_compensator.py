@@ -20,6 +20,7 @@ class _Fixed:
     """A predictor that always predicts `e_rad` with members' spread `spread_rad`."""
 
     horizon_ticks = 4
+    features = ()   # reads no column of the row
 
     def __init__(self, e_rad, spread_rad=0.0, excess=0.0):
         self.e, self.last_spread_rad, self.last_range_excess = e_rad, spread_rad, excess
@@ -104,3 +105,14 @@ def test_online_predictor_reports_the_members_spread_and_the_range_excess():
     row[art.features[0]] = lo - 2.0 * std
     pred.step(row)
     assert pred.last_range_excess == pytest.approx(2.0) and math.isfinite(pred.last_spread_rad)
+
+
+def test_the_loop_refuses_a_compensator_that_reads_a_column_it_does_not_log():
+    from simcar.plant.tracks import load_track
+    from simcar.sim import simulate
+    fixed = _Fixed(0.0)
+    fixed.features = ("steering_wheel_angle_cmd_nominal", "no_such_column")
+    comp = LearnedCompensator(fixed, SimConfig())
+    assert comp.columns[:2] == fixed.features
+    with pytest.raises(SimcarError, match="compensator learned reads no_such_column"):
+        simulate(load_track("dlc"), SimConfig(), compensator=comp)

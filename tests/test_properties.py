@@ -113,6 +113,7 @@ class _Scripted:
     """A predictor that returns (or raises) a given sequence of values."""
 
     horizon_ticks = 4
+    features = ()   # reads no column of the row
 
     def __init__(self, outputs):
         self.outputs = list(outputs)

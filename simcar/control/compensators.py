@@ -19,7 +19,8 @@ from typing import Any, Protocol
 
 from simcar.config import SimConfig
 from simcar.control.feedforward import FeedforwardCompensator
-from simcar.control.lateral_model import E_PSI, E_Y, ActuatorModel, CarModel, LateralModel, Pipeline
+from simcar.control.lateral_model import (E_PSI, E_Y, MEASURED_STATE_COLUMNS, ActuatorModel, CarModel, LateralModel,
+                                          Pipeline)
 from simcar.control.drive_by_wire import DbwSteering
 from simcar.control.tracker import PreviewTracker
 from simcar.plant.tracks import Track
@@ -30,9 +31,11 @@ class CommandCompensator(Protocol):
 
     `faults`: ticks on which it gave zero compensation for a fault; `authority`: the scale (0-1) it
     applied this tick (NaN: it has none); `last_spread_rad`: its predictor's ensemble spread this tick
-    (NaN: none); `predictor`: the predictor fault injection wraps (None: none)."""
+    (NaN: none); `predictor`: the predictor fault injection wraps (None: none); `columns`: the log row's
+    columns `compensate` reads (the loop checks them against simcar.logs' columns before it drives)."""
 
     name: str
+    columns: tuple[str, ...]
     faults: int
     authority: float
     last_spread_rad: float
@@ -74,6 +77,8 @@ class LearnedCompensator:
 
     def __init__(self, predictor, cfg: SimConfig) -> None:
         self.predictor = predictor
+        self.columns = tuple(dict.fromkeys((*predictor.features, "steering_wheel_angle_cmd_nominal",
+                                            "steering_wheel_angle", "yaw_rate_des")))
         self.stage = FeedforwardCompensator(cfg.compensator, cfg.control.control_period_s)
         self.horizon_ticks = int(predictor.horizon_ticks)
         self._max_residual_rad = float(cfg.compensator.max_prediction_residual_rad)
@@ -200,6 +205,8 @@ class ModelBasedCompensator:
         self.car = CarModel.from_config(cfg)
         self.model = LateralModel(self.car, self.actuator, self.period_s)
         self.pipeline = Pipeline(self.model, None if cfg.actuator.ideal else residual, residual_gain)
+        self.columns = tuple(dict.fromkeys((*MEASURED_STATE_COLUMNS, "vx", "s", "steering_wheel_angle_cmd_nominal",
+                                            *(self.pipeline.residual.features if self.pipeline.residual else ()))))
         self.tracker = PreviewTracker(track, cfg, speed_override_m_s, speed_scale)
         self.dbw = DbwSteering(cfg.vehicle, cfg.control)
         self._curvature = track.curvature_1_m.tolist()

@@ -140,6 +140,10 @@ def expm_small(a: np.ndarray) -> np.ndarray:
     return out
 
 
+MEASURED_STATE_COLUMNS = ("lateral_error", "heading_error", "vy", "wz", "steering_wheel_angle")
+"""The observation's columns `measured_state` reads."""
+
+
 def measured_state(row, car: CarModel) -> np.ndarray:
     """z from a tick's observation: the log row's rear-axle errors, vy (rear axle) moved to the centre
     of mass, yaw rate and the measured steering-wheel angle as the road-wheel angle."""

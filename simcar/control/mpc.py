@@ -28,8 +28,8 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import lsq_linear
 
 from simcar.config import SimConfig
-from simcar.control.lateral_model import (E_PSI, E_Y, N_STATES, ActuatorModel, CarModel, LateralModel, Pipeline,
-                                          dead_time_ticks)
+from simcar.control.lateral_model import (E_PSI, E_Y, MEASURED_STATE_COLUMNS, N_STATES, ActuatorModel, CarModel,
+                                          LateralModel, Pipeline, dead_time_ticks)
 from simcar.control.tracker import PlanCommand, PreviewTracker
 from simcar.errors import SimcarError
 from simcar.plant.tracks import Track
@@ -82,6 +82,8 @@ class MpcTracker:
         if p.actuator_residual_model and not cfg.actuator.ideal:
             residual = load_residual(p.actuator_residual_model, self.actuator, "[mpc] actuator_residual_model")
         self.pipeline = Pipeline(self.model, residual, p.actuator_residual_gain)
+        self.columns = tuple(dict.fromkeys(("s", "vx", "steering_wheel_angle", "steering_wheel_angle_cmd_prev",
+                                            *MEASURED_STATE_COLUMNS, *(residual.features if residual else ()))))
         self.reset()
 
     def reset(self) -> None:

@@ -37,9 +37,11 @@ class Tracker(Protocol):
     """The planning layer a `Simulation` drives with: built by `tracker_factory(track, cfg,
     speed_override_m_s, speed_scale)`, called once per tick with the observation (OBSERVATION_COLUMNS).
     `faults`: ticks on which it failed and a fallback commanded (None: it cannot fail that way);
-    `fault_summary()`: one line for the user when it failed, else None."""
+    `fault_summary()`: one line for the user when it failed, else None; `columns`: the observation's
+    columns `command` reads (the loop checks them against OBSERVATION_COLUMNS before it drives)."""
 
     name: str
+    columns: tuple[str, ...]
     faults: int | None
 
     def command(self, obs: Mapping[str, float]) -> PlanCommand: ...
@@ -61,6 +63,7 @@ class PreviewTracker:
 
     name = "preview tracker"
     faults = None
+    columns = ("s", "lateral_error", "heading_error", "vx")
 
     def __init__(self, track: Track, cfg: SimConfig, speed_override_m_s: float | None = None,
                  speed_scale: float = 1.0) -> None:

@@ -9,6 +9,8 @@ The interface (the `simcar.control.compensators.CommandCompensator` protocol):
   arguments `cfg` (`simcar.config.SimConfig`) and/or `track` (`simcar.plant.tracks.Track`),
   by those names; any other parameter must have a default.
 - `name` (str, optional): the run's label; the class name when absent.
+- `columns` (tuple of str, optional): the row's columns it reads; the loop refuses, in one line, a
+  column it does not log (the built-in compensators and trackers all declare theirs).
 - `reset()` is called once before each run (tick 0), never during one.
 - `compensate(row)` is called once per 20 Hz control tick, before the command goes to the
   delayed actuator. `row` is a fresh dict of this tick's log values by column name
@@ -132,6 +134,7 @@ class GuardedCompensator:
                                   "in simcar/integrations/plugins.py")
         self.inner = inner
         self.name = str(getattr(inner, "name", "") or type(inner).__name__)
+        self.columns = tuple(getattr(inner, "columns", ()))   # optional for a plug-in: the row holds every column
         self.authority = math.nan
         self.last_spread_rad = math.nan
         self.predictor = None
@@ -199,6 +202,7 @@ class GuardedTracker:
                               "see the interface in simcar/integrations/plugins.py")
         self.inner, self.fallback = inner, fallback
         self.name = str(getattr(inner, "name", "") or type(inner).__name__)
+        self.columns = tuple(getattr(inner, "columns", ()))   # optional for a plug-in
         self.faults: int | None = 0
         self.first_fault: str | None = None
 
