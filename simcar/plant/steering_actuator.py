@@ -150,6 +150,18 @@ class _DelayedCommand:
             cmd = self._last_cmd_rad
         return cmd
 
+    def _through_dead_time(self, cmd: float) -> float:
+        """One substep of the dead time's FIFO: push `cmd`, return the command pushed D substeps ago
+        (`cmd` itself without a dead time)."""
+        if not self._fifo_len:
+            return cmd
+        head = self._head
+        delayed = self._fifo[head]
+        self._fifo[head] = cmd
+        head += 1
+        self._head = 0 if head == self._fifo_len else head
+        return delayed
+
     def _finish(self, out_rad: float) -> tuple[float, float]:
         """(true, measured) from the shaped output: the angle limit, the disturbance, the sensor noise."""
         lim = self._max_rad
@@ -196,26 +208,16 @@ class DeadTimeActuator(_DelayedCommand):
         cmd = self._accept(cmd_swa_rad)
         if self._ideal:
             return cmd, cmd
-        fifo, n_fifo, head = self._fifo, self._fifo_len, self._head
         max_step, keep, half_bl = self._max_step_rad, self._lag_keep, self._half_backlash_rad
         rate_out, lag_out, bl_out = self._rate_out_rad, self._lag_out_rad, self._backlash_out_rad
         for _ in range(self._substeps):
-            if n_fifo:
-                delayed = fifo[head]
-                fifo[head] = cmd
-                head += 1
-                if head == n_fifo:
-                    head = 0
-            else:
-                delayed = cmd
-            diff = delayed - rate_out
+            diff = self._through_dead_time(cmd) - rate_out
             rate_out += max_step if diff > max_step else (-max_step if diff < -max_step else diff)
             lag_out = rate_out + keep * (lag_out - rate_out)
             if lag_out - bl_out > half_bl:
                 bl_out = lag_out - half_bl
             elif bl_out - lag_out > half_bl:
                 bl_out = lag_out + half_bl
-        self._head = head
         self._rate_out_rad, self._lag_out_rad, self._backlash_out_rad = rate_out, lag_out, bl_out
         return self._finish(bl_out)
 
@@ -238,18 +240,9 @@ class EpsReference(_DelayedCommand):
         cmd = self._accept(cmd_swa_rad)
         if self._ideal:
             return cmd, cmd
-        fifo, n_fifo, head = self._fifo, self._fifo_len, self._head
         out = self._backlash_out_rad
         for _ in range(self._substeps):
-            if n_fifo:
-                out = fifo[head]
-                fifo[head] = cmd
-                head += 1
-                if head == n_fifo:
-                    head = 0
-            else:
-                out = cmd
-        self._head = head
+            out = self._through_dead_time(cmd)
         self._backlash_out_rad = out
         return self._finish(out)
 
