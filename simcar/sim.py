@@ -47,8 +47,8 @@ def require_columns(who: str, needed: tuple[str, ...], available: tuple[str, ...
     """SimcarError naming the columns `who` reads that `what` does not hold."""
     missing = [c for c in needed if c not in available]
     if missing:
-        raise SimcarError(f"{who} reads {', '.join(missing)}, which {what} does not hold "
-                          f"({', '.join(available)})")
+        raise SimcarError(f"{who} reads {', '.join(missing)}, which {what} does not hold; "
+                          "the columns are listed in simcar.logs (REQUIRED_COLUMNS, EXTRA_COLUMNS)")
 
 
 def end_status(row: Mapping[str, float], roll_rad: float, pitch_rad: float, track_length_m: float, run: RunParams,
