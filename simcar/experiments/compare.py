@@ -118,10 +118,10 @@ def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_
         runs = tuple(r for r in runs if r not in ("mpc_learned_actuator", "model_based_learned_actuator"))
     if ("retuned" in runs or "retuned_no_delay" in runs) and retuned_params is None:
         retuned_params = resolve_retuned(cfg)
-    out = []
+    out, references = [], reference_configs(cfg)
     for name in runs:
         run_cfg, comp, factory = contender(name, track, cfg, retuned_params, speed_override_m_s, speed_scale,
-                                           learned, mpc_learned, residual_model_dir, mpc_gains)
+                                           learned, mpc_learned, residual_model_dir, mpc_gains, references)
         out.append(Contender(name, run_cfg, comp, factory, LABELS[name]))
     if plugin is not None:
         from simcar.integrations.plugins import build_compensator
@@ -181,20 +181,28 @@ def mpc_models(model_dir: str | Path, mpc_model_dir: str | Path | None,
     return Path(mpc_model_dir), None if residual_model_dir is None else Path(residual_model_dir)
 
 
-def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str, float] | None,
-              speed_override_m_s: float | None, speed_scale: float, learned: Any, mpc_learned: Any = None,
-              residual_model_dir: Path | None = None,
-              mpc_gains: dict[str, float] | None = None) -> tuple[SimConfig, Any, Any]:
-    """(run config, compensator or None, tracker factory or None) of the named run of RUNS."""
-    from simcar.control.compensators import ModelBasedCompensator
-    from simcar.control.lateral_model import ActuatorModel, dead_time_ticks
-    from simcar.control.mpc import told_actuator
-    from simcar.experiments.tuning import model_based_with_residual, mpc_weights
+def reference_configs(cfg: SimConfig) -> tuple[SimConfig, SimConfig, SimConfig]:
+    """(ideal actuator, MPC, MPC on the ideal actuator) configs of a comparison, the MPC's at the tracker
+    rule's stored weights (read once per comparison)."""
+    from simcar.experiments.tuning import mpc_weights
     ideal = cfg.replace("actuator", ideal=True)
     mpc = cfg.replace("control", tracker="mpc")
     mpc_ideal = mpc.replace("actuator", ideal=True)
-    mpc = mpc.replace("mpc", **(mpc_weights(mpc) or {}))
-    mpc_ideal = mpc_ideal.replace("mpc", **(mpc_weights(mpc_ideal) or {}))
+    return (ideal, mpc.replace("mpc", **(mpc_weights(mpc) or {})),
+            mpc_ideal.replace("mpc", **(mpc_weights(mpc_ideal) or {})))
+
+
+def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str, float] | None,
+              speed_override_m_s: float | None, speed_scale: float, learned: Any, mpc_learned: Any = None,
+              residual_model_dir: Path | None = None, mpc_gains: dict[str, float] | None = None,
+              references: tuple[SimConfig, SimConfig, SimConfig] | None = None) -> tuple[SimConfig, Any, Any]:
+    """(run config, compensator or None, tracker factory or None) of the named run of RUNS; `references`:
+    reference_configs(cfg), computed here when not given."""
+    from simcar.control.compensators import ModelBasedCompensator
+    from simcar.control.lateral_model import ActuatorModel, dead_time_ticks
+    from simcar.control.mpc import told_actuator
+    from simcar.experiments.tuning import model_based_with_residual
+    ideal, mpc, mpc_ideal = references or reference_configs(cfg)
     if name in ("retuned", "retuned_no_delay"):
         base = ideal if name == "retuned_no_delay" else cfg
         return base.replace("control", **retuned_params), None, None

@@ -17,6 +17,7 @@ file that is renamed; needs the 'mcap' extra.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
@@ -72,6 +73,7 @@ def _stamp(m, t_s: float):
     return m.Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
 
 
+@functools.lru_cache(maxsize=4)
 def car_box_m(urdf: Path | None = None) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """(centre, size) in m, in `base_link`, of the box around the body's visual boxes in the car's URDF."""
     import xml.etree.ElementTree as ET
