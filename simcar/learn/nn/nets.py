@@ -5,6 +5,11 @@ TDNN: tapped inputs -> tanh 8 -> tanh 6 -> linear. BP: the same MLP on the
 current inputs. NARX: the same MLP on tapped inputs plus past errors (series-
 parallel, i.e. trained open loop on measured errors). LSTM: 150 units over the
 tap window, linear output from the last hidden state. Layouts: `simcar.learn.nn.spec`.
+
+Training packs an MLP ensemble that reads one shared batch (`PackedMlp`): the
+members' first layers side by side in one wide matrix, the second and third
+layers block-diagonal, so every layer is one matmul over all members, and the
+whole ensemble is one flat parameter vector for Adam.
 """
 from __future__ import annotations
 
@@ -16,10 +21,10 @@ from simcar.learn.nn.torch_import import import_torch
 
 torch = import_torch()
 
-DTYPES: dict[str, torch.dtype] = {"tdnn": torch.float64, "bp": torch.float64, "narx": torch.float64,
+DTYPES: dict[str, torch.dtype] = {"tdnn": torch.float32, "bp": torch.float32, "narx": torch.float32,
                                    "lstm": torch.float32}
-"""Training precision: float64 costs nothing at the MLPs' size and keeps members trained alone and
-together equal to rounding; the LSTM's matmuls are 50x larger, so it trains in float32."""
+"""Training precision. float32: the MLPs' ensemble step costs 0.6x float64's here (2-core AMD EPYC) at
+the same held-out CC / CE to 1e-4; weights are stored and run as float64."""
 
 
 def init_member(spec: NetSpec, generator: torch.Generator) -> dict[str, torch.Tensor]:
@@ -72,3 +77,50 @@ def _lstm(params: dict[str, torch.Tensor], x: torch.Tensor) -> torch.Tensor:
         c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
         h = torch.sigmoid(o) * torch.tanh(c)
     return torch.baddbmm(params["b_out"].unsqueeze(1), h, params["w_out"]).squeeze(-1)
+
+
+class PackedMlp:
+    """An MLP ensemble of E members packed for training on a batch all members share.
+
+    theta = [W1 (I, E*h1), b1 (E*h1), W2 (E*h1, E*h2), b2 (E*h2), W3 (E*h2, E), b3 (E)]; W2 and W3
+    are block-diagonal (member e's block at rows e*h1.., columns e*h2..), their off-block entries
+    held at 0 by masks, so member e's output column depends on its own parameters only and its
+    gradient is its own. Adam is elementwise, so one Adam on theta is E independent Adams.
+    """
+
+    def __init__(self, params: dict[str, torch.Tensor]) -> None:
+        self.n_members, self.n_inputs, self.h1 = params["w1"].shape
+        self.h2 = params["w2"].shape[2]
+        self.dtype = params["w1"].dtype
+        ones = {k: torch.ones_like(params[k]) for k in ("w2", "w3")}
+        self.masks = {k: torch.block_diag(*ones[k]) for k in ones}
+        pieces = self._pieces(params)
+        self.shapes = [p.shape for p in pieces]
+        sizes = [p.numel() for p in pieces]
+        self.offsets = [sum(sizes[:i]) for i in range(len(sizes) + 1)]
+        self.theta = torch.cat([p.reshape(-1) for p in pieces])
+
+    def _pieces(self, params: dict[str, torch.Tensor]) -> list[torch.Tensor]:
+        n, i, h1 = self.n_members, self.n_inputs, self.h1
+        return [params["w1"].permute(1, 0, 2).reshape(i, n * h1), params["b1"].reshape(-1),
+                torch.block_diag(*params["w2"]), params["b2"].reshape(-1),
+                torch.block_diag(*params["w3"]), params["b3"].reshape(-1)]
+
+    def _views(self, theta: torch.Tensor) -> list[torch.Tensor]:
+        return [theta[a:b].view(shape) for a, b, shape in zip(self.offsets, self.offsets[1:], self.shapes)]
+
+    def forward(self, theta: torch.Tensor, inp: torch.Tensor) -> torch.Tensor:
+        """Standardised predictions (B, E) from shared prepared inputs (B, I)."""
+        w1, b1, w2, b2, w3, b3 = self._views(theta)
+        h = torch.tanh(torch.addmm(b1, inp, w1))
+        h = torch.tanh(torch.addmm(b2, h, w2 * self.masks["w2"]))
+        return torch.addmm(b3, h, w3 * self.masks["w3"])
+
+    def unpack(self, theta: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Member-major parameters (E, ...) as `init_ensemble` lays them out, copied out of theta."""
+        n, h1, h2 = self.n_members, self.h1, self.h2
+        w1, b1, w2, b2, w3, b3 = (v.detach() for v in self._views(theta))
+        members = torch.arange(n)
+        return {"w1": w1.reshape(self.n_inputs, n, h1).permute(1, 0, 2).clone(), "b1": b1.reshape(n, h1).clone(),
+                "w2": w2.reshape(n, h1, n, h2)[members, :, members, :].clone(), "b2": b2.reshape(n, h2).clone(),
+                "w3": w3.reshape(n, h2, n, 1)[members, :, members, :].clone(), "b3": b3.reshape(n, 1).clone()}
