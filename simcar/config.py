@@ -235,6 +235,15 @@ class MpcParams:
     """How much of the learned residual is taken off (0: none, 1: all). `simcar compare` uses the gain
     rule's choice from {0, 0.5, 1} on the training roads (tools/tune_mpc.py), so that a residual that
     does harm there is switched off."""
+    residual_spread_full_factor: float = 1.0
+    residual_spread_zero_factor: float = 3.0
+    """The residual's online guard (simcar.control.authority): full authority while its members' spread
+    stays below full_factor times the 99th percentile of their spread on the validation runs (stored
+    with the model), none from zero_factor times it, linear between; 0 for zero_factor turns it off.
+    Where the residual is asked about what it was not trained on, its members disagree and the MPC falls
+    back to the identified model."""
+    residual_authority_time_constant_s: float = 0.25
+    """The guard's factor follows its target through a first-order lag of this time constant (s)."""
 
 
 @dataclass(frozen=True)
@@ -484,6 +493,11 @@ def validate(cfg: SimConfig) -> None:
         positive("mpc", key, allow_zero=True)
     for key in ("r_rate", "cg_to_rear_axle_m", "yaw_inertia_kg_m2", "actuator_gain"):
         positive("mpc", key)
+    for key in ("residual_spread_full_factor", "residual_spread_zero_factor", "residual_authority_time_constant_s"):
+        positive("mpc", key, allow_zero=True)
+    if cfg.mpc.residual_spread_zero_factor and cfg.mpc.residual_spread_zero_factor <= cfg.mpc.residual_spread_full_factor:
+        raise SimcarError(f"config [mpc] residual_spread_zero_factor = {cfg.mpc.residual_spread_zero_factor} must be "
+                          f"above residual_spread_full_factor = {cfg.mpc.residual_spread_full_factor}, or 0 (off)")
     if not 0.0 <= cfg.mpc.actuator_residual_gain <= 1.0:
         raise SimcarError(f"config [mpc] actuator_residual_gain = {cfg.mpc.actuator_residual_gain} must be in [0, 1]")
     if cfg.mpc.cg_to_rear_axle_m >= cfg.vehicle.wheelbase_m:

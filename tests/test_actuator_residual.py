@@ -3,6 +3,8 @@ derived target is its error, the pipeline takes it off the rolled-forward wheel 
 and the MPC loads a residual model only for the dead time it is told."""
 import json
 
+import math
+
 import numpy as np
 import pytest
 
@@ -114,3 +116,41 @@ def test_the_pipeline_takes_the_residual_off_the_rolled_forward_angle_at_its_gai
     assert states[1.0][0] != states[0.0][0]   # and it acted along the rollout, on the lateral error too
     with pytest.raises(ValueError, match="3 ticks ahead"):
         Pipeline(model, _ConstantResidual(0.04, 3))
+
+
+@pytest.mark.parametrize("spread_rad, share", [(0.001, 1.0), (0.02, 0.5), (0.05, 0.0)])
+def test_the_guard_takes_off_the_share_of_the_residual_its_members_spread_allows(spread_rad, share):
+    """Authority full below 0.01 rad of spread, none above 0.03: once the lag has settled the
+    correction is that share of the unguarded one; the lag starts from full authority."""
+    from simcar.control.authority import Authority
+    car = CarModel.from_config(SimConfig())
+    model = LateralModel(car, ActuatorModel(2, 0.1, 0.97), 0.05)
+    model.discretise(8.0)
+    obs = {"wz": 0.05, "lateral_error": 0.1, "heading_error": -0.02, "vy": 0.01, "steering_wheel_angle": 0.3}
+    residual = _ConstantResidual(0.04, 2)
+    residual.last_spread_rad = spread_rad
+    guard = Authority(0.01, 0.03, 0.0, 0.25, 0.05)
+    guarded, plain = Pipeline(model, residual, 1.0, guard), Pipeline(model)
+    for pipe in (guarded, plain):
+        pipe.push(0.35)
+        pipe.push(0.4)
+    first = guarded.state_after(obs, [0.01, 0.01])
+    assert guard.factor == pytest.approx(1.0 - (1.0 - share) * (1.0 - math.exp(-0.05 / 0.25)))
+    for _ in range(200):
+        z = guarded.state_after(obs, [0.01, 0.01])
+    unguarded = 0.04 / car.steering_ratio
+    assert plain.state_after(obs, [0.01, 0.01])[DELTA] - z[DELTA] == pytest.approx(share * unguarded, abs=1e-9)
+    assert first[DELTA] <= z[DELTA] + 1e-15   # the factor only fell: the first tick took off the most
+    guarded.reset()
+    assert guard.factor == 1.0
+
+
+def test_a_residual_without_a_validation_spread_is_refused_while_the_guard_is_on(tmp_path):
+    from simcar.control.mpc import residual_authority
+
+    class Old:
+        class artifact:
+            metrics = {"test": {}}
+    with pytest.raises(SimcarError, match="residual_spread_zero_factor = 0"):
+        residual_authority(Old(), SimConfig(), "old_model")
+    assert residual_authority(Old(), SimConfig().replace("mpc", residual_spread_zero_factor=0.0), "old_model") is None

@@ -53,5 +53,6 @@ def test_train_model_reports_split_and_test_scores():
     t = art.training
     assert t["n_train"] > t["n_val"] > 0 and t["n_test"] > 0
     assert art.horizon_ticks == 4 and art.spec.error_taps == art.spec.taps
-    assert set(art.metrics) == {"test", "test_free_run"}
+    assert set(art.metrics) == {"test", "test_free_run", "val_spread_rad"}
+    assert 0 < art.metrics["val_spread_rad"]["p50"] <= art.metrics["val_spread_rad"]["p95"] <= art.metrics["val_spread_rad"]["p99"]
     assert art.metrics["test"]["all"]["cc"] > 0.5

@@ -18,6 +18,7 @@ from collections import deque
 from typing import Any, Protocol
 
 from simcar.config import SimConfig
+from simcar.control.authority import Authority
 from simcar.control.feedforward import FeedforwardCompensator
 from simcar.control.lateral_model import (E_PSI, E_Y, MEASURED_STATE_COLUMNS, ActuatorModel, CarModel, LateralModel,
                                           Pipeline)
@@ -85,10 +86,8 @@ class LearnedCompensator:
         self._max_prediction_rad = float(cfg.compensator.max_abs_prediction_rad)
         self._residual_keep = math.exp(-cfg.control.control_period_s / cfg.compensator.residual_time_constant_s)
         c = cfg.compensator
-        self._spread_full, self._spread_zero = float(c.spread_full_authority_rad), float(c.spread_zero_authority_rad)
-        self._range_margin = float(c.range_margin_std)
-        tau = float(c.authority_time_constant_s)
-        self._authority_keep = math.exp(-cfg.control.control_period_s / tau) if tau > 0 else 0.0
+        self._authority = Authority(c.spread_full_authority_rad, c.spread_zero_authority_rad, c.range_margin_std,
+                                    c.authority_time_constant_s, cfg.control.control_period_s)
         tau = float(c.prediction_filter_time_constant_s)
         self._filter_keep = math.exp(-cfg.control.control_period_s / tau) if tau > 0 else 0.0
         self._deadband_rad = float(c.prediction_deadband_rad)
@@ -104,22 +103,10 @@ class LearnedCompensator:
         self._sent: deque[tuple[float, float]] = deque(maxlen=self.horizon_ticks)   # (ê, u) of past ticks
         self.residual_rms_rad = 0.0
         self.tripped = False
+        self._authority.reset()
         self.authority = 1.0
         self.last_spread_rad = math.nan
         self._e_filtered = math.nan
-
-    def authority_target(self) -> float:
-        """The authority factor this tick's spread and input range call for, in [0, 1]."""
-        target = 1.0
-        spread = float(getattr(self.predictor, "last_spread_rad", math.nan))
-        self.last_spread_rad = spread
-        if self._spread_zero > 0 and math.isfinite(spread):
-            target = min(max((self._spread_zero - spread) / (self._spread_zero - self._spread_full), 0.0), 1.0)
-        if self._range_margin > 0:
-            excess = float(getattr(self.predictor, "last_range_excess", 0.0))
-            if excess > 0:
-                target *= max(1.0 - excess / self._range_margin, 0.0)
-        return target
 
     def _monitor(self, row: dict[str, float]) -> bool:
         """Fold in the residual of the prediction made `horizon` ticks ago; True while tripped."""
@@ -157,8 +144,8 @@ class LearnedCompensator:
             u = 0.0
         else:
             u = self.stage.step(self._filtered(e_hat), row["yaw_rate_des"])
-        keep = self._authority_keep
-        self.authority = keep * self.authority + (1.0 - keep) * self.authority_target()
+        self.authority = self._authority.update(self.predictor)
+        self.last_spread_rad = self._authority.last_spread_rad
         u *= self.authority
         self._sent.append((e_hat if abs(e_hat) <= self._max_prediction_rad else math.nan, u))   # only sane ones
         return u, e_hat
@@ -190,12 +177,13 @@ class ModelBasedCompensator:
     told, and the tracker's command at that predicted state is sent now. Told the true dead time
     only (`ActuatorModel(d)`: no lag, gain 1) or the identified model (dead time, lag, gain); with a
     learned `residual` of the told model (an OnlinePredictor, simcar.learn.actuator_residual), the
-    rollout's end is corrected by `residual_gain` times it (lateral_model.Pipeline).
+    rollout's end is corrected by `residual_gain` times it (lateral_model.Pipeline), and by the
+    factor of its online guard `residual_authority` (simcar.control.authority; None: no guard).
     """
 
     def __init__(self, track: Track, cfg: SimConfig, actuator: ActuatorModel, name: str = "model_based",
                  speed_override_m_s: float | None = None, speed_scale: float = 1.0, residual=None,
-                 residual_gain: float = 1.0) -> None:
+                 residual_gain: float = 1.0, residual_authority=None) -> None:
         self.name = name
         self.cfg = cfg
         self.actuator = ActuatorModel.ideal() if cfg.actuator.ideal else actuator
@@ -204,7 +192,8 @@ class ModelBasedCompensator:
         self.track = track
         self.car = CarModel.from_config(cfg)
         self.model = LateralModel(self.car, self.actuator, self.period_s)
-        self.pipeline = Pipeline(self.model, None if cfg.actuator.ideal else residual, residual_gain)
+        self.pipeline = Pipeline(self.model, None if cfg.actuator.ideal else residual, residual_gain,
+                                 None if cfg.actuator.ideal else residual_authority)
         self.columns = tuple(dict.fromkeys((*MEASURED_STATE_COLUMNS, "vx", "s", "steering_wheel_angle_cmd_nominal",
                                             *(self.pipeline.residual.features if self.pipeline.residual else ()))))
         self.tracker = PreviewTracker(track, cfg, speed_override_m_s, speed_scale)

@@ -168,10 +168,12 @@ class Pipeline:
     sent); before d have been sent the missing ones are the measured angle (the wheels hold it). With a
     learned `residual` (an OnlinePredictor of the told model's error d ticks ahead,
     simcar.learn.actuator_residual), stepped every tick on the observation, `residual_gain` times its
-    prediction (clipped to MAX_RESIDUAL_RAD) is taken off the rolled-forward road-wheel angle."""
+    prediction (clipped to MAX_RESIDUAL_RAD), times the `authority` guard's factor of the tick
+    (simcar.control.authority; None: 1), is taken off the rolled-forward road-wheel angle."""
 
-    def __init__(self, model: LateralModel, residual=None, residual_gain: float = 1.0) -> None:
+    def __init__(self, model: LateralModel, residual=None, residual_gain: float = 1.0, authority=None) -> None:
         self.model, self.residual, self.residual_gain = model, residual, float(residual_gain)
+        self.authority = authority
         self.dead_time_ticks = d = model.actuator.dead_time_ticks
         if residual is not None and (residual.horizon_ticks != d or not d):
             raise ValueError(f"an actuator residual predicting {residual.horizon_ticks} ticks ahead needs a told "
@@ -182,6 +184,8 @@ class Pipeline:
         self._sent.clear()
         if self.residual is not None:
             self.residual.reset()
+        if self.authority is not None:
+            self.authority.reset()
 
     def push(self, swa_cmd_rad: float) -> None:
         """Record the command sent this tick (it acts d ticks from now)."""
@@ -206,7 +210,8 @@ class Pipeline:
         # the learned error of the linear model at the pipeline's end, taken off the road-wheel angle in d
         # equal parts along the rollout (the error builds up from none at the measurement), the remainder
         # that the lag let decay added at the end: the rolled-forward angle is corrected by all of it
-        correction = self.residual_gain * min(max(e_lin, -MAX_RESIDUAL_RAD), MAX_RESIDUAL_RAD) / car.steering_ratio
+        gain = self.residual_gain * (self.authority.update(self.residual) if self.authority is not None else 1.0)
+        correction = gain * min(max(e_lin, -MAX_RESIDUAL_RAD), MAX_RESIDUAL_RAD) / car.steering_ratio
         part, applied, decay = correction / d, 0.0, float(self.model.ad[DELTA, DELTA])
         for u, kappa in zip(pending, curvatures_1_m):
             z = self.model.step(z, u, kappa)

@@ -28,6 +28,7 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import lsq_linear
 
 from simcar.config import SimConfig
+from simcar.control.authority import Authority
 from simcar.control.lateral_model import (E_PSI, E_Y, MEASURED_STATE_COLUMNS, N_STATES, ActuatorModel, CarModel,
                                           LateralModel, Pipeline, dead_time_ticks)
 from simcar.control.tracker import PlanCommand, PreviewTracker
@@ -51,6 +52,19 @@ def load_residual(model_dir: str, actuator: ActuatorModel, option: str):
         raise SimcarError(f"{option} {model_dir} predicts {residual.horizon_ticks} ticks ahead, the controller "
                           f"is told a dead time of {actuator.dead_time_ticks} ticks; train it on the same actuator.json")
     return residual
+
+
+def residual_authority(residual, cfg: SimConfig, model_dir: str) -> Authority | None:
+    """The residual's online guard from `[mpc]`'s factors and the model's validation spread (None: off)."""
+    p = cfg.mpc
+    if not p.residual_spread_zero_factor:
+        return None
+    p99 = residual.artifact.metrics.get("val_spread_rad", {}).get("p99")
+    if not p99:
+        raise SimcarError(f"model {model_dir} records no validation spread for the residual's guard; retrain it "
+                          "(simcar train LOGS --residual-of actuator.json) or set [mpc] residual_spread_zero_factor = 0")
+    return Authority(p.residual_spread_full_factor * p99, p.residual_spread_zero_factor * p99, 0.0,
+                     p.residual_authority_time_constant_s, cfg.control.control_period_s)
 
 
 class MpcTracker:
@@ -78,10 +92,11 @@ class MpcTracker:
         self._causal = lower >= 0
         self._cumsum = np.tril(np.ones((n, n)))                            # u = u_prev + cumsum(D)
         self._curvature = track.curvature_1_m.tolist()
-        residual = None
+        residual, authority = None, None
         if p.actuator_residual_model and not cfg.actuator.ideal:
             residual = load_residual(p.actuator_residual_model, self.actuator, "[mpc] actuator_residual_model")
-        self.pipeline = Pipeline(self.model, residual, p.actuator_residual_gain)
+            authority = residual_authority(residual, cfg, p.actuator_residual_model)
+        self.pipeline = Pipeline(self.model, residual, p.actuator_residual_gain, authority)
         self.columns = tuple(dict.fromkeys(("s", "vx", "steering_wheel_angle", "steering_wheel_angle_cmd_prev",
                                             *MEASURED_STATE_COLUMNS, *(residual.features if residual else ()))))
         self.reset()

@@ -220,11 +220,20 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
                 "max_epochs": settings.max_epochs, "patience": settings.patience, **history}
     art = ModelArtifact(spec, feats, int(horizon), period, norm, params, seeds, training, {},
                         trained_on_from_configs([lg.meta.get("config") for lg in logs]))
-    art.metrics = {"test": strip_arrays(window_scores(art, blocks["test"]))}   # validation: best_val_loss
+    art.metrics = {"test": strip_arrays(window_scores(art, blocks["test"])),   # validation: best_val_loss
+                   "val_spread_rad": spread_quantiles(art, blocks["val"])}
     if spec.arch == "narx":
         spans = test_spans(logs, splits, case)
         art.metrics["test_free_run"] = strip_arrays(free_run_scores(art, logs, spans))
     return art
+
+
+def spread_quantiles(art: ModelArtifact, windows: Windows) -> dict[str, float]:
+    """The members' standard deviation about their mean (rad) over `windows`: its 50th, 95th and 99th
+    percentiles, the scale an online guard compares a tick's spread with (simcar.control.authority)."""
+    from simcar.learn.nn.infer import predict_members
+    spread = predict_members(art, windows).std(axis=0)
+    return {f"p{q}": float(np.percentile(spread, q)) for q in (50, 95, 99)}
 
 
 def default_out_dir(arch: str) -> Path:
