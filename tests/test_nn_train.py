@@ -56,3 +56,27 @@ def test_train_model_reports_split_and_test_scores():
     assert set(art.metrics) == {"test", "test_free_run", "val_spread_rad"}
     assert 0 < art.metrics["val_spread_rad"]["p50"] <= art.metrics["val_spread_rad"]["p95"] <= art.metrics["val_spread_rad"]["p99"]
     assert art.metrics["test"]["all"]["cc"] > 0.5
+
+
+def test_packed_ensemble_predicts_as_its_members_and_its_hand_gradient_is_autograds():
+    """The packed layout (one wide / block-diagonal matmul per layer) gives every member's own
+    prediction, unpacks to the member-major weights, and its backpropagation by hand matches torch's
+    autograd through the member-major forward."""
+    import torch
+    from simcar.learn.nn.nets import PackedMlp, forward, init_ensemble
+    spec = NetSpec.make("tdnn", 3)
+    params = {k: v.double() for k, v in init_ensemble(spec, [torch.Generator().manual_seed(s) for s in (4, 5, 6)]).items()}
+    packed = PackedMlp(params)
+    x, y = torch.randn(17, spec.mlp_inputs, dtype=torch.float64), torch.randn(17, dtype=torch.float64)
+    torch.testing.assert_close(packed.forward(packed.theta, x).T, forward(spec, params, x), rtol=0, atol=1e-12)
+    assert all(torch.equal(packed.unpack(packed.theta)[k], params[k]) for k in params)
+    leaves = {k: v.clone().requires_grad_(True) for k, v in params.items()}
+    loss = 0.5 * ((forward(spec, leaves, x) - y) ** 2).mean(dim=1).sum()
+    loss.backward()
+    grad = torch.full_like(packed.theta, float("nan"))
+    assert packed.loss_and_grad(packed.theta, x, y, grad) == pytest.approx(float(loss), rel=1e-12)
+    unpacked = packed.unpack(grad)
+    for k in params:
+        torch.testing.assert_close(unpacked[k], leaves[k].grad, rtol=1e-10, atol=1e-12)
+    w2 = packed._views(grad)[2]
+    assert float((w2 * (1 - packed.masks["w2"])).abs().max()) == 0.0   # nothing flows into the off-block zeros

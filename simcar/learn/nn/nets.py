@@ -113,8 +113,33 @@ class PackedMlp:
         """Standardised predictions (B, E) from shared prepared inputs (B, I)."""
         w1, b1, w2, b2, w3, b3 = self._views(theta)
         h = torch.tanh(torch.addmm(b1, inp, w1))
-        h = torch.tanh(torch.addmm(b2, h, w2 * self.masks["w2"]))
-        return torch.addmm(b3, h, w3 * self.masks["w3"])
+        h = torch.tanh(torch.addmm(b2, h, w2))
+        return torch.addmm(b3, h, w3)
+
+    def loss_and_grad(self, theta: torch.Tensor, inp: torch.Tensor, target: torch.Tensor,
+                      grad: torch.Tensor) -> float:
+        """The summed members' 1/2 MSE on a batch (inputs (B, I), standardised targets (B,)), its gradient
+        with respect to theta written into `grad` (theta's shape), by hand: backpropagation through
+        the three layers in a dozen matmuls, without autograd's per-op bookkeeping (the step of a
+        small batch is that bookkeeping). The off-block gradient entries are zeroed, so they stay 0."""
+        w1, b1, w2, b2, w3, b3 = self._views(theta)
+        g1, gb1, g2, gb2, g3, gb3 = self._views(grad)
+        h1 = torch.tanh(torch.addmm(b1, inp, w1))
+        h2 = torch.tanh(torch.addmm(b2, h1, w2))
+        residual = torch.addmm(b3, h2, w3).sub_(target[:, None])
+        loss = 0.5 * float(residual.pow(2).sum()) / len(target)
+        d3 = residual.div_(len(target))
+        torch.mm(h2.T, d3, out=g3)
+        g3.mul_(self.masks["w3"])
+        torch.sum(d3, 0, out=gb3)
+        d2 = torch.mm(d3, w3.T).mul_(1.0 - h2 * h2)
+        torch.mm(h1.T, d2, out=g2)
+        g2.mul_(self.masks["w2"])
+        torch.sum(d2, 0, out=gb2)
+        d1 = torch.mm(d2, w2.T).mul_(1.0 - h1 * h1)
+        torch.mm(inp.T, d1, out=g1)
+        torch.sum(d1, 0, out=gb1)
+        return loss
 
     def unpack(self, theta: torch.Tensor) -> dict[str, torch.Tensor]:
         """Member-major parameters (E, ...) as `init_ensemble` lays them out, copied out of theta."""

@@ -108,16 +108,24 @@ def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Window
     order = torch.Generator().manual_seed(int(seeds[0] if order_seed is None else order_seed))
     initial = init_ensemble(spec, generators)
     if spec.arch == "lstm":
-        theta = list(v.requires_grad_(True) for v in initial.values())
+        theta = [v.requires_grad_(True) for v in initial.values()]
         def predict(inp):   # (E, B)
             return forward(spec, dict(zip(initial, theta)), inp)
+        def loss_and_grad(x_batch, y_batch) -> float:
+            loss = 0.5 * ((predict(x_batch) - y_batch) ** 2).mean(dim=1).sum()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            return float(loss.detach())
         def member_params():
             return {k: v.detach().clone() for k, v in zip(initial, theta)}
-    else:
+    else:   # the packed MLP: gradients by hand (nets.PackedMlp.loss_and_grad)
         packed = PackedMlp(initial)
-        theta = [packed.theta.requires_grad_(True)]
+        theta = [packed.theta]
+        theta[0].grad = torch.zeros_like(packed.theta)
         def predict(inp):
             return packed.forward(theta[0], inp).T
+        def loss_and_grad(x_batch, y_batch) -> float:
+            return packed.loss_and_grad(theta[0], x_batch, y_batch, theta[0].grad)
         def member_params():
             return packed.unpack(theta[0])
     xt, yt = _tensors(spec, norm, train)
@@ -141,11 +149,9 @@ def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Window
         epoch_loss = 0.0
         for start in range(0, n, batch):
             x_batch, y_batch = x_epoch[start:start + batch], y_epoch[start:start + batch]
-            loss = 0.5 * ((predict(x_batch) - y_batch) ** 2).mean(dim=1).sum()
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
+            loss = loss_and_grad(x_batch, y_batch)
             opt.step()
-            epoch_loss += float(loss.detach()) * len(y_batch)
+            epoch_loss += loss * len(y_batch)
         epochs_run = epoch + 1
         with torch.no_grad():
             val_loss = _val_loss(predict, xv, yv)
