@@ -7,8 +7,7 @@ import pybullet as p
 import pytest
 
 from simcar.config import SimConfig
-from simcar.control.drive_by_wire import SpeedController
-from simcar.experiments.skidpad import DEG_PER_G, skidpad_understeer, understeer_deg_per_g
+from simcar.experiments.skidpad import DEG_PER_G, constant_steer_understeer, drive_open_loop, skidpad_understeer
 from simcar.plant.pybullet_plant import PyBulletPlant
 from simcar.plant.tracks import load_track
 from simcar.plant.tyres import understeer_gradient_rad_per_m_s2
@@ -18,37 +17,6 @@ from simcar.sim import simulate
 CFG = SimConfig().replace("actuator", model="dead_time", ideal=True).replace("vehicle", tyre_model="fiala")
 FULL = SimConfig().replace("vehicle", tyre_model="fiala").replace("actuator", model="eps")   # tyres + EPS
 L = CFG.vehicle.wheelbase_m
-
-
-def drive(cfg, delta_of_t, v_m_s, seconds, track="rfs_straight"):
-    """Road-wheel angle delta_of_t(t), speed held by the PI; rows (t, x, y, vx, wz, delta) per control tick."""
-    period = cfg.control.control_period_s
-    with PyBulletPlant(load_track(track), cfg, v_m_s) as car:
-        pi = SpeedController(cfg.control)
-        rows, last = [], None
-        for k in range(int(round(seconds / period))):
-            st = car.read_state()
-            rows.append((k * period, st.position_m[0], st.position_m[1], st.velocity_m_s[0],
-                         st.angular_velocity_rad_s[2], 0.5 * sum(st.steer_angle_rad)))
-            throttle, brake = pi.step(v_m_s, st.velocity_m_s[0], period)
-            target = delta_of_t(k * period) * cfg.vehicle.steering_ratio
-            if target != last:   # the joints move at the rate that reaches a new target within one period
-                car.apply_steering(target, period)
-                last = target
-            car.apply_drive(throttle, brake, st.velocity_m_s[0])
-            car.step()
-        geometry = (car.vehicle.mass_kg, car.vehicle.com_from_rear_axle_m, car.vehicle.yaw_inertia_kg_m2)
-    return np.array(rows), geometry
-
-
-def constant_steer_understeer(cfg, kmh, radius_m=50.0):
-    """Steer beyond L/R for the radius actually driven, per lateral acceleration (deg/g)."""
-    v = kmh / 3.6
-    delta = L / radius_m + 0.003 * v * v / radius_m
-    run, geometry = drive(cfg, lambda t: delta, v, 9.0)
-    steady = run[run[:, 0] > 5.0]
-    radius = steady[:, 3].mean() / steady[:, 4].mean()
-    return understeer_deg_per_g(delta, radius, v, L), geometry
 
 
 def test_load_transfer_raises_the_understeer_gradient_towards_the_limit_and_not_near_the_straight():
@@ -110,7 +78,7 @@ def test_yaw_rate_step_at_30_kmh_matches_the_single_track_model():
     cfg = CFG.replace("control", control_period_s=1 / 240)   # read the state every physics step
     v, delta, t0 = 30 / 3.6, 0.03, 0.5
     step = lambda t: delta if t >= t0 else 0.0              # noqa: E731
-    run, (mass, com, iz) = drive(cfg, step, v, 3.0)
+    run, (mass, com, iz) = drive_open_loop(cfg, step, v, 3.0)
     # the model is driven by the road-wheel angle the joints actually took (their motors lag ~0.05 s)
     model = single_track_yaw_rate(cfg, mass, com, iz, v, lambda t: np.interp(t, run[:, 0], run[:, 5]), 3.0)
     rise_sim, over_sim = rise_and_overshoot(run[:, 0], run[:, 4], t0)
@@ -122,7 +90,7 @@ def test_yaw_rate_step_at_30_kmh_matches_the_single_track_model():
 
 def test_steering_held_straight_drifts_less_than_0_1_m_over_100_m():
     v = 30 / 3.6
-    run, _ = drive(CFG, lambda t: 0.0, v, 100 / v + 0.5)
+    run, _ = drive_open_loop(CFG, lambda t: 0.0, v, 100 / v + 0.5)
     assert run[-1, 1] - run[0, 1] >= 100.0
     assert np.max(np.abs(run[:, 2])) < 0.1
 
@@ -145,7 +113,7 @@ def test_steering_held_straight_up_a_5_percent_grade_on_the_mesh_road_drifts_les
     0.15 m, most of it at the abrupt grade change; 0.29 m before the mesh and load fixes."""
     (tmp_path / "grade.toml").write_text(GRADE_TOML)
     v = 40 / 3.6
-    run, _ = drive(CFG, lambda t: 0.0, v, 130 / v, track=str(tmp_path / "grade.toml"))
+    run, _ = drive_open_loop(CFG, lambda t: 0.0, v, 130 / v, track=str(tmp_path / "grade.toml"))
     assert run[-1, 1] - run[0, 1] >= 125.0
     assert np.max(np.abs(run[:, 2])) < 0.2
 

@@ -16,17 +16,16 @@ Per car, at the default config otherwise:
 Run: `.venv/bin/python tools/ride_checks.py [--out runs/ride_checks.json]`; prints a Markdown table.
 """
 import argparse
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-from simcar.config import SimConfig  # noqa: E402
-from simcar.experiments.ride import parked_steer, road_ride, roll_gradient_deg_per_g, standstill_kick  # noqa: E402
-from simcar.jsonfmt import write_json  # noqa: E402
-from test_vehicle_dynamics import CFG as IDEAL_ACTUATOR, constant_steer_understeer  # noqa: E402
+from simcar.config import SimConfig
+from simcar.experiments.ride import parked_steer, road_ride, roll_gradient_deg_per_g, standstill_kick
+from simcar.experiments.skidpad import constant_steer_understeer
+from simcar.jsonfmt import write_json
 
 CARS = ("rigid", "raycast")
+IDEAL_ACTUATOR = SimConfig().replace("actuator", model="dead_time", ideal=True).replace("vehicle", tyre_model="fiala")
+"""Steering held by the joints (no EPS, no dead time): the car alone, for the constant-steer checks."""
 
 
 def check(name: str) -> dict:

@@ -29,8 +29,9 @@ from simcar.plant.tracks import load_track
 
 DEMO_TITLE = f"dlc, 30 km/h, dead time {SimConfig().actuator.dead_time_s:g} s + EPS"
 """The demo's comparison: the built-in DLC at its own 30 km/h with the default plant."""
-DEMO_TABLE2_ARCHS = ("tdnn", "narx", "bp")
-"""Table II networks in the demo (the LSTM's rows run with `simcar evaluate --table2`)."""
+DEMO_TABLE2_ARCHS = ("tdnn", "narx")
+"""Table II networks in the demo, the paper's own (with our TDNN on the default features beside them);
+the BP and LSTM rows of Figs 8-9 run with `simcar evaluate --table2`."""
 
 
 @dataclass(frozen=True)
@@ -125,8 +126,8 @@ def _build_demo(work: Path, fast: bool, video: bool, seed: int) -> tuple[dict[st
     st.run("train_paper", _train, logs, ("paper",), ensemble, epochs, work / "model_paper")
     learning = st.run("learning", learning_report, art, logs, work / "learning", plan.learning_sizes)
     write_json(work / "learning" / "learning.json", learning)
-    # the paper's Table II compares TDNN and NARX; the demo leaves out the LSTM rows (about 170 s of its
-    # 5-minute budget); `simcar evaluate --table2` runs all four networks
+    # the paper's Table II compares TDNN and NARX; `simcar evaluate --table2` adds BP and the LSTM
+    # (the LSTM alone about 210 s on a 2-core AMD EPYC)
     t2 = None if not plan.table2 else st.run("table2", table2, logs, ensemble=10, out_dir=work / "table2",
                                   archs=DEMO_TABLE2_ARCHS)
     track = load_track("dlc")

@@ -11,6 +11,7 @@ import pybullet as p
 
 from simcar.config import SimConfig
 from simcar.constants import GRAVITY_M_S2
+from simcar.experiments.skidpad import STEADY_FRACTION
 from simcar.plant.pybullet_plant import PyBulletPlant
 from simcar.plant.tracks import load_track
 from simcar.sim import simulate
@@ -21,8 +22,6 @@ KICK_M_S = 0.5
 """The sideways kick at a standstill (m/s)."""
 KICK_SETTLED_M_S = 0.05
 """The kick has died out once the sideways speed stays below this (m/s)."""
-STEADY_FRACTION = (0.55, 0.9)
-"""The part of a skidpad run (by time) taken as steady cornering."""
 
 
 def road_ride(cfg: SimConfig, track: str, kmh: float) -> dict:
