@@ -96,3 +96,18 @@ def test_report_html_embeds_images_and_tables(tmp_path):
     html = html_path.read_text()
     assert "<table>" in html and "<td>1</td>" in html and "data:image/png;base64," in html
     assert "<code>code</code>" in html and "<b>bold</b>" in html
+
+
+def test_seeds_over_two_workers_give_the_runs_of_one_process():
+    from simcar.experiments.compare import run_seeds
+    from simcar.resources import default_model_dir
+    track = load_track("rfs_straight")
+    runs = ("baseline", "learned")
+    one = run_seeds(track, SimConfig(), default_model_dir(), [0, 1], runs=runs)
+    two = run_seeds(track, SimConfig(), default_model_dir(), [0, 1], runs=runs, workers=2)
+    for seed in (0, 1):
+        for name in runs:
+            for col in ("lateral_error", "steering_wheel_angle"):
+                assert np.array_equal(one[seed][name].columns[col], two[seed][name].columns[col]), (seed, name, col)
+    assert not np.array_equal(one[0]["baseline"].columns["steering_wheel_angle"],
+                              one[1]["baseline"].columns["steering_wheel_angle"])   # the seeds differ

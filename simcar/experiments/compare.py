@@ -238,13 +238,27 @@ def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[i
               strict: bool = False, plugin: str | None = None,
               sim_options: dict[str, Any] | None = None, check_model: bool = True,
               tracker: str | None = None, mpc_model_dir: str | Path | None = None,
-              residual_model_dir: str | Path | None = None) -> dict[int, dict[str, Any]]:
-    """The comparison at each noise seed, its contenders built (and models loaded) once; {seed: {name: RunResult}}."""
-    contenders = build_contenders(track, cfg, model_dir, speed_override_m_s, runs=runs, strict=strict,
-                                  check_model=check_model, plugin=plugin, tracker=tracker,
-                                  mpc_model_dir=mpc_model_dir, residual_model_dir=residual_model_dir)
+              residual_model_dir: str | Path | None = None, workers: int = 1) -> dict[int, dict[str, Any]]:
+    """The comparison at each noise seed; {seed: {name: RunResult}}. With one worker the contenders are
+    built (and models loaded) once; with more, each worker process builds them and runs whole seeds
+    (the same results: a seed's runs depend on nothing else)."""
+    build = dict(speed_override_m_s=speed_override_m_s, runs=runs, strict=strict, check_model=check_model,
+                 plugin=plugin, tracker=tracker, mpc_model_dir=mpc_model_dir, residual_model_dir=residual_model_dir)
+    if workers > 1 and len(seeds) > 1:
+        from simcar.pools import worker_pool
+        with worker_pool(min(workers, len(seeds))) as pool:
+            futures = {seed: pool.submit(_one_seed, track, cfg, model_dir, seed, build, sim_options) for seed in seeds}
+            return {seed: fut.result() for seed, fut in futures.items()}
+    contenders = build_contenders(track, cfg, model_dir, **build)
     return {seed: run_contenders(track, contenders, seed, speed_override_m_s, sim_options=sim_options)
             for seed in seeds}
+
+
+def _one_seed(track: Track, cfg: SimConfig, model_dir: str | Path, seed: int, build: dict[str, Any],
+              sim_options: dict[str, Any] | None) -> dict[str, Any]:
+    """One seed of `run_seeds` in a worker process."""
+    contenders = build_contenders(track, cfg, model_dir, **build)
+    return run_contenders(track, contenders, seed, build["speed_override_m_s"], sim_options=sim_options)
 
 
 def summarise(results: dict[str, Any]) -> dict[str, Any]:

@@ -132,10 +132,11 @@ def _build_demo(work: Path, fast: bool, video: bool, seed: int) -> tuple[dict[st
                                   archs=DEMO_TABLE2_ARCHS)
     track = load_track("dlc")
     seeds = list(plan.seeds)
-    per_seed = st.run("compare", run_seeds, track, cfg, work / "model", seeds, runs=plan.compare_runs)
+    per_seed = st.run("compare", run_seeds, track, cfg, work / "model", seeds, runs=plan.compare_runs, workers=2)
     roads = st.run("roads", check_roads, work / "model", cfg, workers=2)
     write_roads(roads, work / "roads")
-    paper = st.run("compare_paper", run_seeds, track, cfg, work / "model_paper", seeds, runs=("learned",))
+    paper = st.run("compare_paper", run_seeds, track, cfg, work / "model_paper", seeds, runs=("learned",),
+                   workers=2)
     cmp_dir = work / "compare"
     for seed, results in per_seed.items():
         results["learned_paper"] = paper[seed]["learned"]
