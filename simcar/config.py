@@ -252,11 +252,11 @@ class CompensatorParams:
 
     kp: float = 0.5
     ki: float = 0.0
-    kd: float = 0.02
+    kd: float = 0.05
     """kp, ki, kd chosen by tools/tune_compensator.py (the gain rule of simcar/experiments/tuning.py
-    on the RFS training roads, default plant and model), then frozen: score 1.758 (2.0 = no change);
-    the grid is flat there (kp 0.5 with ki 0 and kd 0 scores 1.760, with ki 0.5 1.760-1.768), so the
-    integral and derivative terms buy next to nothing on this plant."""
+    on the RFS training roads, default plant and model), then frozen: score 1.755 (2.0 = no change);
+    the grid is flat there (kp 0.5 with ki 0 scores 1.756 at kd 0.02 and 1.758 at kd 0, with ki 0.5
+    1.759-1.760), so the integral and derivative terms buy next to nothing on this plant."""
     yaw_rate_threshold_rad_s: float = math.radians(2.0)
     max_compensation_rad: float = 1.5
     """Authority: |compensation| at the steering wheel never exceeds this."""
