@@ -242,8 +242,14 @@ class MpcParams:
     with the model), none from zero_factor times it, linear between; 0 for zero_factor turns it off.
     Where the residual is asked about what it was not trained on, its members disagree and the MPC falls
     back to the identified model."""
+    residual_accuracy_time_constant_s: float = 2.0
+    residual_accuracy_margin: float = 0.1
+    """The residual's accuracy guard: each prediction is scored on the steering-wheel angle measured a
+    dead time later, the squared errors of the identified model alone and with the residual averaged
+    over this time constant (s; 0 turns the guard off); full authority while the residual cuts that
+    error by at least `margin` (a share), none where it does not cut it."""
     residual_authority_time_constant_s: float = 0.25
-    """The guard's factor follows its target through a first-order lag of this time constant (s)."""
+    """The guards' factor follows its target through a first-order lag of this time constant (s)."""
 
 
 @dataclass(frozen=True)
@@ -493,8 +499,12 @@ def validate(cfg: SimConfig) -> None:
         positive("mpc", key, allow_zero=True)
     for key in ("r_rate", "cg_to_rear_axle_m", "yaw_inertia_kg_m2", "actuator_gain"):
         positive("mpc", key)
-    for key in ("residual_spread_full_factor", "residual_spread_zero_factor", "residual_authority_time_constant_s"):
+    for key in ("residual_spread_full_factor", "residual_spread_zero_factor", "residual_authority_time_constant_s",
+                "residual_accuracy_time_constant_s"):
         positive("mpc", key, allow_zero=True)
+    if not 0.0 < cfg.mpc.residual_accuracy_margin <= 1.0:
+        raise SimcarError(f"config [mpc] residual_accuracy_margin = {cfg.mpc.residual_accuracy_margin} must be in "
+                          "(0, 1] (a share of the identified model's squared error)")
     if cfg.mpc.residual_spread_zero_factor and cfg.mpc.residual_spread_zero_factor <= cfg.mpc.residual_spread_full_factor:
         raise SimcarError(f"config [mpc] residual_spread_zero_factor = {cfg.mpc.residual_spread_zero_factor} must be "
                           f"above residual_spread_full_factor = {cfg.mpc.residual_spread_full_factor}, or 0 (off)")

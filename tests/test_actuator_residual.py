@@ -146,11 +146,31 @@ def test_the_guard_takes_off_the_share_of_the_residual_its_members_spread_allows
 
 
 def test_a_residual_without_a_validation_spread_is_refused_while_the_guard_is_on(tmp_path):
-    from simcar.control.mpc import residual_authority
+    from simcar.control.mpc import residual_guards
 
     class Old:
+        horizon_ticks = 2
+
         class artifact:
             metrics = {"test": {}}
     with pytest.raises(SimcarError, match="residual_spread_zero_factor = 0"):
-        residual_authority(Old(), SimConfig(), "old_model")
-    assert residual_authority(Old(), SimConfig().replace("mpc", residual_spread_zero_factor=0.0), "old_model") is None
+        residual_guards(Old(), SimConfig(), "old_model")
+    assert residual_guards(Old(), SimConfig().replace("mpc", residual_spread_zero_factor=0.0, residual_accuracy_time_constant_s=0.0), "old_model") == (None, None)
+
+
+
+def test_the_accuracy_guard_scores_each_prediction_on_the_value_measured_its_horizon_later():
+    """A residual that knows the truth earns full authority, one that doubles the model's error none;
+    the prediction of tick k is scored at tick k + h, not before."""
+    from simcar.control.authority import AccuracyGuard
+    truth = [math.sin(0.3 * k) for k in range(60)]
+    for learned_share, expected in ((1.0, 1.0), (0.0, 0.0), (-1.0, 0.0), (0.5, 1.0), (0.03, 0.6)):
+        guard = AccuracyGuard(horizon_ticks=2, time_constant_s=1.0, margin=0.1, period_s=0.05)
+        for k in range(58):
+            guard.observe(truth[k])
+            if k < 2:
+                assert guard.target() == 1.0 and guard.mse_model == 0.0   # nothing scored yet
+            model_error = 0.1 * math.cos(0.7 * k)
+            # the model predicts truth[k + 2] + model_error; the learned error is a share of that error
+            guard.record(truth[k + 2] + model_error, learned_share * model_error)
+        assert guard.target() == pytest.approx(expected, abs=0.02), learned_share

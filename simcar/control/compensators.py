@@ -178,12 +178,12 @@ class ModelBasedCompensator:
     only (`ActuatorModel(d)`: no lag, gain 1) or the identified model (dead time, lag, gain); with a
     learned `residual` of the told model (an OnlinePredictor, simcar.learn.actuator_residual), the
     rollout's end is corrected by `residual_gain` times it (lateral_model.Pipeline), and by the
-    factor of its online guard `residual_authority` (simcar.control.authority; None: no guard).
+    factor of its online guards `residual_guards` (simcar.control.mpc.residual_guards).
     """
 
     def __init__(self, track: Track, cfg: SimConfig, actuator: ActuatorModel, name: str = "model_based",
                  speed_override_m_s: float | None = None, speed_scale: float = 1.0, residual=None,
-                 residual_gain: float = 1.0, residual_authority=None) -> None:
+                 residual_gain: float = 1.0, residual_guards=(None, None)) -> None:
         self.name = name
         self.cfg = cfg
         self.actuator = ActuatorModel.ideal() if cfg.actuator.ideal else actuator
@@ -193,7 +193,7 @@ class ModelBasedCompensator:
         self.car = CarModel.from_config(cfg)
         self.model = LateralModel(self.car, self.actuator, self.period_s)
         self.pipeline = Pipeline(self.model, None if cfg.actuator.ideal else residual, residual_gain,
-                                 None if cfg.actuator.ideal else residual_authority)
+                                 *((None, None) if cfg.actuator.ideal else residual_guards))
         self.columns = tuple(dict.fromkeys((*MEASURED_STATE_COLUMNS, "vx", "s", "steering_wheel_angle_cmd_nominal",
                                             *(self.pipeline.residual.features if self.pipeline.residual else ()))))
         self.tracker = PreviewTracker(track, cfg, speed_override_m_s, speed_scale)

@@ -169,11 +169,15 @@ class Pipeline:
     learned `residual` (an OnlinePredictor of the told model's error d ticks ahead,
     simcar.learn.actuator_residual), stepped every tick on the observation, `residual_gain` times its
     prediction (clipped to MAX_RESIDUAL_RAD), times the `authority` guard's factor of the tick
-    (simcar.control.authority; None: 1), is taken off the rolled-forward road-wheel angle."""
+    (simcar.control.authority; None: 1), is taken off the rolled-forward road-wheel angle. An
+    `accuracy` guard (simcar.control.authority.AccuracyGuard, with `authority`) scores the residual
+    on the steering-wheel angle measured d ticks after each prediction and lets it act only while
+    it beats the linear model there."""
 
-    def __init__(self, model: LateralModel, residual=None, residual_gain: float = 1.0, authority=None) -> None:
+    def __init__(self, model: LateralModel, residual=None, residual_gain: float = 1.0, authority=None,
+                 accuracy=None) -> None:
         self.model, self.residual, self.residual_gain = model, residual, float(residual_gain)
-        self.authority = authority
+        self.authority, self.accuracy = authority, accuracy
         self.dead_time_ticks = d = model.actuator.dead_time_ticks
         if residual is not None and (residual.horizon_ticks != d or not d):
             raise ValueError(f"an actuator residual predicting {residual.horizon_ticks} ticks ahead needs a told "
@@ -186,6 +190,8 @@ class Pipeline:
             self.residual.reset()
         if self.authority is not None:
             self.authority.reset()
+        if self.accuracy is not None:
+            self.accuracy.reset()
 
     def push(self, swa_cmd_rad: float) -> None:
         """Record the command sent this tick (it acts d ticks from now)."""
@@ -205,19 +211,30 @@ class Pipeline:
         pending = self.pending(obs["steering_wheel_angle"])
         z = measured_state(obs, car)
         e_lin = self.residual.step(obs) if self.residual is not None else math.nan
+        accuracy = self.accuracy
+        if accuracy is not None:
+            accuracy.observe(obs["steering_wheel_angle"])
         if not math.isfinite(e_lin):
-            return roll_through_pipeline(self.model, z, pending, curvatures_1_m)
+            z = roll_through_pipeline(self.model, z, pending, curvatures_1_m)
+            if accuracy is not None:
+                accuracy.record(z[DELTA] * car.steering_ratio, e_lin)
+            return z
         # the learned error of the linear model at the pipeline's end, taken off the road-wheel angle in d
         # equal parts along the rollout (the error builds up from none at the measurement), the remainder
         # that the lag let decay added at the end: the rolled-forward angle is corrected by all of it
-        gain = self.residual_gain * (self.authority.update(self.residual) if self.authority is not None else 1.0)
-        correction = gain * min(max(e_lin, -MAX_RESIDUAL_RAD), MAX_RESIDUAL_RAD) / car.steering_ratio
+        factor = 1.0
+        if self.authority is not None:
+            factor = self.authority.update(self.residual, accuracy.target() if accuracy is not None else 1.0)
+        e_clipped = min(max(e_lin, -MAX_RESIDUAL_RAD), MAX_RESIDUAL_RAD)
+        correction = self.residual_gain * factor * e_clipped / car.steering_ratio
         part, applied, decay = correction / d, 0.0, float(self.model.ad[DELTA, DELTA])
         for u, kappa in zip(pending, curvatures_1_m):
             z = self.model.step(z, u, kappa)
             z[DELTA] -= part
             applied = decay * applied + part
         z[DELTA] -= correction - applied
+        if accuracy is not None:   # the linear model's own prediction: the corrected angle plus the correction
+            accuracy.record((z[DELTA] + correction) * car.steering_ratio, e_clipped)
         return z
 
 

@@ -28,7 +28,7 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import lsq_linear
 
 from simcar.config import SimConfig
-from simcar.control.authority import Authority
+from simcar.control.authority import AccuracyGuard, Authority
 from simcar.control.lateral_model import (E_PSI, E_Y, MEASURED_STATE_COLUMNS, N_STATES, ActuatorModel, CarModel,
                                           LateralModel, Pipeline, dead_time_ticks)
 from simcar.control.tracker import PlanCommand, PreviewTracker
@@ -54,17 +54,26 @@ def load_residual(model_dir: str, actuator: ActuatorModel, option: str):
     return residual
 
 
-def residual_authority(residual, cfg: SimConfig, model_dir: str) -> Authority | None:
-    """The residual's online guard from `[mpc]`'s factors and the model's validation spread (None: off)."""
+def residual_guards(residual, cfg: SimConfig, model_dir: str) -> tuple[Authority | None, AccuracyGuard | None]:
+    """The residual's online guards from `[mpc]`: the spread guard (its factors times the model's validation
+    spread) and the accuracy guard, through one lag; (None, None) with both off."""
     p = cfg.mpc
-    if not p.residual_spread_zero_factor:
-        return None
-    p99 = residual.artifact.metrics.get("val_spread_rad", {}).get("p99")
-    if not p99:
-        raise SimcarError(f"model {model_dir} records no validation spread for the residual's guard; retrain it "
-                          "(simcar train LOGS --residual-of actuator.json) or set [mpc] residual_spread_zero_factor = 0")
-    return Authority(p.residual_spread_full_factor * p99, p.residual_spread_zero_factor * p99, 0.0,
-                     p.residual_authority_time_constant_s, cfg.control.control_period_s)
+    period = cfg.control.control_period_s
+    accuracy = None
+    if p.residual_accuracy_time_constant_s > 0:
+        accuracy = AccuracyGuard(residual.horizon_ticks, p.residual_accuracy_time_constant_s,
+                                 p.residual_accuracy_margin, period)
+    full = zero = 0.0
+    if p.residual_spread_zero_factor:
+        p99 = residual.artifact.metrics.get("val_spread_rad", {}).get("p99")
+        if not p99:
+            raise SimcarError(f"model {model_dir} records no validation spread for the residual's guard; retrain "
+                              "it (simcar train LOGS --residual-of actuator.json) or set [mpc] "
+                              "residual_spread_zero_factor = 0")
+        full, zero = p.residual_spread_full_factor * p99, p.residual_spread_zero_factor * p99
+    elif accuracy is None:
+        return None, None
+    return Authority(full, zero, 0.0, p.residual_authority_time_constant_s, period), accuracy
 
 
 class MpcTracker:
@@ -92,11 +101,11 @@ class MpcTracker:
         self._causal = lower >= 0
         self._cumsum = np.tril(np.ones((n, n)))                            # u = u_prev + cumsum(D)
         self._curvature = track.curvature_1_m.tolist()
-        residual, authority = None, None
+        residual, guards = None, (None, None)
         if p.actuator_residual_model and not cfg.actuator.ideal:
             residual = load_residual(p.actuator_residual_model, self.actuator, "[mpc] actuator_residual_model")
-            authority = residual_authority(residual, cfg, p.actuator_residual_model)
-        self.pipeline = Pipeline(self.model, residual, p.actuator_residual_gain, authority)
+            guards = residual_guards(residual, cfg, p.actuator_residual_model)
+        self.pipeline = Pipeline(self.model, residual, p.actuator_residual_gain, *guards)
         self.columns = tuple(dict.fromkeys(("s", "vx", "steering_wheel_angle", "steering_wheel_angle_cmd_prev",
                                             *MEASURED_STATE_COLUMNS, *(residual.features if residual else ()))))
         self.reset()

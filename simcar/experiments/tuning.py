@@ -90,12 +90,12 @@ def model_based_with_residual(track, cfg: SimConfig, residual_dir: str | Path, s
     """The model-based compensator told `[mpc]`'s actuator, with the learned residual in `residual_dir` at
     `[mpc] actuator_residual_gain`."""
     from simcar.control.compensators import ModelBasedCompensator
-    from simcar.control.mpc import load_residual, residual_authority, told_actuator
+    from simcar.control.mpc import load_residual, residual_guards, told_actuator
     told = told_actuator(cfg)
     residual = None if cfg.actuator.ideal else load_residual(str(residual_dir), told, "the actuator residual")
-    authority = None if residual is None else residual_authority(residual, cfg, str(residual_dir))
+    guards = (None, None) if residual is None else residual_guards(residual, cfg, str(residual_dir))
     return ModelBasedCompensator(track, cfg, told, "model_based_learned_actuator", speed_override_m_s, speed_scale,
-                                 residual, cfg.mpc.actuator_residual_gain, authority)
+                                 residual, cfg.mpc.actuator_residual_gain, guards)
 
 
 def _case_metrics(cfgs: list[SimConfig], model_dir: str | Path | None, workers: int,
