@@ -46,10 +46,12 @@ class DemoPlan:
     table2: bool
     seeds: tuple[int, ...]        # the comparison's noise seeds (the headline is their median)
     compare_runs: tuple[str, ...]
-    video_size: tuple[int, int]
+    video_size: tuple[int, int]   # one panel's (width, height) in pixels
 
 
-FULL = DemoPlan(None, 2, 10, None, (250, 1000, 4000, 16000), True, (0, 1, 2, 3, 4), RUNS, (1280, 720))
+FULL = DemoPlan(None, 2, 10, None, (250, 1000, 4000, 16000), True, (0, 1, 2, 3, 4), RUNS, (854, 480))
+"""The full demo. Its video's panels are 854x480 (the rendering is most of the demo's time on a CPU;
+`simcar render LOGS --size 1280x720` redraws it larger)."""
 FAST = DemoPlan(3, 1, 3, 30, (250, 1000), False, (0, 1, 2),
                 ("no_delay", "baseline", "retuned", "learned", "model_based", "mpc"), (480, 270))
 """`--fast`: every stage, smaller (a smoke test of the whole story, not its figures)."""
