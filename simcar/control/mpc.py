@@ -16,7 +16,8 @@ tick's speed along the path's curvature preview (linear time-varying across tick
 solve; where that violates the rate limit it is solved again with those bounds (scipy's bounded least
 squares). The first command is sent, within the steering-wheel angle limit. With `[mpc] actuator_residual_model` a learned model of the
 identified actuator model's error (simcar.learn.actuator_residual), times `[mpc] actuator_residual_gain`,
-corrects the road-wheel angle at the pipeline's end before the horizon is optimised. Pure NumPy/SciPy.
+corrects the road-wheel angle at the pipeline's end before the horizon is optimised, as far as its
+online guards allow (`residual_guards`: the members' spread, its recent accuracy). Pure NumPy/SciPy.
 """
 from __future__ import annotations
 
