@@ -22,3 +22,21 @@ def test_a_strut_carries_its_corner_at_the_static_height_with_the_stated_ride_fr
 def test_roll_stiffness_of_springs_and_bar():
     assert roll_stiffness_n_m_rad(30000.0, 0.0, 1.6) == pytest.approx(0.5 * 30000.0 * 1.6 ** 2)
     assert roll_stiffness_n_m_rad(30000.0, 10000.0, 1.6) == pytest.approx((15000.0 + 10000.0) * 1.6 ** 2)
+
+
+def test_the_raycast_gears_inlined_tyre_laws_are_the_tyre_models():
+    """The gear's per-wheel constants and its rational form of the load law give tyres'
+    load_cornering_stiffness_n_rad at every load (sin(2 atan u) = 2u / (1 + u^2))."""
+    from simcar.config import SimConfig
+    from simcar.plant.pybullet_plant import PyBulletPlant
+    from simcar.plant.raycast_gear import load_stiffness_n_rad
+    from simcar.plant.tracks import load_track
+    from simcar.plant.tyres import load_cornering_stiffness_n_rad
+    cfg = SimConfig()
+    with PyBulletPlant(load_track("rfs_straight"), cfg, 0.0) as car:
+        gear, vehicle = car.vehicle.gear, car.vehicle
+        for w, fz0, cw in zip(gear._wheels, vehicle.static_loads_n, vehicle._c_wheel):
+            for fz in (300.0, 0.5 * fz0, fz0, 2.0 * fz0, 4.0 * fz0):
+                expected = load_cornering_stiffness_n_rad(fz, cw, fz0, cfg.vehicle.cornering_stiffness_peak_load_ratio)
+                assert load_stiffness_n_rad(w[8], w[9], fz) == pytest.approx(expected, rel=1e-12)
+            assert load_stiffness_n_rad(w[8], w[9], fz0) == pytest.approx(cw, rel=1e-12)

@@ -29,8 +29,8 @@ import pybullet as p
 from simcar.config import SimConfig
 from simcar.constants import GRAVITY_M_S2
 from simcar.plant.suspension import BUMP_STOP_RATE_FACTOR, RAY_ABOVE_CENTRE_M, strut_for
-from simcar.plant.tyres import (LOW_SPEED_BLEND_M_S, LOW_SPEED_DAMPING_RATIO, parking_scrub_torque_nm,
-                                pneumatic_trail_m)
+from simcar.plant.tyres import (LOW_SPEED_BLEND_M_S, LOW_SPEED_DAMPING_RATIO, low_speed_weight,
+                                parking_scrub_torque_nm, pneumatic_trail_m)
 
 WHEEL_SPIN_MOTOR_NM = 50.0
 """Torque of the motors that spin the (show-only) wheels at the car's speed."""
@@ -41,6 +41,13 @@ CAR_COLLISION_GROUP = 0x4
 BRAKE_LOCK_S = 0.02
 """A braked wheel's force is viscous below the brake's limit, stopping its corner's mass in about
 this long: at a standstill the brakes hold."""
+
+
+def load_stiffness_n_rad(scale_n_rad: float, u_per_n: float, normal_load_n: float) -> float:
+    """Cornering stiffness (N/rad) at `normal_load_n` from a wheel's two constants: u = Fz u_per_n,
+    K = scale u / (1 + u^2) (Pacejka's sin(2 atan u) law without the trigonometry)."""
+    u = normal_load_n * u_per_n
+    return scale_n_rad * u / (1.0 + u * u)
 
 
 class RaycastGear:
@@ -77,7 +84,8 @@ class RaycastGear:
         for i, (strut, fz0, cw) in enumerate(zip(self.struts, static, vehicle._c_wheel)):
             mass = fz0 / GRAVITY_M_S2
             length = RAY_ABOVE_CENTRE_M + r + strut.droop_m
-            # K(Fz) = K0 sin(2 atan(u)) / sin(2 atan(u0)), u = Fz / c2; sin(2 atan u) = 2u / (1 + u^2)
+            # K(Fz) = K0 sin(2 atan(u)) / sin(2 atan(u0)), u = Fz / c2; sin(2 atan u) = 2u / (1 + u^2):
+            # load_stiffness_n_rad with these two constants is tyres.load_cornering_stiffness_n_rad
             self._wheels.append((length, strut.rate_n_m, strut.damping_ns_m / dt, strut.preload_n,
                                  strut.bump_travel_m, BUMP_STOP_RATE_FACTOR * strut.rate_n_m, mass / BRAKE_LOCK_S,
                                  2.0 * LOW_SPEED_DAMPING_RATIO * math.sqrt(cw / sigma * mass),
@@ -132,7 +140,7 @@ class RaycastGear:
                 loads[i] = f if f > 0.0 else 0.0
         tyre_loads = vehicle.static_loads_n if self._fixed_loads else loads
         defl, force = self._defl, self.lateral_force_n
-        lo, hi = LOW_SPEED_BLEND_M_S
+        hi = LOW_SPEED_BLEND_M_S[1]
         column_load_nm = scrub_nm = 0.0
         t_mech, t_pneu = params.trail_m - params.pneumatic_trail_m, params.pneumatic_trail_m
         sqrt, apply, frame = math.sqrt, p.applyExternalForce, p.WORLD_FRAME
@@ -167,14 +175,13 @@ class RaycastGear:
             f, share = 0.0, 1.0
             if rest > 0.0:
                 fmax = sqrt(rest)
-                u = fz * w[9]
-                stiffness = w[8] * u / (1.0 + u * u)
+                stiffness = load_stiffness_n_rad(w[8], w[9], fz)
                 t = y / sigma
                 share = abs(t) * stiffness / (3.0 * fmax)
                 f = math.copysign(fmax, t) if share >= 1.0 else stiffness * t * (1.0 - share + share * share / 3.0)
                 speed = abs(v_lon)
                 if speed < hi:
-                    f += (1.0 if speed <= lo else (hi - speed) / (hi - lo)) * w[7] * v_lat
+                    f += low_speed_weight(speed) * w[7] * v_lat
                     f = fmax if f > fmax else -fmax if f < -fmax else f
             force[i] = f
             if i < 2:   # the front tyres load the column (a + left lateral force, -f, turns it back)
