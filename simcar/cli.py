@@ -283,6 +283,9 @@ def _compare_parser(sub) -> None:
     _config_arg(p)
     p.add_argument("--seeds", default="0-4", metavar="SEEDS",
                    help="noise seeds, a range 0-4 or a list 0,3,7; figures are medians over them")
+    p.add_argument("--workers", type=int, default=1, metavar="K",
+                   help="processes that run whole seeds side by side (default 1; the same logs and figures "
+                        "whatever K; not with --gui)")
 
 
 def _refine_parser(sub) -> None:

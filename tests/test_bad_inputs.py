@@ -207,6 +207,7 @@ CASES = [
          {"c": collection}),
     Case("train output exists", ["train", LOG, "--out", MODEL], "--force", {LOG: good_log, MODEL: model_copy()}),
     Case("compare output is a file", ["compare", "--out", "cmp"], "is a file", {"cmp": text("x")}),
+    Case("compare workers out of range", ["compare", "--workers", "0", "--out", "cmp"], "between 1 and 8", {}),
     Case("analyze output is a file", ["analyze", LOG, "--out", "afile"], "cannot create folder afile",
          {LOG: good_log, "afile": text("x")}),
     Case("evaluate output under a file", ["evaluate", MODEL, LOG, "--out", "afile/eval"],

@@ -59,16 +59,17 @@ def test_train_is_deterministic(tmp_path, tiny_collection):
     assert first[0] != other[0]
 
 
-def test_compare_is_deterministic(tmp_path, tiny_model):
+def test_compare_is_deterministic_on_one_or_two_workers(tmp_path, tiny_model):
     track = write_track(tmp_path, SHORT_TRACK_TOML, "short.toml")
     outs = []
-    for name in ("a", "b"):
-        assert main(["compare", "--track", str(track), "--model", str(tiny_model), "--seed", "3", "--json",
-                     "--out", str(tmp_path / name)]) == 0
+    for name, workers in (("a", "1"), ("b", "2")):
+        assert main(["compare", "--track", str(track), "--model", str(tiny_model), "--seeds", "3,4", "--json",
+                     "--workers", workers, "--out", str(tmp_path / name)]) == 0
         outs.append(tmp_path / name)
     a, b = (_logs(o) for o in outs)
     assert sorted(a) == sorted(f"{name}.parquet" for name in RUNS)
     assert a == b
+    assert _logs(outs[0] / "seeds" / "4") == _logs(outs[1] / "seeds" / "4")
     assert [json.loads((o / "compare.json").read_text()) for o in outs][0] == json.loads(
         (outs[1] / "compare.json").read_text())
     assert pq.read_table(outs[0] / "learned.parquet").column("compensation").to_numpy().any()

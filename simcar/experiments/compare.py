@@ -233,6 +233,9 @@ def _residual_gain(cfg: SimConfig, pairing: str) -> float:
     return cfg.mpc.actuator_residual_gain if gain is None else gain
 
 
+MAX_COMPARE_WORKERS = 8
+
+
 def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[int],
               speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS,
               strict: bool = False, plugin: str | None = None,
@@ -421,6 +424,8 @@ def main_compare(args) -> int:
     from simcar.experiments.drive import DEFAULT_MODEL, check_output, live_view
 
     seeds = parse_seeds(args.seeds)
+    if not 1 <= args.workers <= MAX_COMPARE_WORKERS:
+        raise SimcarError(f"--workers {args.workers} must be between 1 and {MAX_COMPARE_WORKERS}")
     cfg = config_from_args(args.config, seeds[0], actuator=actuator_overrides(args))
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)
@@ -441,8 +446,15 @@ def main_compare(args) -> int:
         if c.name == TRACKER_PLUGIN:
             c.tracker_factory(track, cfg, speed, 1.0)   # the plug-in tracker builds on this track
     view = live_view(args, "compare")
+    if view is not None and args.workers > 1:
+        raise SimcarError("--gui shows the runs of one process; leave out --workers")
     print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}", file=sys.stderr)
-    per_seed = {seed: run_contenders(track, contenders, seed, speed, view=view) for seed in seeds}
+    if args.workers > 1:
+        per_seed = run_seeds(track, cfg, model, seeds, speed, strict=args.strict, plugin=args.compensator,
+                             tracker=args.tracker, mpc_model_dir=args.mpc_model,
+                             residual_model_dir=args.residual_model, workers=args.workers)
+    else:
+        per_seed = {seed: run_contenders(track, contenders, seed, speed, view=view) for seed in seeds}
     if PLUGIN in per_seed[seeds[0]]:
         from simcar.experiments.drive import warn_plugin_faults
         for results in per_seed.values():
