@@ -104,9 +104,17 @@ class LearnedCompensator:
         self.residual_rms_rad = 0.0
         self.tripped = False
         self._authority.reset()
-        self.authority = 1.0
-        self.last_spread_rad = math.nan
         self._e_filtered = math.nan
+
+    @property
+    def authority(self) -> float:
+        """The authority factor applied this tick (simcar.control.authority.Authority's)."""
+        return self._authority.factor
+
+    @property
+    def last_spread_rad(self) -> float:
+        """The predictor's ensemble spread this tick (rad), as the authority last read it."""
+        return self._authority.last_spread_rad
 
     def _monitor(self, row: dict[str, float]) -> bool:
         """Fold in the residual of the prediction made `horizon` ticks ago; True while tripped."""
@@ -144,9 +152,7 @@ class LearnedCompensator:
             u = 0.0
         else:
             u = self.stage.step(self._filtered(e_hat), row["yaw_rate_des"])
-        self.authority = self._authority.update(self.predictor)
-        self.last_spread_rad = self._authority.last_spread_rad
-        u *= self.authority
+        u *= self._authority.update(self.predictor)
         self._sent.append((e_hat if abs(e_hat) <= self._max_prediction_rad else math.nan, u))   # only sane ones
         return u, e_hat
 

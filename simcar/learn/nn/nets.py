@@ -91,7 +91,6 @@ class PackedMlp:
     def __init__(self, params: dict[str, torch.Tensor]) -> None:
         self.n_members, self.n_inputs, self.h1 = params["w1"].shape
         self.h2 = params["w2"].shape[2]
-        self.dtype = params["w1"].dtype
         ones = {k: torch.ones_like(params[k]) for k in ("w2", "w3")}
         self.masks = {k: torch.block_diag(*ones[k]) for k in ones}
         pieces = self._pieces(params)
