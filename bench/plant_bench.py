@@ -2,8 +2,9 @@
 car ("fiala" + "dead_time"), the rigid full plant ("fiala" + "eps" on the sphere wheels,
 examples/rigid_car.toml) and the full plant (the default config: the raycast car), against bare
 stepSimulation of the same world, in one process pinned to one core; and where the full plant's
-time goes (cProfile, by function). Targets (issue 13): the full plant >= 80x real time and at
-most 1.5x the friction-only car's wall time. Run alone: python bench/plant_bench.py"""
+time goes (cProfile, by function); and the floor of the raycast car's PyBullet calls alone (api_floor_s).
+Targets (issue 13): the full plant >= 80x real time and at most 1.5x the friction-only car's wall time;
+(issue 27) <= 1.6x bare stepping and >= 150x real time. Run alone: python bench/plant_bench.py"""
 from __future__ import annotations
 
 import cProfile
@@ -47,6 +48,24 @@ def bare_s(track, cfg, n_steps: int) -> float:
         return time.perf_counter() - t0
 
 
+def api_floor_s(track, cfg, n_steps: int) -> float:
+    """The raycast car's PyBullet calls per physics step with none of its Python arithmetic: one
+    getLinkStates of five links (velocities, forward kinematics), one rayTestBatch of four rays, four
+    applyExternalForce and stepSimulation. What a per-wheel Python plant on PyBullet cannot go below."""
+    with PyBulletPlant(track, cfg, track.speed_at(0.0)) as plant:
+        c, body, gear = plant.client, plant.vehicle.body, plant.vehicle.gear
+        links, starts = gear._state_links, [(0.0, 0.0, 1.0)] * 4
+        ends, force, frame = [(0.0, 0.0, -1.0)] * 4, (0.0, 0.0, 1.0), p.WORLD_FRAME
+        t0 = time.perf_counter()
+        for _ in range(n_steps):
+            p.getLinkStates(body, links, 1, 1, physicsClientId=c)
+            p.rayTestBatch(starts, ends, collisionFilterMask=3, physicsClientId=c)
+            for _ in range(4):
+                p.applyExternalForce(body, -1, force, (0.0, 0.0, 0.0), frame, physicsClientId=c)
+            p.stepSimulation(physicsClientId=c)
+        return time.perf_counter() - t0
+
+
 def where_time_goes(track, cfg) -> dict[str, float]:
     """Self time per group as a share of one profiled run (the profiler's own cost inflates Python)."""
     prof = cProfile.Profile()
@@ -82,8 +101,16 @@ def bench_plant(quick: bool = False) -> dict:
         bare = statistics.median(bare_s(track, cfg, int(sim_s * cfg.control.physics_hz)) for _ in range(reps))
         out[name] = {"status": run.status, "sim_s": sim_s, "wall_s": round(wall, 4),
                      "real_time_factor": round(sim_s / wall, 1), "ratio_to_bare_stepping": round(wall / bare, 2)}
+    full = out["fiala+eps"]
+    steps = int(full["sim_s"] * PRESETS["fiala+eps"].control.physics_hz)
+    floor = statistics.median(api_floor_s(track, PRESETS["fiala+eps"], steps) for _ in range(reps))
+    bare = full["wall_s"] / full["ratio_to_bare_stepping"]
+    full["api_floor_ratio_to_bare_stepping"] = round(floor / bare, 2)
+    full["us_per_physics_step"] = round(1e6 * full["wall_s"] / steps, 1)
+    full["api_floor_us_per_physics_step"] = round(1e6 * floor / steps, 1)
     out["full_over_contact"] = round(out["fiala+eps"]["wall_s"] / out["contact"]["wall_s"], 2)
-    out["targets"] = {"real_time_factor_full": RTF_TARGET_FULL, "full_over_contact": COST_TARGET_FULL_OVER_CONTACT}
+    out["targets"] = {"real_time_factor_full": RTF_TARGET_FULL, "full_over_contact": COST_TARGET_FULL_OVER_CONTACT,
+                      "full_over_bare_issue_27": 1.6, "real_time_factor_full_issue_27": 150.0}
     out["full_plant_time_shares"] = where_time_goes(track, PRESETS["fiala+eps"])
     return out
 

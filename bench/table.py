@@ -40,7 +40,12 @@ def table(results: dict[str, Any]) -> str:
             r = pl[name]
             rows.append(("plant" if name == "contact" else "", f"DLC, {name}: real-time factor, 1 core; / bare stepping",
                          f"{_fmt(r['real_time_factor'], 'x')}; {_fmt(r['ratio_to_bare_stepping'])}"))
-        tg = pl["targets"]
+        tg, full = pl["targets"], pl["fiala+eps"]
+        if "api_floor_ratio_to_bare_stepping" in full:
+            rows.append(("", f"full plant per physics step; its PyBullet calls alone (the floor) / bare stepping "
+                             f"(target <= {tg.get('full_over_bare_issue_27', 1.6)})",
+                         f"{_fmt(full['us_per_physics_step'], ' us')}; {_fmt(full['api_floor_us_per_physics_step'], ' us')}"
+                         f" / {_fmt(full['api_floor_ratio_to_bare_stepping'])}"))
         rows.append(("", f"full plant wall / contact car (target <= {tg['full_over_contact']}; "
                          f"full plant RTF target >= {tg['real_time_factor_full']:.0f}x)", _fmt(pl["full_over_contact"])))
         rows.append(("", "full plant's time: " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in

@@ -253,6 +253,9 @@ def _evaluate_parser(sub) -> None:
     p.add_argument("--epochs", type=int, default=None, help="maximum epochs per --table2 network "
                    "(default 100, LSTM 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first member for --table2 (default 0)")
+    p.add_argument("--workers", type=int, default=1, metavar="K",
+                   help="train --table2's cells and --learning's size curve on K processes, 1-8 (the same "
+                        "numbers on any K; default 1)")
 
 
 def _compare_parser(sub) -> None:

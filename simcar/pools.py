@@ -8,6 +8,7 @@ simulation of a few seconds) and unwinds with one line from `simcar.cli`.
 """
 from __future__ import annotations
 
+import multiprocessing
 import signal
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -19,15 +20,18 @@ def _quiet_worker() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def new_pool(workers: int) -> ProcessPoolExecutor:
-    """A pool of `workers` processes that leave interrupts to this one; close it with `shutdown`."""
-    return ProcessPoolExecutor(max_workers=workers, initializer=_quiet_worker)
+def new_pool(workers: int, start_method: str | None = None) -> ProcessPoolExecutor:
+    """A pool of `workers` processes that leave interrupts to this one; close it with `shutdown`.
+    `start_method` "spawn" starts them fresh (for torch work: a forked copy of a process whose torch
+    has run may hang in its thread pool); None: the platform's default (fork on Linux)."""
+    context = multiprocessing.get_context(start_method) if start_method else None
+    return ProcessPoolExecutor(max_workers=workers, initializer=_quiet_worker, mp_context=context)
 
 
 @contextmanager
-def worker_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+def worker_pool(workers: int, start_method: str | None = None) -> Iterator[ProcessPoolExecutor]:
     """`new_pool` as a context: on any exception (Ctrl-C included) the queued tasks are cancelled."""
-    pool = new_pool(workers)
+    pool = new_pool(workers, start_method)
     try:
         yield pool
     except BaseException:

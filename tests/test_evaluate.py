@@ -90,3 +90,16 @@ def test_bad_model_directories_and_logs_exit_2(setup, tmp_path, capsys):
         assert message in err and err.count("\n") == 1
     assert not (tmp_path / "o").exists()
     assert main(["evaluate", "--table2", str(unseen), "--ensemble", "0"]) == 2
+
+
+def test_table2_gives_the_same_rows_on_two_worker_processes(tmp_path):
+    """Each cell trains alone on one torch thread, so the pool changes when, not what."""
+    from simcar.learn.nn.evaluate import table2
+    from simcar.learn.training_logs import load_logs
+    paths = write_synth_logs(tmp_path / "logs", n_logs=2, n_rows=500)
+    logs = load_logs(paths, ["steering_wheel_angle_cmd_nominal", "steering_wheel_angle", "vx", "yaw_rate_des"])
+    one, two = (table2(logs, ensemble=2, epochs=2, archs=("tdnn", "narx"), workers=k)["rows"] for k in (1, 2))
+    assert len(one) == 12      # 2 cases x 2 sizes x (TDNN, NARX, default TDNN)
+    for a, b in zip(one, two):
+        a.pop("seconds"), b.pop("seconds")
+        assert a == b

@@ -1,6 +1,6 @@
 """`simcar demo`: the paper's whole story in one command, into runs/demo/.
 
-Stages: collect -> analyze -> train (default TDNN and the paper-faithful one) ->
+Stages: collect -> analyze -> train (default TDNN and the paper-faithful one, side by side) ->
 learning figures -> Table II -> compare on the DLC -> evaluation roads ->
 render the comparison video -> report. Work
 happens in a sibling temporary folder that replaces the previous demo only
@@ -72,11 +72,16 @@ class Stages:
         return result
 
 
-def _train(logs, features, ensemble, epochs, out: Path):
+def _train_both(logs, ensemble, epochs, work: Path):
+    """The default TDNN (into work/model) and the paper-faithful one (work/model_paper), side by side
+    on two processes; returns the default one."""
     from simcar.learn.nn.artifact import save_artifact
-    from simcar.learn.nn.train import train_model
-    art = train_model(logs, "tdnn", features, ensemble=ensemble, max_epochs=epochs, progress=True)
-    save_artifact(art, out, force=True)
+    from simcar.learn.nn.train import train_models
+    jobs = [dict(arch="tdnn", features=features, ensemble=ensemble, max_epochs=epochs)
+            for features in (None, ("paper",))]
+    (art, _), (paper, _) = train_models(logs, jobs, workers=2)
+    save_artifact(art, work / "model", force=True)
+    save_artifact(paper, work / "model_paper", force=True)
     return art
 
 
@@ -124,14 +129,13 @@ def _build_demo(work: Path, fast: bool, video: bool, seed: int) -> tuple[dict[st
                       test_runs_per_track=plan.test_runs_per_track)
     logs = [read_log(p) for p in find_logs([work / "collect"])]
     analysis = st.run("analyze", analyze, logs, work / "analyze")
-    art = st.run("train", _train, logs, None, ensemble, epochs, work / "model")
-    st.run("train_paper", _train, logs, ("paper",), ensemble, epochs, work / "model_paper")
-    learning = st.run("learning", learning_report, art, logs, work / "learning", plan.learning_sizes)
+    art = st.run("train", _train_both, logs, ensemble, epochs, work)
+    learning = st.run("learning", learning_report, art, logs, work / "learning", plan.learning_sizes, workers=2)
     write_json(work / "learning" / "learning.json", learning)
     # the paper's Table II compares TDNN and NARX; `simcar evaluate --table2` adds BP and the LSTM
     # (the LSTM alone about 210 s on a 2-core AMD EPYC)
     t2 = None if not plan.table2 else st.run("table2", table2, logs, ensemble=10, out_dir=work / "table2",
-                                  archs=DEMO_TABLE2_ARCHS)
+                                             archs=DEMO_TABLE2_ARCHS, workers=2)
     track = load_track("dlc")
     seeds = list(plan.seeds)
     per_seed = st.run("compare", run_seeds, track, cfg, work / "model", seeds, runs=plan.compare_runs, workers=2)

@@ -123,36 +123,42 @@ def _table2_networks(logs: list[Log], archs: tuple[str, ...] = TABLE2_ARCHS) -> 
 
 def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | None = None,
            out_dir: str | Path | None = None, progress: bool = False,
-           archs: tuple[str, ...] = TABLE2_ARCHS) -> dict[str, Any]:
-    """Train and score every Table II cell of the networks `archs` (default: BP, TDNN, NARX, LSTM);
+           archs: tuple[str, ...] = TABLE2_ARCHS, workers: int = 1) -> dict[str, Any]:
+    """Train and score every Table II cell of the networks `archs` (default: BP, TDNN, NARX, LSTM),
+    on `workers` processes (the same rows on any number; `seconds` are each cell's own training);
     with `out_dir`, write table2.md/json and Figs 8-9."""
     from simcar.learn.analysis import default_horizon_ticks
-    from simcar.learn.nn.train import train_model
+    from simcar.learn.nn.train import train_models
     horizon = default_horizon_ticks(logs)
-    rows, panels = [], []
+    cells = [(case, size, arch, preset) for case in TABLE2_CASES for size in TABLE2_SIZES
+             for arch, preset in _table2_networks(logs, archs)]
+    jobs = [dict(arch=arch, features=[preset], horizon=horizon, ensemble=ensemble, seed=seed,
+                 max_epochs=epochs or TABLE2_EPOCHS[arch], case=case, max_train_samples=size,
+                 progress=progress and workers <= 1) for case, size, arch, preset in cells]
+    # the largest cells first, so that the pool's last job is a short one
+    order = sorted(range(len(cells)), key=lambda i: -cells[i][1])
     t_start = time.perf_counter()
-    for case in TABLE2_CASES:
-        for size in TABLE2_SIZES:
-            for arch, preset in _table2_networks(logs, archs):
-                t0 = time.perf_counter()
-                art = train_model(logs, arch, [preset], None, horizon, ensemble, seed,
-                                  epochs or TABLE2_EPOCHS[arch], case=case, max_train_samples=size,
-                                  progress=progress)
-                test = art.metrics["test"][case]
-                paper = PAPER_TABLE2.get((case, size, arch)) if preset == "paper" else None
-                row = {"case": case, "samples": size, "n_train": art.training["n_train"],
-                       "n_test": test["n"], "network": arch, "features": preset, "cc": test["cc"],
-                       "ce": test["ce"], "rmse": test["rmse"], "fit": test["fit"],
-                       "epochs_run": art.training["epochs_run"],
-                       "paper_cc": paper[0] if paper else None, "paper_ce": paper[1] if paper else None,
-                       "seconds": round(time.perf_counter() - t0, 2)}
-                if arch == "narx":
-                    free = art.metrics["test_free_run"][case]
-                    row.update(free_run_cc=free["cc"], free_run_ce=free["ce"])
-                rows.append(row)
-                if case == "curve" and size == TABLE2_SIZES[0] and out_dir is not None:
-                    label = f"{arch.upper()} ({preset} features)  CC {cell(row['cc'])}  CE {cell(row['ce'])}"
-                    panels.append((label, *_case_predictions(art, logs, case)))
+    trained = train_models(logs, [jobs[i] for i in order], workers)
+    arts = [None] * len(cells)
+    for i, done in zip(order, trained):
+        arts[i] = done
+    rows, panels = [], []
+    for (case, size, arch, preset), (art, seconds) in zip(cells, arts):
+        test = art.metrics["test"][case]
+        paper = PAPER_TABLE2.get((case, size, arch)) if preset == "paper" else None
+        row = {"case": case, "samples": size, "n_train": art.training["n_train"],
+               "n_test": test["n"], "network": arch, "features": preset, "cc": test["cc"],
+               "ce": test["ce"], "rmse": test["rmse"], "fit": test["fit"],
+               "epochs_run": art.training["epochs_run"],
+               "paper_cc": paper[0] if paper else None, "paper_ce": paper[1] if paper else None,
+               "seconds": round(seconds, 2)}
+        if arch == "narx":
+            free = art.metrics["test_free_run"][case]
+            row.update(free_run_cc=free["cc"], free_run_ce=free["ce"])
+        rows.append(row)
+        if case == "curve" and size == TABLE2_SIZES[0] and out_dir is not None:
+            label = f"{arch.upper()} ({preset} features)  CC {cell(row['cc'])}  CE {cell(row['ce'])}"
+            panels.append((label, *_case_predictions(art, logs, case)))
     from simcar.learn.nn.data import run_splits, split_summary
     splits, by = run_splits(logs)
     summary = split_summary(logs, splits)
@@ -220,13 +226,17 @@ def learning_markdown(report: dict[str, Any]) -> str:
 
 # ------------------------------------------------------------ command line
 def main(args) -> int:
+    from simcar.learn.nn.train import MAX_TRAIN_WORKERS
     if args.ensemble < 1:
         raise SimcarError(f"--ensemble {args.ensemble} must be at least 1")
     if args.epochs is not None and args.epochs < 1:
         raise SimcarError(f"--epochs {args.epochs} must be at least 1")
+    if not 1 <= args.workers <= MAX_TRAIN_WORKERS:
+        raise SimcarError(f"--workers {args.workers} must be between 1 and {MAX_TRAIN_WORKERS}")
     if args.table2:
         logs = load_logs(args.items, FEATURE_PRESETS["paper"] + ERROR_COLUMNS + ("steering_wheel_angle_cmd",))
-        result = table2(logs, args.ensemble, args.seed, args.epochs, args.out, progress=not args.json)
+        result = table2(logs, args.ensemble, args.seed, args.epochs, args.out, progress=not args.json,
+                        workers=args.workers)
         if args.json:
             print(dumps(result, digits=None))
         else:
@@ -239,7 +249,7 @@ def main(args) -> int:
     logs = load_logs(args.items[1:], ("t",) + art.features + ERROR_COLUMNS)
     if args.learning:
         from simcar.learn.nn.learning import learning_report
-        report = learning_report(art, logs, args.out)
+        report = learning_report(art, logs, args.out, workers=args.workers)
         write_json(Path(args.out) / "learning.json", report)
         print(dumps(report, digits=None) if args.json else learning_markdown(report))
         return 0

@@ -95,14 +95,17 @@ def plot_heldout(log: Log, scored: dict[str, Any], period_s: float, path: Path) 
 
 def size_curve(logs: list[Log], horizon: int, sizes: tuple[int, ...] = SIZE_CURVE_SAMPLES,
                ensemble: int = SIZE_CURVE_ENSEMBLE, epochs: int = SIZE_CURVE_EPOCHS, seed: int = 0,
-               case: str = "all") -> list[dict[str, Any]]:
-    """CC / CE on the held-out runs of ensembles trained on growing prefixes of the training runs."""
-    from simcar.learn.nn.train import train_model
+               case: str = "all", workers: int = 1) -> list[dict[str, Any]]:
+    """CC / CE on the held-out runs of ensembles trained on growing prefixes of the training runs, on
+    `workers` processes (the same rows on any number)."""
+    from simcar.learn.nn.train import train_models
     splits, _ = run_splits(logs)
     n_train = len(split_windows(logs, ("vx",), 1, 0, horizon, case, splits)["train"])
+    chosen = [s for s in sizes if s < n_train] + [n_train]
+    jobs = [dict(arch="tdnn", horizon=horizon, ensemble=ensemble, seed=seed, max_epochs=epochs, case=case,
+                 max_train_samples=size) for size in reversed(chosen)]   # the largest first
     rows = []
-    for size in [s for s in sizes if s < n_train] + [n_train]:
-        art = train_model(logs, "tdnn", None, None, horizon, ensemble, seed, epochs, case=case, max_train_samples=size)
+    for art, _ in reversed(train_models(logs, jobs, workers)):
         test = art.metrics["test"]
         rows.append({"samples": art.training["n_train"], "cc": test[case]["cc"], "ce": test[case]["ce"],
                      "curve_cc": test["curve"]["cc"], "curve_ce": test["curve"]["ce"]})
@@ -122,13 +125,15 @@ def plot_size_curve(rows: list[dict[str, Any]], path: Path) -> None:
 
 
 def learning_report(art: ModelArtifact, logs: list[Log], out_dir: str | Path, size_sizes=SIZE_CURVE_SAMPLES,
-                    ensemble: int = SIZE_CURVE_ENSEMBLE, epochs: int = SIZE_CURVE_EPOCHS) -> dict[str, Any]:
-    """All three figures and the ceiling; returns what learning.json holds."""
+                    ensemble: int = SIZE_CURVE_ENSEMBLE, epochs: int = SIZE_CURVE_EPOCHS,
+                    workers: int = 1) -> dict[str, Any]:
+    """All three figures and the ceiling (the size curve's ensembles on `workers` processes); returns
+    what learning.json holds."""
     out = Path(out_dir)
     plot_learning_curve(art, out / "learning_curve.png")
     log, scored = heldout_prediction(art, logs)
     plot_heldout(log, scored, art.sample_period_s, out / "heldout_prediction.png")
-    rows = size_curve(logs, art.horizon_ticks, size_sizes, ensemble, epochs)
+    rows = size_curve(logs, art.horizon_ticks, size_sizes, ensemble, epochs, workers=workers)
     plot_size_curve(rows, out / "size_curve.png")
     splits, _ = run_splits(logs)
     test = split_windows(logs, art.features, art.spec.taps, art.spec.error_taps, art.horizon_ticks, "all", splits)["test"]

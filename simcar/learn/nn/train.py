@@ -234,6 +234,29 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
     return art
 
 
+MAX_TRAIN_WORKERS = 8
+"""The most processes `train_models` is asked for from the command line."""
+
+
+def timed_train(logs: list[Log], job: dict[str, Any]) -> tuple[ModelArtifact, float]:
+    """`train_model(logs, **job)` and its wall time (s)."""
+    t0 = time.perf_counter()
+    art = train_model(logs, **job)
+    return art, time.perf_counter() - t0
+
+
+def train_models(logs: list[Log], jobs: list[dict[str, Any]], workers: int = 1) -> list[tuple[ModelArtifact, float]]:
+    """`timed_train` of each job, in the jobs' order; on `workers` fresh processes when more than one
+    (the same artifacts bit for bit: each trains on one torch thread either way). The pool takes the
+    jobs in the order given: put the longest first."""
+    if workers <= 1 or len(jobs) <= 1:
+        return [timed_train(logs, job) for job in jobs]
+    from simcar.pools import worker_pool
+    with worker_pool(min(workers, len(jobs)), start_method="spawn") as pool:
+        futures = [pool.submit(timed_train, logs, job) for job in jobs]
+        return [f.result() for f in futures]
+
+
 def spread_quantiles(art: ModelArtifact, windows: Windows) -> dict[str, float]:
     """The members' standard deviation about their mean (rad) over `windows`: its 50th, 95th and 99th
     percentiles, the scale an online guard compares a tick's spread with (simcar.control.authority)."""
