@@ -10,6 +10,7 @@ import pytest
 
 from simcar.cli import main
 from simcar.config import SimConfig
+from simcar.control.authority import AccuracyGuard
 from simcar.control.lateral_model import DELTA, ActuatorModel, CarModel, LateralModel, Pipeline
 from simcar.control.mpc import MpcTracker
 from simcar.errors import SimcarError
@@ -116,6 +117,8 @@ def test_the_pipeline_takes_the_residual_off_the_rolled_forward_angle_at_its_gai
     assert states[1.0][0] != states[0.0][0]   # and it acted along the rollout, on the lateral error too
     with pytest.raises(ValueError, match="3 ticks ahead"):
         Pipeline(model, _ConstantResidual(0.04, 3))
+    with pytest.raises(ValueError, match="pass both"):   # an accuracy guard alone would be ignored
+        Pipeline(model, _ConstantResidual(0.04, 2), 1.0, None, AccuracyGuard(2, 2.0, 0.3, 0.05))
 
 
 @pytest.mark.parametrize("spread_rad, share", [(0.001, 1.0), (0.02, 0.5), (0.05, 0.0)])

@@ -176,6 +176,8 @@ class Pipeline:
 
     def __init__(self, model: LateralModel, residual=None, residual_gain: float = 1.0, authority=None,
                  accuracy=None) -> None:
+        if accuracy is not None and authority is None:
+            raise ValueError("an accuracy guard acts through an authority (its lag): pass both")
         self.model, self.residual, self.residual_gain = model, residual, float(residual_gain)
         self.authority, self.accuracy = authority, accuracy
         self.dead_time_ticks = d = model.actuator.dead_time_ticks

@@ -81,7 +81,7 @@ class RaycastGear:
         r, sigma = params.wheel_radius_m, params.relaxation_length_m
         u0 = 1.0 / params.cornering_stiffness_peak_load_ratio
         self._wheels = []
-        for i, (strut, fz0, cw) in enumerate(zip(self.struts, static, vehicle._c_wheel)):
+        for i, (strut, fz0, cw) in enumerate(zip(self.struts, static, vehicle.wheel_cornering_stiffness_n_rad)):
             mass = fz0 / GRAVITY_M_S2
             length = RAY_ABOVE_CENTRE_M + r + strut.droop_m
             # K(Fz) = K0 sin(2 atan(u)) / sin(2 atan(u0)), u = Fz / c2; sin(2 atan u) = 2u / (1 + u^2):

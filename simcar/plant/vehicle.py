@@ -134,7 +134,9 @@ class Vehicle:
         self._fx = [0.0] * 4
         self._defl = [0.0] * 4
         self._force = [0.0] * 4
-        self._c_wheel = [params.cornering_stiffness_front_n_rad / 2] * 2 + [params.cornering_stiffness_rear_n_rad / 2] * 2
+        self.wheel_cornering_stiffness_n_rad = ((params.cornering_stiffness_front_n_rad / 2,) * 2
+                                                + (params.cornering_stiffness_rear_n_rad / 2,) * 2)
+        """Each tyre's cornering stiffness at its static load (N/rad): fl, fr, rl, rr."""
         self._link_index = {j: i for i, j in enumerate(self.wheel_joints)}
         self._dt_s = 1.0 / cfg.control.physics_hz
         self._load_keep = math.exp(-NORMAL_LOAD_EVERY * self._dt_s / TYRE_LOAD_FILTER_S)
@@ -229,7 +231,8 @@ class Vehicle:
         self._step_count += 1
         links = p.getLinkStates(body, self.wheel_joints, computeLinkVelocity=1, physicsClientId=c)
         mu, sigma, dt = self.params.tyre_friction, self.params.relaxation_length_m, self._dt_s
-        fz, fx, defl, force, cw = self.normal_loads_n, self._fx, self._defl, self._force, self._c_wheel
+        fz, fx, defl, force = self.normal_loads_n, self._fx, self._defl, self._force
+        cw = self.wheel_cornering_stiffness_n_rad
         apply = p.applyExternalForce
         sqrt = math.sqrt
         for i in range(4):
