@@ -135,15 +135,9 @@ def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | Non
     jobs = [dict(arch=arch, features=[preset], horizon=horizon, ensemble=ensemble, seed=seed,
                  max_epochs=epochs or TABLE2_EPOCHS[arch], case=case, max_train_samples=size,
                  progress=progress and workers <= 1) for case, size, arch, preset in cells]
-    # the largest cells first, so that the pool's last job is a short one
-    order = sorted(range(len(cells)), key=lambda i: -cells[i][1])
     t_start = time.perf_counter()
-    trained = train_models(logs, [jobs[i] for i in order], workers)
-    arts = [None] * len(cells)
-    for i, done in zip(order, trained):
-        arts[i] = done
     rows, panels = [], []
-    for (case, size, arch, preset), (art, seconds) in zip(cells, arts):
+    for (case, size, arch, preset), (art, seconds) in zip(cells, train_models(logs, jobs, workers)):
         test = art.metrics["test"][case]
         paper = PAPER_TABLE2.get((case, size, arch)) if preset == "paper" else None
         row = {"case": case, "samples": size, "n_train": art.training["n_train"],

@@ -103,9 +103,9 @@ def size_curve(logs: list[Log], horizon: int, sizes: tuple[int, ...] = SIZE_CURV
     n_train = len(split_windows(logs, ("vx",), 1, 0, horizon, case, splits)["train"])
     chosen = [s for s in sizes if s < n_train] + [n_train]
     jobs = [dict(arch="tdnn", horizon=horizon, ensemble=ensemble, seed=seed, max_epochs=epochs, case=case,
-                 max_train_samples=size) for size in reversed(chosen)]   # the largest first
+                 max_train_samples=size) for size in chosen]
     rows = []
-    for art, _ in reversed(train_models(logs, jobs, workers)):
+    for art, _ in train_models(logs, jobs, workers):
         test = art.metrics["test"]
         rows.append({"samples": art.training["n_train"], "cc": test[case]["cc"], "ce": test[case]["ce"],
                      "curve_cc": test["curve"]["cc"], "curve_ce": test["curve"]["ce"]})

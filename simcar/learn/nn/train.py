@@ -17,6 +17,7 @@ own batch orders, float64, 120 epochs) at the same held-out CC and CE.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -246,15 +247,17 @@ def timed_train(logs: list[Log], job: dict[str, Any]) -> tuple[ModelArtifact, fl
 
 
 def train_models(logs: list[Log], jobs: list[dict[str, Any]], workers: int = 1) -> list[tuple[ModelArtifact, float]]:
-    """`timed_train` of each job, in the jobs' order; on `workers` fresh processes when more than one
-    (the same artifacts bit for bit: each trains on one torch thread either way). The pool takes the
-    jobs in the order given: put the longest first."""
+    """`timed_train` of each job, returned in the jobs' order; on `workers` fresh processes when more
+    than one (the same artifacts bit for bit: each trains on one torch thread either way). The pool
+    starts the largest training sets first (`max_train_samples`; none: all of them), so that its
+    last job is a short one."""
     if workers <= 1 or len(jobs) <= 1:
         return [timed_train(logs, job) for job in jobs]
     from simcar.pools import worker_pool
+    size = [job.get("max_train_samples") or math.inf for job in jobs]
     with worker_pool(min(workers, len(jobs)), start_method="spawn") as pool:
-        futures = [pool.submit(timed_train, logs, job) for job in jobs]
-        return [f.result() for f in futures]
+        futures = {i: pool.submit(timed_train, logs, jobs[i]) for i in sorted(range(len(jobs)), key=lambda i: -size[i])}
+        return [futures[i].result() for i in range(len(jobs))]
 
 
 def spread_quantiles(art: ModelArtifact, windows: Windows) -> dict[str, float]:
