@@ -50,8 +50,8 @@ def measure_sweep(dead_time_s: float = 0.2) -> dict:
             ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
             ray.shutdown()
             out["ray_start_stop_s"] = round(time.perf_counter() - t0, 2)
-        for backend in backends:
-            for workers in (1, 2):
+        for workers in (1, 2):   # each worker count's two backends back to back: the machine's phase is shared
+            for backend in backends:
                 wall = _timed_sweep(root / f"{backend}_{workers}", root / "prepare", grid, backend, workers)
                 out[f"{backend}_{workers}_workers_s"] = round(wall, 2)
                 out[f"{backend}_{workers}_workers_cells_per_s"] = round(n_cells / wall, 3)
