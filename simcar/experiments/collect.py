@@ -34,7 +34,7 @@ from simcar.jsonfmt import write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import write_log
-from simcar.pools import worker_pool
+from simcar.pools import check_workers, worker_pool
 from simcar.experiments.run_options import actuator_overrides, config_from_args
 from simcar.plant.tracks import load_track
 
@@ -147,8 +147,7 @@ def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: Si
     if not 0 <= test_runs_per_track <= SEEDS_PER_SPLIT // max(len(tracks), 1):
         raise SimcarError(f"--test-runs {test_runs_per_track} must be between 0 and "
                           f"{SEEDS_PER_SPLIT // max(len(tracks), 1)}")
-    if workers < 1 or workers > (os.cpu_count() or 1) * 4:
-        raise SimcarError(f"--workers {workers} must be between 1 and {(os.cpu_count() or 1) * 4}")
+    check_workers(workers)
     for name in tracks:
         load_track(name)   # fail on a bad track before any work starts
     out = Path(out_dir)

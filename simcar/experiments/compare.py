@@ -32,6 +32,7 @@ import numpy as np
 
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
+from simcar.pools import check_workers
 from simcar.logs import atomic_write_text, write_log
 from simcar.metrics import change_percent, gap_closure
 from simcar.figures import new_figure, save_figure
@@ -233,9 +234,6 @@ def _residual_gain(cfg: SimConfig, pairing: str) -> float:
     return cfg.mpc.actuator_residual_gain if gain is None else gain
 
 
-MAX_COMPARE_WORKERS = 8
-
-
 def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[int],
               speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS,
               strict: bool = False, plugin: str | None = None,
@@ -424,8 +422,7 @@ def main_compare(args) -> int:
     from simcar.experiments.drive import DEFAULT_MODEL, check_output, live_view
 
     seeds = parse_seeds(args.seeds)
-    if not 1 <= args.workers <= MAX_COMPARE_WORKERS:
-        raise SimcarError(f"--workers {args.workers} must be between 1 and {MAX_COMPARE_WORKERS}")
+    check_workers(args.workers)
     cfg = config_from_args(args.config, seeds[0], actuator=actuator_overrides(args))
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)

@@ -37,7 +37,7 @@ from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.experiments.collect import DEFAULT_TRACKS, TRAIN_SPEED_SCALES, RunSpec, plan_runs
 from simcar.figures import new_figure, save_figure
-from simcar.pools import worker_pool
+from simcar.pools import check_workers, worker_pool
 from simcar.logs import atomic_write_text, read_log, write_log
 from simcar.plant.tracks import load_track
 
@@ -99,8 +99,7 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
         raise SimcarError(f"--iterations {iterations} must be between 1 and {MAX_ITERATIONS}")
     if not 1 <= runs <= 100:
         raise SimcarError(f"--runs {runs} must be between 1 and 100")
-    if not 1 <= workers <= 64:
-        raise SimcarError(f"--workers {workers} must be between 1 and 64")
+    check_workers(workers)
     for name in tracks:
         if load_track(name).role == "evaluation":
             raise SimcarError(f"track {name} is an evaluation track; refine drives training roads only")

@@ -18,7 +18,7 @@ from simcar.table_cells import cell
 from simcar.jsonfmt import dumps, write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
-from simcar.pools import worker_pool
+from simcar.pools import check_workers, worker_pool
 from simcar.logs import Log, atomic_write_text
 from simcar.metrics import change_percent
 from simcar.plant.tracks import builtin_names_by_role, load_track
@@ -57,8 +57,7 @@ def check_roads(model_dir: str | Path, cfg: SimConfig, tracks: list[str] | None 
                 workers: int = 1) -> list[dict[str, Any]]:
     """`check_road` for each road (default: every evaluation track), over `workers` processes."""
     names = list(tracks or builtin_names_by_role("evaluation"))
-    if workers < 1 or workers > 64:
-        raise SimcarError(f"--workers {workers} must be between 1 and 64")
+    check_workers(workers)
     if workers == 1:
         return [check_road(n, str(model_dir), cfg) for n in names]
     with worker_pool(min(workers, len(names))) as pool:

@@ -7,15 +7,13 @@ so the results never depend on the backend or the number of workers.
 """
 from __future__ import annotations
 
-import os
 from concurrent.futures import as_completed
 from typing import Any, Callable, Iterator, Protocol
 
-from simcar.pools import new_pool
+from simcar.pools import check_workers, new_pool
 from simcar.errors import SimcarError
 
 BACKENDS = ("local", "ray")
-MAX_LOCAL_WORKERS = 8
 
 
 class Backend(Protocol):
@@ -62,9 +60,7 @@ def make_backend(name: str, workers: int, address: str | None = None, cpus_per_t
     """The backend `name` with `workers` processes (Ray: CPUs of the local instance)."""
     if name not in BACKENDS:
         raise SimcarError(f"--backend {name!r} is unknown; choose one of {', '.join(BACKENDS)}")
-    limit = max(MAX_LOCAL_WORKERS, (os.cpu_count() or 1) * 4) if name == "ray" else MAX_LOCAL_WORKERS
-    if not 1 <= workers <= limit:
-        raise SimcarError(f"--workers {workers} must be between 1 and {limit}")
+    check_workers(workers)
     if not 0 < cpus_per_task <= 64:
         raise SimcarError(f"--cpus-per-task {cpus_per_task} must be above 0 and at most 64")
     if name == "local":

@@ -22,6 +22,7 @@ import numpy as np
 from simcar.table_cells import cell
 from simcar.jsonfmt import dumps, write_json
 from simcar.errors import SimcarError
+from simcar.pools import check_workers
 from simcar.logs import Log, atomic_write_text
 from simcar.learn.training_logs import common_period_s, load_logs, log_fingerprint
 from simcar.learn.nn.artifact import ModelArtifact, check_compatible, load_artifact
@@ -220,13 +221,11 @@ def learning_markdown(report: dict[str, Any]) -> str:
 
 # ------------------------------------------------------------ command line
 def main(args) -> int:
-    from simcar.learn.nn.train import MAX_TRAIN_WORKERS
     if args.ensemble < 1:
         raise SimcarError(f"--ensemble {args.ensemble} must be at least 1")
     if args.epochs is not None and args.epochs < 1:
         raise SimcarError(f"--epochs {args.epochs} must be at least 1")
-    if not 1 <= args.workers <= MAX_TRAIN_WORKERS:
-        raise SimcarError(f"--workers {args.workers} must be between 1 and {MAX_TRAIN_WORKERS}")
+    check_workers(args.workers)
     if args.table2:
         logs = load_logs(args.items, FEATURE_PRESETS["paper"] + ERROR_COLUMNS + ("steering_wheel_angle_cmd",))
         result = table2(logs, args.ensemble, args.seed, args.epochs, args.out, progress=not args.json,

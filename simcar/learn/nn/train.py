@@ -235,10 +235,6 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
     return art
 
 
-MAX_TRAIN_WORKERS = 8
-"""The most processes `train_models` is asked for from the command line."""
-
-
 def timed_train(logs: list[Log], job: dict[str, Any]) -> tuple[ModelArtifact, float]:
     """`train_model(logs, **job)` and its wall time (s)."""
     t0 = time.perf_counter()
@@ -246,17 +242,30 @@ def timed_train(logs: list[Log], job: dict[str, Any]) -> tuple[ModelArtifact, fl
     return art, time.perf_counter() - t0
 
 
+_worker_logs: list[Log] = []
+"""The logs a `train_models` worker trains on, sent once when it starts (not with every job)."""
+
+
+def _hold_logs(logs: list[Log]) -> None:
+    global _worker_logs
+    _worker_logs = logs
+
+
+def _timed_train_held(job: dict[str, Any]) -> tuple[ModelArtifact, float]:
+    return timed_train(_worker_logs, job)
+
+
 def train_models(logs: list[Log], jobs: list[dict[str, Any]], workers: int = 1) -> list[tuple[ModelArtifact, float]]:
     """`timed_train` of each job, returned in the jobs' order; on `workers` fresh processes when more
-    than one (the same artifacts bit for bit: each trains on one torch thread either way). The pool
-    starts the largest training sets first (`max_train_samples`; none: all of them), so that its
-    last job is a short one."""
+    than one (the same artifacts bit for bit: each trains on one torch thread either way), each sent
+    the logs once. The pool starts the largest training sets first (`max_train_samples`; none: all
+    of them), so that its last job is a short one."""
     if workers <= 1 or len(jobs) <= 1:
         return [timed_train(logs, job) for job in jobs]
     from simcar.pools import worker_pool
     size = [job.get("max_train_samples") or math.inf for job in jobs]
-    with worker_pool(min(workers, len(jobs)), start_method="spawn") as pool:
-        futures = {i: pool.submit(timed_train, logs, jobs[i]) for i in sorted(range(len(jobs)), key=lambda i: -size[i])}
+    with worker_pool(min(workers, len(jobs)), "spawn", _hold_logs, (logs,)) as pool:
+        futures = {i: pool.submit(_timed_train_held, jobs[i]) for i in sorted(range(len(jobs)), key=lambda i: -size[i])}
         return [futures[i].result() for i in range(len(jobs))]
 
 
