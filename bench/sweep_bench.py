@@ -1,9 +1,10 @@
 """Sweep backend benchmark: the Ray backend against the local process pool, same cells, same run.
 
-The default sweep's cells for one plant variant (dead time 0.2 s: dlc and rfs_uturn x 20/30/40 km/h x
-3 seeds = 18 cells; the collection, model and gain search are made once and copied into every run,
+The default sweep's cells for one plant variant (dead time 0.2 s: its evaluation tracks x 20/30/40 km/h
+x 3 seeds = 36 cells; the collection, model and gain search are made once and linked into every run,
 so only the cell stage is compared). Each timing is a whole `sweep()` call: for Ray it includes
-starting and stopping the local instance (measured alone as `ray_start_stop_s`).
+starting and stopping the local instance (measured alone as `ray_start_stop_s`); each worker count's
+two backends run back to back.
 `measure_sweep()` returns a dict; `python bench/sweep_bench.py` prints it as JSON.
 """
 from __future__ import annotations
@@ -59,11 +60,13 @@ def measure_sweep(dead_time_s: float = 0.2) -> dict:
             if f"ray_{workers}_workers_s" in out:
                 out[f"ray_over_local_{workers}_workers"] = round(out[f"ray_{workers}_workers_s"]
                                                                  / out[f"local_{workers}_workers_s"], 3)
-    out["scaling_note"] = ("cells are independent and each takes ~1-2 s of one core, so each added node of N "
-                           "cores should add about N x the 1-worker cells/s until the driver's per-cell "
-                           "bookkeeping (one JSON line, fsync) or the shared output filesystem limits it; "
-                           "collections and trainings (one per plant variant) bound a grid with few cells per "
-                           "variant")
+    out["local_2_over_1_workers_speedup"] = round(out["local_1_workers_s"] / out["local_2_workers_s"], 3)
+    cell_s = out["local_1_workers_s"] / n_cells
+    out["scaling_note"] = (f"cells are independent and each took {cell_s:.1f} s of one core here, so each added "
+                           "node of N cores should add about N x the 1-worker cells/s until the driver's per-cell "
+                           "bookkeeping (one JSON line, fsync) or the shared output filesystem limits it; Ray's "
+                           "cost is fixed (starting it, a worker's first import), not per cell; collections and "
+                           "trainings (one per plant variant) bound a grid with few cells per variant")
     return out
 
 

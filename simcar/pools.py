@@ -4,7 +4,8 @@ the main process, and that cancels what has not started when the main process un
 Ctrl-C in a terminal reaches every process of the group; workers that took it would each print a
 KeyboardInterrupt traceback. Here they ignore SIGINT (and take SIGTERM's default: they stop), the main
 process gets the KeyboardInterrupt, cancels the queued tasks, waits for the running ones (a
-simulation of a few seconds) and unwinds with one line from `simcar.cli`.
+simulation of a few seconds) and unwinds with one line from `simcar.cli`. Every command's `--workers`
+is checked here (`check_workers`), against one limit.
 """
 from __future__ import annotations
 

@@ -240,26 +240,37 @@ def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[i
               sim_options: dict[str, Any] | None = None, check_model: bool = True,
               tracker: str | None = None, mpc_model_dir: str | Path | None = None,
               residual_model_dir: str | Path | None = None, workers: int = 1) -> dict[int, dict[str, Any]]:
-    """The comparison at each noise seed; {seed: {name: RunResult}}. With one worker the contenders are
-    built (and models loaded) once; with more, each worker process builds them and runs whole seeds
-    (the same results: a seed's runs depend on nothing else)."""
+    """The comparison at each noise seed; {seed: {name: RunResult}}. The contenders are built (and models
+    loaded) once per process: here with one worker; with more, once in each worker process, which then
+    drives single runs (seed, contender), so that no core waits on the last seed (the same results: a
+    run depends on nothing else)."""
     build = dict(speed_override_m_s=speed_override_m_s, runs=runs, strict=strict, check_model=check_model,
                  plugin=plugin, tracker=tracker, mpc_model_dir=mpc_model_dir, residual_model_dir=residual_model_dir)
-    if workers > 1 and len(seeds) > 1:
+    contenders = build_contenders(track, cfg, model_dir, **build)   # here too: a bad model fails before any work
+    if workers > 1 and len(seeds) * len(contenders) > 1:
         from simcar.pools import worker_pool
-        with worker_pool(min(workers, len(seeds))) as pool:
-            futures = {seed: pool.submit(_one_seed, track, cfg, model_dir, seed, build, sim_options) for seed in seeds}
-            return {seed: fut.result() for seed, fut in futures.items()}
-    contenders = build_contenders(track, cfg, model_dir, **build)
+        tasks = [(seed, c.name) for seed in seeds for c in contenders]
+        with worker_pool(min(workers, len(tasks)), initializer=_hold_contenders,
+                         initargs=(track, cfg, model_dir, dict(build, check_model=False))) as pool:   # warned here
+            futures = {task: pool.submit(_one_run, *task, speed_override_m_s, sim_options) for task in tasks}
+            return {seed: {c.name: futures[seed, c.name].result() for c in contenders} for seed in seeds}
     return {seed: run_contenders(track, contenders, seed, speed_override_m_s, sim_options=sim_options)
             for seed in seeds}
 
 
-def _one_seed(track: Track, cfg: SimConfig, model_dir: str | Path, seed: int, build: dict[str, Any],
-              sim_options: dict[str, Any] | None) -> dict[str, Any]:
-    """One seed of `run_seeds` in a worker process."""
-    contenders = build_contenders(track, cfg, model_dir, **build)
-    return run_contenders(track, contenders, seed, build["speed_override_m_s"], sim_options=sim_options)
+_worker_contenders: tuple[Track, dict[str, Contender]] | None = None
+"""A `run_seeds` worker's track and contenders by name, built once when the worker starts."""
+
+
+def _hold_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, build: dict[str, Any]) -> None:
+    global _worker_contenders
+    _worker_contenders = track, {c.name: c for c in build_contenders(track, cfg, model_dir, **build)}
+
+
+def _one_run(seed: int, name: str, speed_override_m_s: float | None, sim_options: dict[str, Any] | None):
+    """One contender at one seed in a `run_seeds` worker: its RunResult."""
+    track, contenders = _worker_contenders
+    return run_contenders(track, [contenders[name]], seed, speed_override_m_s, sim_options=sim_options)[name]
 
 
 def summarise(results: dict[str, Any]) -> dict[str, Any]:
