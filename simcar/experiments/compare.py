@@ -32,7 +32,7 @@ import numpy as np
 
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
-from simcar.pools import check_workers
+from simcar.pools import check_workers, worker_pool
 from simcar.logs import atomic_write_text, write_log
 from simcar.metrics import change_percent, gap_closure
 from simcar.figures import new_figure, save_figure
@@ -248,7 +248,6 @@ def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[i
                  plugin=plugin, tracker=tracker, mpc_model_dir=mpc_model_dir, residual_model_dir=residual_model_dir)
     contenders = build_contenders(track, cfg, model_dir, **build)   # here too: a bad model fails before any work
     if workers > 1 and len(seeds) * len(contenders) > 1:
-        from simcar.pools import worker_pool
         tasks = [(seed, c.name) for seed in seeds for c in contenders]
         with worker_pool(min(workers, len(tasks)), initializer=_hold_contenders,
                          initargs=(track, cfg, model_dir, dict(build, check_model=False))) as pool:   # warned here
