@@ -54,7 +54,7 @@ def api_floor_s(track, cfg, n_steps: int) -> float:
     applyExternalForce and stepSimulation. What a per-wheel Python plant on PyBullet cannot go below."""
     with PyBulletPlant(track, cfg, track.speed_at(0.0)) as plant:
         c, body, gear = plant.client, plant.vehicle.body, plant.vehicle.gear
-        links, starts = gear._state_links, [(0.0, 0.0, 1.0)] * 4
+        links, starts = gear.state_links, [(0.0, 0.0, 1.0)] * 4
         ends, force, frame = [(0.0, 0.0, -1.0)] * 4, (0.0, 0.0, 1.0), p.WORLD_FRAME
         t0 = time.perf_counter()
         for _ in range(n_steps):

@@ -72,8 +72,9 @@ class RaycastGear:
         self.lateral_force_n = [0.0] * 4
         """Each tyre's lateral force magnitude now (N, + pushing the wheel to its right)."""
         self._started = False
-        # the links whose states one call reads: the four wheels and a knuckle (its z is the body's)
-        self._state_links = list(vehicle.wheel_joints) + [vehicle.steer_joints[0]]
+        self.state_links = list(vehicle.wheel_joints) + [vehicle.steer_joints[0]]
+        """The links whose states one getLinkStates call reads each step: the four wheels and a knuckle
+        (its z is the body's)."""
         self._drive_n = [0.0] * 4
         self._brake_n = [0.0] * 4
         self._defl = [0.0] * 4
@@ -109,7 +110,7 @@ class RaycastGear:
         """One physics step: rays, struts, tyre forces at the hits, the EPS column, stepSimulation."""
         c, body, params, vehicle = self.client, self.body, self.params, self.vehicle
         r, dt, sigma, mu = params.wheel_radius_m, self._dt, params.relaxation_length_m, params.tyre_friction
-        links = p.getLinkStates(body, self._state_links, 1, 1, physicsClientId=c)
+        links = p.getLinkStates(body, self.state_links, 1, 1, physicsClientId=c)
         qx, qy, qz, qw = links[4][5]
         ux, uy, uz = 2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
         a = RAY_ABOVE_CENTRE_M
