@@ -254,7 +254,7 @@ def _evaluate_parser(sub) -> None:
                    "(default 100, LSTM 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first member for --table2 (default 0)")
     p.add_argument("--workers", type=int, default=1, metavar="K",
-                   help="train --table2's cells and --learning's size curve on K processes, 1-8 (the same "
+                   help="train --table2's cells and --learning's size curve on K processes, up to 4 per core (the same "
                         "numbers on any K; default 1)")
 
 
@@ -287,7 +287,7 @@ def _compare_parser(sub) -> None:
     p.add_argument("--seeds", default="0-4", metavar="SEEDS",
                    help="noise seeds, a range 0-4 or a list 0,3,7; figures are medians over them")
     p.add_argument("--workers", type=int, default=1, metavar="K",
-                   help="processes that run whole seeds side by side (default 1; the same logs and figures "
+                   help="processes that drive the seeds' runs side by side (default 1; the same logs and figures "
                         "whatever K; not with --gui)")
 
 
