@@ -215,6 +215,8 @@ CASES = [
     Case("refine workers out of range", ["refine", LOG, "--workers", "0", "--out", "r"], "must be between 1 and",
          {LOG: good_log}),
     Case("sweep workers out of range", ["sweep", "--workers", "999", "--out", "sw"], "must be between 1 and", {}),
+    Case("sweep cpus per task out of range", ["sweep", "--cpus-per-task", "0", "--out", "sw"], "--cpus-per-task", {}),
+    Case("sweep address without ray", ["sweep", "--address", "127.0.0.1:6379", "--out", "sw"], "--address needs", {}),
     Case("analyze output is a file", ["analyze", LOG, "--out", "afile"], "cannot create folder afile",
          {LOG: good_log, "afile": text("x")}),
     Case("evaluate output under a file", ["evaluate", MODEL, LOG, "--out", "afile/eval"],

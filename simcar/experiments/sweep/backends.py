@@ -56,16 +56,21 @@ class LocalBackend:
             self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def make_backend(name: str, workers: int, address: str | None = None, cpus_per_task: float = 1.0) -> Backend:
-    """The backend `name` with `workers` processes (Ray: CPUs of the local instance)."""
+def check_backend(name: str, workers: int, address: str | None = None, cpus_per_task: float = 1.0) -> None:
+    """Refuse backend options that `make_backend` could not honour (one line, before any work or folder)."""
     if name not in BACKENDS:
         raise SimcarError(f"--backend {name!r} is unknown; choose one of {', '.join(BACKENDS)}")
     check_workers(workers)
     if not 0 < cpus_per_task <= 64:
         raise SimcarError(f"--cpus-per-task {cpus_per_task} must be above 0 and at most 64")
+    if name == "local" and address is not None:
+        raise SimcarError("--address needs --backend ray")
+
+
+def make_backend(name: str, workers: int, address: str | None = None, cpus_per_task: float = 1.0) -> Backend:
+    """The backend `name` with `workers` processes (Ray: CPUs of the local instance); `check_backend` first."""
+    check_backend(name, workers, address, cpus_per_task)
     if name == "local":
-        if address is not None:
-            raise SimcarError("--address needs --backend ray")
         return LocalBackend(workers)
     from simcar.experiments.sweep.ray_backend import RayBackend   # imports ray itself, only now
     return RayBackend(workers, address, cpus_per_task)

@@ -30,11 +30,10 @@ from simcar.errors import SimcarError
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
 from simcar.experiments.compare import run_comparison, summarise
 from simcar.jsonfmt import dumps, rounded
-from simcar.experiments.sweep.backends import make_backend
+from simcar.experiments.sweep.backends import check_backend, make_backend
 from simcar.experiments.sweep.grid import Grid, load_grid_file, make_grid, plan, plan_text
 from simcar.experiments.sweep.report import aggregate, markdown, plot_heatmap
 from simcar.logs import atomic_write_text, find_logs, read_log
-from simcar.pools import check_workers
 from simcar.plant.tracks import load_track
 
 CELLS_FILE = "cells.jsonl"
@@ -171,7 +170,7 @@ def sweep(out_dir: str | Path, grid: Grid, cfg: SimConfig, backend: str = "local
           address: str | None = None, resume: bool = False, force: bool = False, progress: bool = True,
           cpus_per_task: float = 1.0) -> dict[str, Any]:
     """Run the sweep (or what is left of it with resume); returns the result written to sweep.json."""
-    check_workers(workers)   # before the output folder is made
+    check_backend(backend, workers, address, cpus_per_task)   # before the output folder is made
     p = plan(grid, cfg)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
