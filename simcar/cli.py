@@ -175,6 +175,10 @@ def _identify_parser(sub) -> None:
     p.add_argument("logs", nargs="+", metavar="LOGS", help="log files or folders (.parquet)")
     _add_out_force(p, "actuator.json", "F.json", "where to write the fit")
     p.add_argument("--max-logs", type=int, metavar="N", help="use only the first N logs (sorted by name)")
+    p.add_argument("--resamples", type=int, default=0, metavar="N",
+                   help="also fit N times on the runs drawn with replacement (a bootstrap over runs) and report "
+                        "how much the dead time, lag and gain move (default 0: none; up to 200)")
+    p.add_argument("--seed", type=int, default=0, help="the resamples' random seed (default 0)")
 
 
 def _drive_parser(sub) -> None:

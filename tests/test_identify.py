@@ -38,3 +38,22 @@ def test_identify_cli_writes_actuator_json_and_beats_the_pure_delay(tmp_path, ca
     data = json.loads(out.read_text())
     assert data["fit"]["rmse_rad"] < data["pure_delay"]["rmse_rad"]
     assert main(["identify", *map(str, paths), "--out", str(out)]) == 2   # exists: --force needed
+
+
+def test_resampled_fits_are_deterministic_and_spread_around_the_full_fit(tmp_path):
+    """A bootstrap over runs: the same seed gives the same fits, another seed other draws; the fits of
+    an exactly known actuator stay near it, and the CLI reports their spread."""
+    from simcar.learn.actuator_id import resampled, resampled_spread
+    paths = _logs(tmp_path, dead_time_s=0.1, lag_tau_s=0.15)
+    logs = [read_log(p) for p in paths]
+    first, again, other = resampled(logs, 4, seed=1), resampled(logs, 4, seed=1), resampled(logs, 4, seed=2)
+    gains = [f["fit"]["gain"] for f in first]
+    assert gains == [f["fit"]["gain"] for f in again]
+    assert gains != [f["fit"]["gain"] for f in other]
+    spread = resampled_spread(first)
+    assert spread["gain"]["mean"] == pytest.approx(1.0, abs=0.03)
+    assert spread["lag_tau_s"]["mean"] == pytest.approx(0.15, rel=0.2)
+    out = tmp_path / "actuator.json"
+    assert main(["identify", *map(str, paths), "--out", str(out), "--resamples", "3"]) == 0
+    data = json.loads(out.read_text())
+    assert len(data["resampled"]) == 3 and data["resampled_spread"]["gain"]["std"] >= 0.0

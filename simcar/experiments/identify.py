@@ -6,9 +6,14 @@ import sys
 from pathlib import Path
 
 from simcar.errors import SimcarError
+from simcar.experiments.run_options import check_seed
 from simcar.jsonfmt import dumps
-from simcar.learn.actuator_id import identify, mpc_config_lines, summary_lines
+from simcar.learn.actuator_id import identify, mpc_config_lines, resampled, resampled_spread, summary_lines
 from simcar.logs import atomic_write_text, find_logs, read_log
+
+
+MAX_RESAMPLES = 200
+"""The most resamples `--resamples` takes (each is one fit, ~0.05 s a run)."""
 
 
 def training_logs(paths: list[str]) -> list:
@@ -27,7 +32,14 @@ def main(args) -> int:
         if args.max_logs < 1:
             raise SimcarError(f"--max-logs {args.max_logs} must be at least 1")
         logs = logs[:args.max_logs]
+    if not 0 <= args.resamples <= MAX_RESAMPLES:
+        raise SimcarError(f"--resamples {args.resamples} must be 0 (none) to {MAX_RESAMPLES}")
     result = identify(logs)
+    if args.resamples:
+        fits = resampled(logs, args.resamples, check_seed(args.seed))
+        result["resampled"] = [{k: f["fit"][k] for k in ("dead_time_ticks", "remainder_ticks", "dead_time_s",
+                                                         "lag_tau_s", "gain", "rmse_rad")} for f in fits]
+        result["resampled_spread"] = resampled_spread(fits)
     result["mpc_config"] = mpc_config_lines(result)
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out, dumps(result, indent=1))

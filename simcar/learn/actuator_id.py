@@ -12,7 +12,9 @@ candidate scored by the RMSE of its simulation from the commands alone (output e
 controller would roll forward); the pure-delay fit y(k) = u(k - 1 - d) is scored beside it. The
 rate limit is reported where the measured angle's rate sits at a ceiling (its 99.9th percentile
 within 5 % of its maximum). `u` is `steering_wheel_angle_cmd` (the command the actuator was sent),
-`y` is `steering_wheel_angle` (measured). NumPy only.
+`y` is `steering_wheel_angle` (measured). `resampled` repeats the fit on runs drawn with replacement
+(a bootstrap over runs): how far the identified model moves with the runs it happened to be given.
+NumPy only.
 """
 from __future__ import annotations
 
@@ -103,6 +105,26 @@ def identify(logs: list[Log]) -> dict[str, Any]:
             "max_measured_rate_rad_s": top}
 
 
+RESAMPLED_KEYS = ("dead_time_s", "lag_tau_s", "gain")
+"""The fitted values whose spread over resamples is reported."""
+
+
+def resampled(logs: list[Log], n: int, seed: int = 0) -> list[dict[str, Any]]:
+    """`n` identifications (each as `identify` returns it), each on len(logs) runs drawn with replacement
+    from `logs`; deterministic in `seed`."""
+    rng = np.random.default_rng(seed)
+    return [identify([logs[i] for i in rng.integers(0, len(logs), len(logs))]) for _ in range(n)]
+
+
+def resampled_spread(results: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """{key: {mean, std}} of RESAMPLED_KEYS over `results`' fits (std: the sample standard deviation)."""
+    out = {}
+    for key in RESAMPLED_KEYS:
+        values = np.array([r["fit"][key] for r in results], float)
+        out[key] = {"mean": float(values.mean()), "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0}
+    return out
+
+
 def summary_lines(result: dict[str, Any]) -> list[str]:
     """The fits as text, one line each."""
     f, p = result["fit"], result["pure_delay"]
@@ -114,7 +136,16 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
             f"{100 * f['variance_left']:.2f} % of the variance left",
             f"pure delay: {p['dead_time_ticks']} ticks ({p['dead_time_s']:.3f} s): RMSE {p['rmse_rad']:.4f} rad, "
             f"{100 * p['variance_left']:.2f} % of the variance left",
-            f"rate limit: {rate}"]
+            f"rate limit: {rate}"] + _spread_lines(result)
+
+
+def _spread_lines(result: dict[str, Any]) -> list[str]:
+    spread = result.get("resampled_spread")
+    if not spread:
+        return []
+    n = len(result["resampled"])
+    return [f"over {n} resamples of the runs (std): dead time {spread['dead_time_s']['std']:.3f} s, "
+            f"lag {spread['lag_tau_s']['std']:.3f} s, gain {spread['gain']['std']:.4f}"]
 
 
 def mpc_values(result: dict[str, Any]) -> dict[str, float]:
