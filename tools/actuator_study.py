@@ -24,15 +24,18 @@ import numpy as np
 
 from simcar.config import SimConfig
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
-from simcar.experiments.compare import run_comparison, summarise
+from simcar.experiments.compare import reference_configs, run_comparison, summarise
+from simcar.experiments.roads import MAX_ERROR_BOUND_PERCENT, OSCILLATION_BOUND_PERCENT
 from simcar.experiments.tuning import MPC_KP_GRID, choose_gains, residual_gain_scores
 from simcar.figures import new_figure, save_figure
-from simcar.learn.actuator_id import identify, mpc_values
+from simcar.learn.actuator_id import identify, mpc_values, resampled
 from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, multi_step_rmse, residual_logs
 from simcar.learn.nn.artifact import save_artifact
 from simcar.learn.nn.train import train_model
 from simcar.logs import atomic_write_text, find_logs, read_log
 from simcar.plant.tracks import load_track
+from simcar.pools import worker_pool
+from simcar.sim import simulate
 
 VARIANTS = {
     "default EPS": {},
@@ -52,6 +55,10 @@ VARIANTS = {
 SEEDS = (0, 1, 2)
 TRACKS = ("dlc", "iso_lane_change")
 RUNS = ("baseline", "mpc", "mpc_learned_actuator", "mpc_learned")
+RESAMPLES = 4
+"""Identifications on resampled training runs whose MPCs run beside the reference in every cell."""
+HARM_BOUNDS = {"max_abs_lateral_error": MAX_ERROR_BOUND_PERCENT, "steering_oscillation": OSCILLATION_BOUND_PERCENT}
+"""Do no harm (`simcar roads`' bounds): a learned variant at most this much worse than the MPC it is added to (%)."""
 
 
 def variant_config(changes: dict) -> SimConfig:
@@ -69,7 +76,8 @@ def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, worker
     collect(work / "collect_baseline", list(DEFAULT_TRACKS), minutes_runs, cfg, workers=workers, progress=False,
             resume=True, test_runs_per_track=1)
     logs = [read_log(p) for p in find_logs([work / "collect_baseline"])]
-    ident = identify([lg for lg in logs if lg.meta.get("split") == "train"])
+    train = [lg for lg in logs if lg.meta.get("split") == "train"]
+    ident = identify(train)
     mpc_cfg = cfg.replace("control", tracker="mpc").replace("mpc", **mpc_values(ident))
     collect(work / "collect_mpc", list(DEFAULT_TRACKS), minutes_runs, mpc_cfg, workers=workers, progress=False,
             resume=True, test_runs_per_track=1)
@@ -94,21 +102,83 @@ def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, worker
                                      mpc_model_dir=work / "tdnn_mpc", residual_model_dir=work / "residual",
                                      mpc_gains=gains)
             cells.append({"track": track, "seed": seed, "summary": summarise(results)})
+    fits = resampled(train, RESAMPLES, seed=0)
+    for cell, runs_of_cell in zip(cells, reidentified(mpc_cfg, fits, workers)):
+        cell["reidentified"] = runs_of_cell
     return {"name": name, "changes": changes, "identified": ident["fit"], "pure_delay": ident["pure_delay"],
-            "mpc_compensator_gains": gains,
+            "reidentified_told": [mpc_values(f) for f in fits], "mpc_compensator_gains": gains,
             "residual_gain": None if residual_gain is None else {"gain": residual_gain[1], "score": residual_gain[0]},
             "linear_model_rmse_per_step_rad": per_step,
             "residual_test_rmse_rad": residual.metrics["test"]["all"]["rmse"] if residual else None,
             "residual_test_ce": residual.metrics["test"]["all"]["ce"] if residual else None, "cells": cells}
 
 
-def gains(variant: dict, run: str) -> dict:
-    """Median (over tracks and seeds) change of `run` against the identified-model MPC, in %."""
+def _metrics(job: tuple[str, int, SimConfig]) -> dict:
+    track, seed, cfg = job
+    m = simulate(load_track(track), cfg.replace("run", seed=seed)).metrics
+    return {k: m[k] for k in ("max_abs_lateral_error", "steering_oscillation", "status")}
+
+
+def reidentified(mpc_cfg: SimConfig, fits: list[dict], workers: int) -> list[list[dict]]:
+    """Each cell's (TRACKS x SEEDS, in the study's order) metrics of the MPC told each of `fits`: the study's
+    MPC row (compare's reference config) with only its told actuator changed."""
+    jobs = [(track, seed, reference_configs(mpc_cfg.replace("control", tracker="preview"))[1]
+             .replace("mpc", **mpc_values(fit))) for track in TRACKS for seed in SEEDS for fit in fits]
+    with worker_pool(workers) as pool:
+        flat = list(pool.map(_metrics, jobs, chunksize=1))
+    n = len(fits)
+    return [flat[i:i + n] for i in range(0, len(flat), n)]
+
+
+def cell_change(cell: dict, runs: dict, key: str) -> float | None:
+    """% change of `runs[key]` (a run's metrics) against the cell's MPC; None where either did not complete."""
+    ref = cell["summary"]["mpc"]
+    if runs["status"] != "completed" or ref["status"] != "completed":
+        return None
+    return 100 * (runs[key] - ref[key]) / ref[key]
+
+
+def reidentified_range(variant: dict) -> dict:
+    """Per metric: the range over resamples of their median change (over cells) against the MPC, and the
+    worst cell of any resample."""
     out = {}
-    for key in ("max_abs_lateral_error", "steering_oscillation"):
-        ch = [100 * (c["summary"][run][key] - c["summary"]["mpc"][key]) / c["summary"]["mpc"][key]
-              for c in variant["cells"] if run in c["summary"]
-              and c["summary"][run]["status"] == c["summary"]["mpc"]["status"] == "completed"]
+    cells = [c for c in variant["cells"] if c.get("reidentified")]
+    if not cells:
+        return {}
+    for key in HARM_BOUNDS:
+        per_fit = [[cell_change(c, c["reidentified"][i], key) for c in cells]
+                   for i in range(len(cells[0]["reidentified"]))]
+        per_fit = [[x for x in xs if x is not None] for xs in per_fit]
+        medians = [float(np.median(xs)) for xs in per_fit if xs]
+        out[key] = {"low": min(medians), "high": max(medians), "worst": max(max(xs) for xs in per_fit if xs)}
+    return out
+
+
+def harm_cells(study: dict) -> list[dict]:
+    """Every cell where a learned variant breaks a do-no-harm bound, with the re-identified MPCs' changes
+    in the same cell (the most any of them moved that metric)."""
+    out = []
+    for v in study["variants"]:
+        for c in v["cells"]:
+            for run in ("mpc_learned_actuator", "mpc_learned"):
+                if run not in c["summary"]:
+                    continue
+                for key, bound in HARM_BOUNDS.items():
+                    ch = cell_change(c, c["summary"][run], key)
+                    if ch is None or ch <= bound:
+                        continue
+                    re_id = [x for x in (cell_change(c, r, key) for r in c.get("reidentified", [])) if x is not None]
+                    out.append({"variant": v["name"], "run": run, "track": c["track"], "seed": c["seed"],
+                                "metric": key, "change": ch, "reidentified": re_id})
+    return out
+
+
+def gains(variant: dict, run: str) -> dict:
+    """Median (over tracks and seeds) change of `run` against the identified-model MPC, in %, and its worst cell."""
+    out = {}
+    for key in HARM_BOUNDS:
+        ch = [x for x in (cell_change(c, c["summary"][run], key) for c in variant["cells"] if run in c["summary"])
+              if x is not None]
         out[key] = {"median": float(np.median(ch)) if ch else None, "worst": float(np.max(ch)) if ch else None}
     return out
 
@@ -116,8 +186,9 @@ def gains(variant: dict, run: str) -> dict:
 def markdown(study: dict) -> str:
     lines = ["| actuator | identified (dead time, lag, gain) | fit RMSE (rad) | h-step RMSE: linear / learned (rad) "
              "| MPC max error (m) | residual gain (rule) | learned residual: max error / oscillation vs MPC "
-             "| eq. (5) kp (rule) | MPC + eq. (5): max error / oscillation vs MPC |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| eq. (5) kp (rule) | MPC + eq. (5): max error / oscillation vs MPC "
+             "| MPC re-identified: max error / oscillation vs MPC |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for v in study["variants"]:
         f = v["identified"]
         mpc_err = np.median([c["summary"]["mpc"]["max_abs_lateral_error"] for c in v["cells"]])
@@ -129,9 +200,24 @@ def markdown(study: dict) -> str:
         steps = (f"{v['linear_model_rmse_per_step_rad'][-1]:.4f} / {v['residual_test_rmse_rad']:.4f}"
                  if v.get("linear_model_rmse_per_step_rad") else "n/a (no whole tick of dead time)")
         rgain = f"{v['residual_gain']['gain']:g}" if v.get("residual_gain") else "n/a"
+        band = reidentified_range(v)
+        cols.append(" / ".join(f"{band[k]['low']:+.1f} to {band[k]['high']:+.1f} % (worst {band[k]['worst']:+.1f})"
+                               for k in HARM_BOUNDS) if band else "n/a")
         lines.append(f"| {v['name']} | {f['dead_time_s']:.3f} s, {f['lag_tau_s']:.3f} s, {f['gain']:.3f} | "
                      f"{f['rmse_rad']:.4f} | {steps} | {mpc_err:.3f} | {rgain} | {cols[0]} | "
-                     f"{v['mpc_compensator_gains']['kp']:g} | {cols[1]} |")
+                     f"{v['mpc_compensator_gains']['kp']:g} | {cols[1]} | {cols[2]} |")
+    harm = harm_cells(study)
+    lines += ["", f"Cells where a learned variant breaks a do-no-harm bound (max error +{HARM_BOUNDS['max_abs_lateral_error']:g} %, "
+              f"oscillation +{HARM_BOUNDS['steering_oscillation']:g} %): {len(harm)}"]
+    if harm:
+        lines += ["", "| actuator | variant | road, seed | metric | change vs MPC | re-identified MPCs' changes in the cell |",
+                  "|---|---|---|---|---|---|"]
+        names = {"mpc_learned_actuator": "residual", "mpc_learned": "eq. (5)",
+                 "max_abs_lateral_error": "max error", "steering_oscillation": "oscillation"}
+        for h in harm:
+            re_id = ", ".join(f"{x:+.1f} %" for x in h["reidentified"]) or "n/a"
+            lines.append(f"| {h['variant']} | {names[h['run']]} | {h['track']}, {h['seed']} | {names[h['metric']]} | "
+                         f"{h['change']:+.1f} % | {re_id} |")
     return "\n".join(lines) + "\n"
 
 
@@ -146,11 +232,22 @@ def plot(study: dict, path: Path) -> None:
         for x, y, v in zip(xs, ys, study["variants"]):
             if y is not None and abs(y) >= 1.0:   # the variants where learning changed something
                 ax.annotate(v["name"], (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    for v in study["variants"]:   # how far the MPC itself moves when identified again on resampled runs
+        band = reidentified_range(v).get("max_abs_lateral_error")
+        if band:
+            ax.vlines(v["identified"]["rmse_rad"], band["low"], band["high"], color="0.6", lw=3, alpha=0.6, zorder=0,
+                      label="MPC re-identified on resampled runs (range of medians)"
+                      if v is study["variants"][0] else None)
     ax.axhline(0.0, color="0.5", lw=0.8)
     ax.set_xscale("log")
+    ax.set_yscale("symlog", linthresh=50)
+    ends = [y for line in ax.collections for seg in getattr(line, "get_segments", lambda: [])() for _, y in seg]
+    if ends:   # vlines do not widen a symlog axis by themselves
+        low, high = min(ends + [ax.get_ylim()[0]]), max(ends + [ax.get_ylim()[1]])
+        ax.set_ylim(low - 0.1 * abs(low), high + 0.2 * abs(high))
+    ax.legend(fontsize=8, loc="upper left")
     ax.set(xlabel="identified actuator model's RMSE (rad, log scale; unlabelled points: within 1 % of the MPC)", ylabel="max |lateral error| vs identified-model MPC (%)",
            title="Learning on top of the delay-aware MPC (medians over roads, seeds)")
-    ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     save_figure(fig, path)
 

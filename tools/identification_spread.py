@@ -1,0 +1,144 @@
+"""How far the identified-model MPC itself moves when its actuator is identified again on resampled
+runs, beside what the learned actuator residual changes (issue "Does learning add anything on top of
+the strongest controller?").
+
+The collection's training runs are resampled (whole runs, with replacement, `simcar identify
+--resamples`: simcar.learn.actuator_id.resampled), each resample identified and the MPC told it; on
+each evaluation road and seed, the change of each re-identified MPC and of the MPC with the committed
+residual (`simcar compare`'s mpc_learned_actuator row, the gain rule's gain) is taken against the MPC
+told the committed identification (`simcar compare`'s mpc row). A change the re-identified MPCs also
+show is one a learned variant cannot be told apart from by these runs. Beside them, the MPC told the
+committed fit with its lag scaled by LAG_SCALES: what a small change in what it is told does.
+Writes OUT/spread.json and OUT/spread.md (default runs/identification_spread).
+Run: `.venv/bin/python tools/identification_spread.py [--logs runs/demo/collect] [--resamples 5]
+[--seeds 0-4] [--tracks dlc ...] [--workers 2] [--out DIR]` (the logs: the default collection, which
+`make demo` writes; the [mpc] defaults were identified from it).
+"""
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from simcar.config import SimConfig
+from simcar.experiments.compare import contender, reference_configs
+from simcar.experiments.identify import training_logs
+from simcar.experiments.run_options import parse_seeds
+from simcar.learn.actuator_id import mpc_values, resampled
+from simcar.logs import atomic_write_text
+from simcar.plant.tracks import builtin_names_by_role, load_track
+from simcar.pools import check_workers, worker_pool
+from simcar.resources import default_model_dir
+from simcar.sim import simulate
+
+METRICS = ("max_abs_lateral_error", "steering_oscillation")
+LAG_SCALES = (0.93, 1.07)
+"""The told lag's scales beside the resamples (0.07: about the lag's spread over resamples of one dead time)."""
+
+
+def _run(job: tuple[str, int, str, SimConfig]) -> dict:
+    track, seed, _, cfg = job
+    return simulate(load_track(track), cfg.replace("run", seed=seed)).metrics
+
+
+def changes(runs: dict, ref: dict, seeds: list[int]) -> dict:
+    """{metric: [% change of each seed]} of `runs` against `ref` ({seed: metrics})."""
+    return {k: [100.0 * (runs[s][k] / ref[s][k] - 1.0) for s in seeds] for k in METRICS}
+
+
+def spread(logs_dir: str, resamples: int, seeds: list[int], tracks: list[str], workers: int) -> dict:
+    cfg = SimConfig()
+    _, mpc, _ = reference_configs(cfg)
+    fits = resampled(training_logs([logs_dir]), resamples, seed=0)
+    contenders = {"mpc": mpc}
+    for i, fit in enumerate(fits):
+        contenders[f"resample {i}"] = mpc.replace("mpc", **mpc_values(fit))
+    for scale in LAG_SCALES:
+        contenders[f"lag x{scale:g}"] = mpc.replace("mpc", actuator_lag_tau_s=mpc.mpc.actuator_lag_tau_s * scale)
+    residual_dir = Path(default_model_dir()).parent / "actuator_residual"
+    jobs = [(t, s, name, c) for t in tracks for s in seeds for name, c in contenders.items()]
+    jobs += [(t, s, "residual", contender("mpc_learned_actuator", load_track(t), cfg, None, None, 1.0, None,
+                                          residual_model_dir=residual_dir)[0]) for t in tracks for s in seeds]
+    with worker_pool(workers) as pool:
+        metrics = list(pool.map(_run, jobs, chunksize=1))
+    runs: dict = {}
+    for (t, s, name, _), m in zip(jobs, metrics):
+        if m["status"] != "completed":
+            raise SystemExit(f"{name} on {t} seed {s} did not complete ({m['status']})")
+        runs.setdefault(t, {}).setdefault(name, {})[s] = m
+    roads = {}
+    for t in tracks:
+        ref = runs[t]["mpc"]
+        re_id = [changes(runs[t][f"resample {i}"], ref, seeds) for i in range(resamples)]
+        roads[t] = {"mpc": {k: float(np.median([ref[s][k] for s in seeds])) for k in METRICS},
+                    "resamples": re_id, "residual": changes(runs[t]["residual"], ref, seeds),
+                    "lag_scaled": {f"{sc:g}": changes(runs[t][f"lag x{sc:g}"], ref, seeds) for sc in LAG_SCALES}}
+    return {"logs": logs_dir, "seeds": seeds, "tracks": tracks, "period_s": cfg.control.control_period_s,
+            "fits": [{k: f["fit"][k] for k in ("dead_time_s", "lag_tau_s", "gain")} | {"told": mpc_values(f)}
+                     for f in fits],
+            "reference": {k: getattr(mpc.mpc, k) for k in ("actuator_dead_time_s", "actuator_lag_tau_s", "actuator_gain")},
+            "roads": roads}
+
+
+def markdown(result: dict) -> str:
+    fits = result["fits"]
+    lags = [f["lag_tau_s"] for f in fits]
+    gains = [f["gain"] for f in fits]
+    lines = [f"{len(fits)} resamples of the training runs: lag {min(lags):.3f}-{max(lags):.3f} s, gain "
+             f"{min(gains):.4f}-{max(gains):.4f} (told: lag {result['reference']['actuator_lag_tau_s']:.3f} s, gain "
+             f"{result['reference']['actuator_gain']:.4f}); seeds {result['seeds'][0]}-{result['seeds'][-1]}; "
+             "changes against the MPC told the committed identification, median over seeds (worst seed):", "",
+             "| road | MPC max error (m) / oscillation (rad/s) | re-identified MPCs: max error | re-identified MPCs: "
+             "oscillation | learned residual: max error | learned residual: oscillation |",
+             "|---|---|---|---|---|---|"]
+    for t, road in result["roads"].items():
+        cols = []
+        for k in METRICS:
+            med = [float(np.median(r[k])) for r in road["resamples"]]
+            worst = max(max(r[k]) for r in road["resamples"])
+            cols.append(f"{min(med):+.1f} to {max(med):+.1f} % (worst {worst:+.1f})")
+        for k in METRICS:
+            ch = road["residual"][k]
+            cols.append(f"{np.median(ch):+.1f} % (worst {max(ch):+.1f})")
+        lines.append(f"| {t} | {road['mpc']['max_abs_lateral_error']:.4f} / {road['mpc']['steering_oscillation']:.3f} | "
+                     + " | ".join(cols) + " |")
+    lines += ["", "Each resample (median over seeds, max error / oscillation) and the committed fit with its lag scaled:", "",
+              "| told | " + " | ".join(result["roads"]) + " |", "|---|" + "---|" * len(result["roads"])]
+    tick = result["period_s"]
+    rows = [(f"resample {i}: {f['dead_time_s'] / tick:g} ticks ({f['told']['actuator_dead_time_s'] / tick:g} told), "
+             f"lag {f['lag_tau_s']:.3f} s", [road["resamples"][i] for road in result["roads"].values()])
+            for i, f in enumerate(fits)]
+    rows += [(f"committed fit, lag x{sc}", [road["lag_scaled"][sc] for road in result["roads"].values()])
+             for sc in next(iter(result["roads"].values()))["lag_scaled"]]
+    for label, per_road in rows:
+        lines.append(f"| {label} | " + " | ".join(" / ".join(f"{np.median(ch[k]):+.1f} %" for k in METRICS)
+                                                  for ch in per_road) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--logs", default="runs/demo/collect", help="the collection the MPC's actuator was identified on")
+    parser.add_argument("--resamples", type=int, default=5)
+    parser.add_argument("--seeds", default="0-4")
+    parser.add_argument("--tracks", nargs="+", default=builtin_names_by_role("evaluation"))
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default="runs/identification_spread")
+    args = parser.parse_args()
+    if not 2 <= args.resamples <= 50:
+        parser.error(f"--resamples {args.resamples} must be 2 to 50")
+    check_workers(args.workers)
+    t0 = time.perf_counter()
+    result = spread(args.logs, args.resamples, parse_seeds(args.seeds), list(args.tracks), args.workers)
+    result["seconds"] = round(time.perf_counter() - t0, 1)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "spread.json", json.dumps(result, indent=1) + "\n")
+    atomic_write_text(out / "spread.md", markdown(result))
+    print(markdown(result))
+    print(f"wrote {out}/spread.json, spread.md in {result['seconds']} s")
+
+
+if __name__ == "__main__":
+    main()
