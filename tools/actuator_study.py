@@ -140,7 +140,7 @@ def cell_change(cell: dict, runs: dict, key: str) -> float | None:
 
 def reidentified_range(variant: dict) -> dict:
     """Per metric: the range over resamples of their median change (over cells) against the MPC, and the
-    worst cell of any resample."""
+    worst cell of any resample; {} where no cell has both runs completed."""
     out = {}
     cells = [c for c in variant["cells"] if c.get("reidentified")]
     if not cells:
@@ -149,8 +149,11 @@ def reidentified_range(variant: dict) -> dict:
         per_fit = [[cell_change(c, c["reidentified"][i], key) for c in cells]
                    for i in range(len(cells[0]["reidentified"]))]
         per_fit = [[x for x in xs if x is not None] for xs in per_fit]
-        medians = [float(np.median(xs)) for xs in per_fit if xs]
-        out[key] = {"low": min(medians), "high": max(medians), "worst": max(max(xs) for xs in per_fit if xs)}
+        per_fit = [xs for xs in per_fit if xs]
+        if not per_fit:   # the MPC did not complete a run there
+            return {}
+        medians = [float(np.median(xs)) for xs in per_fit]
+        out[key] = {"low": min(medians), "high": max(medians), "worst": max(max(xs) for xs in per_fit)}
     return out
 
 
