@@ -248,7 +248,7 @@ def plot(study: dict, path: Path) -> None:
     if ends:   # vlines do not widen a symlog axis by themselves
         low, high = min(ends + [ax.get_ylim()[0]]), max(ends + [ax.get_ylim()[1]])
         ax.set_ylim(low - 0.1 * abs(low), high + 0.2 * abs(high))
-    ax.legend(fontsize=8, loc="upper left")
+    ax.legend(fontsize=8, loc="lower center")
     ax.set(xlabel="identified actuator model's RMSE (rad, log scale; unlabelled points: within 1 % of the MPC)", ylabel="max |lateral error| vs identified-model MPC (%)",
            title="Learning on top of the delay-aware MPC (medians over roads, seeds)")
     ax.grid(alpha=0.3)
