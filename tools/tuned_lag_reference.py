@@ -1,0 +1,138 @@
+"""Learning on top of a stronger MPC: the MPC told the identified actuator with its lag chosen by the
+tracker rule on the training roads, and the learned actuator residual trained against what that MPC
+is told (issue "Does learning add anything on top of the strongest controller?").
+
+Steps, all on the training roads until the last: identify the actuator on the collection's training
+runs (`simcar identify`); the tracker rule (simcar.experiments.tuning) over the told lag scaled by
+LAG_SCALES picks the told lag; the training roads are collected with that MPC (RUNS per road, its
+own closed-loop data, as tools/actuator_study.py does); an actuator residual (ENSEMBLE members) is
+trained on them against the told model (the fit with the chosen lag); the gain rule chooses its gain
+over {0, 0.5, 1}. Then on each evaluation road and seed: the MPC told the identified actuator (the
+compare table's reference), the MPC told the chosen lag, and that MPC with its residual.
+Writes OUT/tuned_lag.json, OUT/tuned_lag.md (default runs/tuned_lag); the collection and the model
+under OUT are reused on a rerun.
+Run: `.venv/bin/python tools/tuned_lag_reference.py [--logs runs/demo/collect] [--seeds 0-4]
+[--workers 2] [--out DIR]`.
+"""
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from simcar.config import SimConfig
+from simcar.experiments.collect import DEFAULT_TRACKS, collect
+from simcar.experiments.compare import reference_configs
+from simcar.experiments.identify import training_logs
+from simcar.experiments.run_options import parse_seeds
+from simcar.experiments.tuning import residual_gain_scores, tracker_scores
+from simcar.learn.actuator_id import identify
+from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, residual_logs
+from simcar.learn.nn.artifact import save_artifact
+from simcar.learn.nn.train import train_model
+from simcar.logs import atomic_write_text, find_logs, read_log
+from simcar.plant.tracks import builtin_names_by_role, load_track
+from simcar.pools import check_workers, worker_pool
+from simcar.sim import simulate
+
+LAG_SCALES = (0.93, 1.0, 1.07, 1.15, 1.3)
+"""The told lag's scales the tracker rule chooses from (1.0: the identified lag)."""
+RUNS, ENSEMBLE = 5, 5
+"""Collection runs per training road and the residual's members (tools/actuator_study.py's)."""
+METRICS = ("max_abs_lateral_error", "steering_oscillation")
+
+
+def with_lag(fit: dict, lag_tau_s: float, period_s: float) -> dict:
+    """The fit with its first-order lag replaced (same dead time and gain)."""
+    a = math.exp(-period_s / lag_tau_s)
+    return dict(fit, lag_tau_s=lag_tau_s, a=a, b=fit["gain"] * (1.0 - a))
+
+
+def _run(job: tuple[str, int, str, SimConfig]) -> dict:
+    track, seed, _, cfg = job
+    return simulate(load_track(track), cfg.replace("run", seed=seed)).metrics
+
+
+def study(logs_dir: str, seeds: list[int], tracks: list[str], workers: int, out: Path) -> dict:
+    ident = identify(training_logs([logs_dir]))
+    period = ident["period_s"]
+    _, mpc, _ = reference_configs(SimConfig())   # compare's MPC row: [mpc] holds the committed identification
+    lag = mpc.mpc.actuator_lag_tau_s
+    rule = tracker_scores(mpc, workers, "mpc", {"actuator_lag_tau_s": tuple(lag * s for s in LAG_SCALES)})
+    score, chosen = min(rule, key=lambda r: r[0])
+    tuned = mpc.replace("mpc", **chosen)
+    told_fit = with_lag(ident["fit"], chosen["actuator_lag_tau_s"], period)
+    collect(out / "collect_mpc", list(DEFAULT_TRACKS), RUNS, tuned.replace("run", seed=0), workers=workers,
+            progress=False, resume=True, test_runs_per_track=1)
+    mlogs = [read_log(p) for p in find_logs([out / "collect_mpc"])]
+    h = horizon_of(told_fit)
+    residual = train_model(residual_logs(mlogs, told_fit, h), "tdnn", RESIDUAL_FEATURES, None, h, ENSEMBLE)
+    residual.training["actuator_fit"] = told_fit
+    save_artifact(residual, out / "residual", force=True)
+    gain_score, gain = min(residual_gain_scores(tuned, out / "residual", "mpc", workers))
+    contenders = {"mpc": mpc, "tuned_lag": tuned,
+                  "tuned_lag_residual": tuned.replace("mpc", actuator_residual_model=str(out / "residual"),
+                                                      actuator_residual_gain=gain)}
+    jobs = [(t, s, name, c) for t in tracks for s in seeds for name, c in contenders.items()]
+    with worker_pool(workers) as pool:
+        metrics = list(pool.map(_run, jobs, chunksize=1))
+    runs: dict = {}
+    for (t, s, name, _), m in zip(jobs, metrics):
+        runs.setdefault(t, {}).setdefault(name, {})[s] = {k: m[k] for k in (*METRICS, "status")}
+    return {"logs": logs_dir, "seeds": seeds, "tracks": tracks, "identified_lag_tau_s": lag,
+            "rule": [{"scale": sc, "lag_tau_s": g["actuator_lag_tau_s"], "score": sco}
+                     for sc, (sco, g) in zip(LAG_SCALES, rule)],
+            "chosen_lag_tau_s": chosen["actuator_lag_tau_s"], "chosen_score": score,
+            "residual_gain": gain, "residual_gain_score": gain_score,
+            "residual_test_rmse_rad": residual.metrics["test"]["all"]["rmse"], "runs": runs}
+
+
+def change(runs: dict, name: str, ref: str, key: str, seeds: list[int]) -> list[float]:
+    return [100.0 * (runs[name][s][key] / runs[ref][s][key] - 1.0) for s in seeds
+            if runs[name][s]["status"] == runs[ref][s]["status"] == "completed"]
+
+
+def markdown(r: dict) -> str:
+    seeds = r["seeds"]
+    lines = [f"The tracker rule on the training roads, the told lag scaled (identified {r['identified_lag_tau_s']:.4f} s): "
+             + ", ".join(f"x{x['scale']:g} {x['score']:.3f}" for x in r["rule"])
+             + f"; chosen {r['chosen_lag_tau_s']:.4f} s. The residual trained against it: test RMSE "
+             f"{r['residual_test_rmse_rad']:.4f} rad, the gain rule's gain {r['residual_gain']:g} (score "
+             f"{r['residual_gain_score']:.3f}). Median over seeds {seeds[0]}-{seeds[-1]} (worst seed), max error / "
+             "oscillation:", "",
+             "| road | MPC told the identified actuator (m, rad/s) | MPC told the rule's lag vs it | its residual vs the MPC "
+             "told the rule's lag |", "|---|---|---|---|"]
+    for t, runs in r["runs"].items():
+        ref = " / ".join(f"{np.median([runs['mpc'][s][k] for s in seeds]):.4f}" for k in METRICS)
+        cols = []
+        for name, against in (("tuned_lag", "mpc"), ("tuned_lag_residual", "tuned_lag")):
+            cols.append(" / ".join(f"{np.median(ch):+.1f} % (worst {max(ch):+.1f})" if ch else "n/a"
+                                   for ch in (change(runs, name, against, k, seeds) for k in METRICS)))
+        lines.append(f"| {t} | {ref} | {cols[0]} | {cols[1]} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--logs", default="runs/demo/collect", help="the collection the MPC's actuator is identified on")
+    parser.add_argument("--seeds", default="0-4")
+    parser.add_argument("--tracks", nargs="+", default=builtin_names_by_role("evaluation"))
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default="runs/tuned_lag")
+    args = parser.parse_args()
+    check_workers(args.workers)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    result = study(args.logs, parse_seeds(args.seeds), list(args.tracks), args.workers, out)
+    result["seconds"] = round(time.perf_counter() - t0, 1)
+    atomic_write_text(out / "tuned_lag.json", json.dumps(result, indent=1) + "\n")
+    atomic_write_text(out / "tuned_lag.md", markdown(result))
+    print(markdown(result))
+    print(f"wrote {out}/tuned_lag.json, tuned_lag.md in {result['seconds']} s")
+
+
+if __name__ == "__main__":
+    main()
