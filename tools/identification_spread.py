@@ -8,9 +8,8 @@ each evaluation road and seed, the change of each re-identified MPC and of the M
 residual (`simcar compare`'s mpc_learned_actuator row, the gain rule's gain) is taken against the MPC
 told the committed identification (`simcar compare`'s mpc row). A change the re-identified MPCs also
 show is one a learned variant cannot be told apart from by these runs. Beside them, the MPC told the
-committed fit with its lag scaled by LAG_SCALES: what a small change in what it is told does; and the
-tracker rule's scores (simcar.experiments.tuning, the training roads only) over RULE_LAG_SCALES of
-the told lag: whether the rule, given that knob, would have found it.
+committed fit with its lag scaled by LAG_SCALES: what a small change in what it is told does (whether
+the tracker rule would find such a lag, and what learning adds on top: tools/tuned_lag_reference.py).
 Writes OUT/spread.json and OUT/spread.md (default runs/identification_spread).
 Run: `.venv/bin/python tools/identification_spread.py [--logs runs/demo/collect] [--resamples 5]
 [--seeds 0-4] [--tracks dlc ...] [--workers 2] [--out DIR]` (the logs: the default collection, which
@@ -27,7 +26,6 @@ from simcar.config import SimConfig
 from simcar.experiments.compare import contender, reference_configs
 from simcar.experiments.identify import training_logs
 from simcar.experiments.run_options import parse_seeds
-from simcar.experiments.tuning import tracker_scores
 from simcar.learn.actuator_id import mpc_values, resampled
 from simcar.logs import atomic_write_text
 from simcar.plant.tracks import builtin_names_by_role, load_track
@@ -38,8 +36,6 @@ from simcar.sim import simulate
 METRICS = ("max_abs_lateral_error", "steering_oscillation")
 LAG_SCALES = (0.93, 1.07)
 """The told lag's scales beside the resamples (0.07: about the lag's spread over resamples of one dead time)."""
-RULE_LAG_SCALES = (0.93, 1.0, 1.07, 1.15, 1.3)
-"""The told lag's scales the tracker rule scores on the training roads."""
 
 
 def _run(job: tuple[str, int, str, SimConfig]) -> dict:
@@ -79,11 +75,7 @@ def spread(logs_dir: str, resamples: int, seeds: list[int], tracks: list[str], w
         roads[t] = {"mpc": {k: float(np.median([ref[s][k] for s in seeds])) for k in METRICS},
                     "resamples": re_id, "residual": changes(runs[t]["residual"], ref, seeds),
                     "lag_scaled": {f"{sc:g}": changes(runs[t][f"lag x{sc:g}"], ref, seeds) for sc in LAG_SCALES}}
-    lag = mpc.mpc.actuator_lag_tau_s
-    rule = tracker_scores(mpc, workers, "mpc", {"actuator_lag_tau_s": tuple(lag * sc for sc in RULE_LAG_SCALES)})
     return {"logs": logs_dir, "seeds": seeds, "tracks": tracks, "period_s": cfg.control.control_period_s,
-            "lag_rule": [{"scale": sc, "lag_tau_s": g["actuator_lag_tau_s"], "score": score}
-                         for sc, (score, g) in zip(RULE_LAG_SCALES, rule)],
             "fits": [{k: f["fit"][k] for k in ("dead_time_s", "lag_tau_s", "gain")} | {"told": mpc_values(f)}
                      for f in fits],
             "reference": {k: getattr(mpc.mpc, k) for k in ("actuator_dead_time_s", "actuator_lag_tau_s", "actuator_gain")},
@@ -123,10 +115,6 @@ def markdown(result: dict) -> str:
     for label, per_road in rows:
         lines.append(f"| {label} | " + " | ".join(" / ".join(f"{np.median(ch[k]):+.1f} %" for k in METRICS)
                                                   for ch in per_road) + " |")
-    best = min(result["lag_rule"], key=lambda r: r["score"])
-    lines += ["", "The tracker rule's scores on the training roads (2.0: the median setting) for the told lag scaled: "
-              + ", ".join(f"x{r['scale']:g} {r['score']:.3f}" for r in result["lag_rule"])
-              + f"; it would choose x{best['scale']:g} ({best['lag_tau_s']:.3f} s)."]
     return "\n".join(lines) + "\n"
 
 
