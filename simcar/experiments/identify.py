@@ -13,7 +13,7 @@ from simcar.logs import atomic_write_text, find_logs, read_log
 
 
 MAX_RESAMPLES = 200
-"""The most resamples `--resamples` takes (each is one fit, ~0.05 s a run)."""
+"""The most resamples `--resamples` takes (each is one more fit: 0.6 s on the default collection)."""
 
 
 def training_logs(paths: list[str]) -> list:
@@ -24,6 +24,9 @@ def training_logs(paths: list[str]) -> list:
 
 
 def main(args) -> int:
+    if not 0 <= args.resamples <= MAX_RESAMPLES:
+        raise SimcarError(f"--resamples {args.resamples} must be 0 (none) to {MAX_RESAMPLES}")
+    check_seed(args.seed)
     out = Path(args.out)
     if out.exists() and not args.force:
         raise SimcarError(f"--out {out} exists; pass --force to replace it or choose another --out")
@@ -32,11 +35,9 @@ def main(args) -> int:
         if args.max_logs < 1:
             raise SimcarError(f"--max-logs {args.max_logs} must be at least 1")
         logs = logs[:args.max_logs]
-    if not 0 <= args.resamples <= MAX_RESAMPLES:
-        raise SimcarError(f"--resamples {args.resamples} must be 0 (none) to {MAX_RESAMPLES}")
     result = identify(logs)
     if args.resamples:
-        fits = resampled(logs, args.resamples, check_seed(args.seed))
+        fits = resampled(logs, args.resamples, args.seed)
         result["resampled"] = [{k: f["fit"][k] for k in ("dead_time_ticks", "remainder_ticks", "dead_time_s",
                                                          "lag_tau_s", "gain", "rmse_rad")} for f in fits]
         result["resampled_spread"] = resampled_spread(fits)
