@@ -38,9 +38,19 @@ LAG_SCALES = (0.93, 1.07)
 """The told lag's scales beside the resamples (0.07: about the lag's spread over resamples of one dead time)."""
 
 
-def _run(job: tuple[str, int, str, SimConfig]) -> dict:
+def run_job(job: tuple[str, int, str, SimConfig]) -> dict:
+    """The metrics of one (track, seed, label, config) run (a pool task)."""
     track, seed, _, cfg = job
     return simulate(load_track(track), cfg.replace("run", seed=seed)).metrics
+
+
+def write_report(out: Path, stem: str, result: dict, text: str) -> None:
+    """OUT/STEM.json and OUT/STEM.md (each written whole, then renamed), and the table on stdout."""
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / f"{stem}.json", json.dumps(result, indent=1) + "\n")
+    atomic_write_text(out / f"{stem}.md", text)
+    print(text)
+    print(f"wrote {out}/{stem}.json, {stem}.md in {result['seconds']} s")
 
 
 def changes(runs: dict, ref: dict, seeds: list[int]) -> dict:
@@ -62,7 +72,7 @@ def spread(logs_dir: str, resamples: int, seeds: list[int], tracks: list[str], w
     jobs += [(t, s, "residual", contender("mpc_learned_actuator", load_track(t), cfg, None, None, 1.0, None,
                                           residual_model_dir=residual_dir)[0]) for t in tracks for s in seeds]
     with worker_pool(workers) as pool:
-        metrics = list(pool.map(_run, jobs, chunksize=1))
+        metrics = list(pool.map(run_job, jobs, chunksize=1))
     runs: dict = {}
     for (t, s, name, _), m in zip(jobs, metrics):
         if m["status"] != "completed":
@@ -133,12 +143,7 @@ def main() -> None:
     t0 = time.perf_counter()
     result = spread(args.logs, args.resamples, parse_seeds(args.seeds), list(args.tracks), args.workers)
     result["seconds"] = round(time.perf_counter() - t0, 1)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "spread.json", json.dumps(result, indent=1) + "\n")
-    atomic_write_text(out / "spread.md", markdown(result))
-    print(markdown(result))
-    print(f"wrote {out}/spread.json, spread.md in {result['seconds']} s")
+    write_report(Path(args.out), "spread", result, markdown(result))
 
 
 if __name__ == "__main__":

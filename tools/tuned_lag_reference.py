@@ -15,12 +15,12 @@ Run: `.venv/bin/python tools/tuned_lag_reference.py [--logs runs/demo/collect] [
 [--workers 2] [--out DIR]`.
 """
 import argparse
-import json
 import math
 import time
 from pathlib import Path
 
 import numpy as np
+from identification_spread import METRICS, run_job, write_report   # tools/, beside this file
 
 from simcar.config import SimConfig
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
@@ -32,27 +32,20 @@ from simcar.learn.actuator_id import identify
 from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, residual_logs
 from simcar.learn.nn.artifact import save_artifact
 from simcar.learn.nn.train import train_model
-from simcar.logs import atomic_write_text, find_logs, read_log
-from simcar.plant.tracks import builtin_names_by_role, load_track
+from simcar.logs import find_logs, read_log
+from simcar.plant.tracks import builtin_names_by_role
 from simcar.pools import check_workers, worker_pool
-from simcar.sim import simulate
 
 LAG_SCALES = (0.93, 1.0, 1.07, 1.15, 1.3)
 """The told lag's scales the tracker rule chooses from (1.0: the identified lag)."""
 RUNS, ENSEMBLE = 5, 5
 """Collection runs per training road and the residual's members (tools/actuator_study.py's)."""
-METRICS = ("max_abs_lateral_error", "steering_oscillation")
 
 
 def with_lag(fit: dict, lag_tau_s: float, period_s: float) -> dict:
     """The fit with its first-order lag replaced (same dead time and gain)."""
     a = math.exp(-period_s / lag_tau_s)
     return dict(fit, lag_tau_s=lag_tau_s, a=a, b=fit["gain"] * (1.0 - a))
-
-
-def _run(job: tuple[str, int, str, SimConfig]) -> dict:
-    track, seed, _, cfg = job
-    return simulate(load_track(track), cfg.replace("run", seed=seed)).metrics
 
 
 def study(logs_dir: str, seeds: list[int], tracks: list[str], workers: int, out: Path) -> dict:
@@ -77,7 +70,7 @@ def study(logs_dir: str, seeds: list[int], tracks: list[str], workers: int, out:
                                                       actuator_residual_gain=gain)}
     jobs = [(t, s, name, c) for t in tracks for s in seeds for name, c in contenders.items()]
     with worker_pool(workers) as pool:
-        metrics = list(pool.map(_run, jobs, chunksize=1))
+        metrics = list(pool.map(run_job, jobs, chunksize=1))
     runs: dict = {}
     for (t, s, name, _), m in zip(jobs, metrics):
         runs.setdefault(t, {}).setdefault(name, {})[s] = {k: m[k] for k in (*METRICS, "status")}
@@ -128,10 +121,7 @@ def main() -> None:
     t0 = time.perf_counter()
     result = study(args.logs, parse_seeds(args.seeds), list(args.tracks), args.workers, out)
     result["seconds"] = round(time.perf_counter() - t0, 1)
-    atomic_write_text(out / "tuned_lag.json", json.dumps(result, indent=1) + "\n")
-    atomic_write_text(out / "tuned_lag.md", markdown(result))
-    print(markdown(result))
-    print(f"wrote {out}/tuned_lag.json, tuned_lag.md in {result['seconds']} s")
+    write_report(out, "tuned_lag", result, markdown(result))
 
 
 if __name__ == "__main__":
