@@ -12,7 +12,8 @@ compare table's reference), the MPC told the chosen lag, and that MPC with its r
 Writes OUT/tuned_lag.json, OUT/tuned_lag.md (default runs/tuned_lag); the collection and the model
 under OUT are reused on a rerun.
 Run: `.venv/bin/python tools/tuned_lag_reference.py [--logs runs/demo/collect] [--seeds 0-4]
-[--workers 2] [--out DIR]`.
+[--tracks ...] [--workers 2] [--out DIR] [--variant NAME]` (`--variant`: one of tools/actuator_study.py's
+actuator variants, `--logs` its collect_baseline folder).
 """
 import argparse
 import math
@@ -20,7 +21,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from identification_spread import METRICS, run_job, write_report   # tools/, beside this file
+from actuator_study import VARIANTS, variant_config   # tools/, beside this file
+from identification_spread import METRICS, run_job, write_report
 
 from simcar.config import SimConfig
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
@@ -28,7 +30,7 @@ from simcar.experiments.compare import reference_configs
 from simcar.experiments.identify import training_logs
 from simcar.experiments.run_options import parse_seeds
 from simcar.experiments.tuning import residual_gain_scores, tracker_scores
-from simcar.learn.actuator_id import identify
+from simcar.learn.actuator_id import identify, mpc_values
 from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, residual_logs
 from simcar.learn.nn.artifact import save_artifact
 from simcar.learn.nn.train import train_model
@@ -36,7 +38,7 @@ from simcar.logs import find_logs, read_log
 from simcar.plant.tracks import builtin_names_by_role
 from simcar.pools import check_workers, worker_pool
 
-LAG_SCALES = (0.93, 1.0, 1.07, 1.15, 1.3)
+LAG_SCALES = (0.6, 0.8, 0.87, 0.93, 1.0, 1.07, 1.15, 1.3, 1.5, 2.0)
 """The told lag's scales the tracker rule chooses from (1.0: the identified lag)."""
 RUNS, ENSEMBLE = 5, 5
 """Collection runs per training road and the residual's members (tools/actuator_study.py's)."""
@@ -48,10 +50,17 @@ def with_lag(fit: dict, lag_tau_s: float, period_s: float) -> dict:
     return dict(fit, lag_tau_s=lag_tau_s, a=a, b=fit["gain"] * (1.0 - a))
 
 
-def study(logs_dir: str, seeds: list[int], tracks: list[str], workers: int, out: Path) -> dict:
+def study(logs_dir: str, seeds: list[int], tracks: list[str], workers: int, out: Path,
+          variant: str | None = None) -> dict:
+    """The steps of the module docstring on the default plant, or on tools/actuator_study.py's `variant`
+    (its MPC told the identification of `logs_dir`, as that study's is)."""
     ident = identify(training_logs([logs_dir]))
     period = ident["period_s"]
-    _, mpc, _ = reference_configs(SimConfig())   # compare's MPC row: [mpc] holds the committed identification
+    if variant is None:
+        _, mpc, _ = reference_configs(SimConfig())   # compare's MPC row: [mpc] holds the committed identification
+    else:
+        _, mpc, _ = reference_configs(variant_config(VARIANTS[variant]))
+        mpc = mpc.replace("mpc", **mpc_values(ident))
     lag = mpc.mpc.actuator_lag_tau_s
     rule = tracker_scores(mpc, workers, "mpc", {"actuator_lag_tau_s": tuple(lag * s for s in LAG_SCALES)})
     score, chosen = min(rule, key=lambda r: r[0])
@@ -74,7 +83,7 @@ def study(logs_dir: str, seeds: list[int], tracks: list[str], workers: int, out:
     runs: dict = {}
     for (t, s, name, _), m in zip(jobs, metrics):
         runs.setdefault(t, {}).setdefault(name, {})[s] = {k: m[k] for k in (*METRICS, "status")}
-    return {"logs": logs_dir, "seeds": seeds, "tracks": tracks, "identified_lag_tau_s": lag,
+    return {"variant": variant, "logs": logs_dir, "seeds": seeds, "tracks": tracks, "identified_lag_tau_s": lag,
             "rule": [{"scale": sc, "lag_tau_s": g["actuator_lag_tau_s"], "score": sco}
                      for sc, (sco, g) in zip(LAG_SCALES, rule)],
             "chosen_lag_tau_s": chosen["actuator_lag_tau_s"], "chosen_score": score,
@@ -89,7 +98,7 @@ def change(runs: dict, name: str, ref: str, key: str, seeds: list[int]) -> list[
 
 def markdown(r: dict) -> str:
     seeds = r["seeds"]
-    lines = [f"The tracker rule on the training roads, the told lag scaled (identified {r['identified_lag_tau_s']:.4f} s): "
+    lines = [f"Plant: {r['variant'] or 'the default'}. The tracker rule on the training roads, the told lag scaled (identified {r['identified_lag_tau_s']:.4f} s): "
              + ", ".join(f"x{x['scale']:g} {x['score']:.3f}" for x in r["rule"])
              + f"; chosen {r['chosen_lag_tau_s']:.4f} s. The residual trained against it: test RMSE "
              f"{r['residual_test_rmse_rad']:.4f} rad, the gain rule's gain {r['residual_gain']:g} (score "
@@ -114,12 +123,17 @@ def main() -> None:
     parser.add_argument("--tracks", nargs="+", default=builtin_names_by_role("evaluation"))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default="runs/tuned_lag")
+    parser.add_argument("--variant", default=None, metavar="NAME",
+                        help="an actuator variant of tools/actuator_study.py instead of the default plant (--logs: "
+                             "its collect_baseline)")
     args = parser.parse_args()
+    if args.variant is not None and args.variant not in VARIANTS:
+        parser.error(f"--variant {args.variant!r} is not one of: {'; '.join(VARIANTS)}")
     check_workers(args.workers)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    result = study(args.logs, parse_seeds(args.seeds), list(args.tracks), args.workers, out)
+    result = study(args.logs, parse_seeds(args.seeds), list(args.tracks), args.workers, out, args.variant)
     result["seconds"] = round(time.perf_counter() - t0, 1)
     write_report(out, "tuned_lag", result, markdown(result))
 
