@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from identification_spread import run_job   # tools/, beside this file
 
 from simcar.config import SimConfig
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
@@ -33,9 +34,9 @@ from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, multi_
 from simcar.learn.nn.artifact import save_artifact
 from simcar.learn.nn.train import train_model
 from simcar.logs import atomic_write_text, find_logs, read_log
+from simcar.metrics import change_percent
 from simcar.plant.tracks import load_track
 from simcar.pools import worker_pool
-from simcar.sim import simulate
 
 VARIANTS = {
     "default EPS": {},
@@ -113,19 +114,14 @@ def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, worker
             "residual_test_ce": residual.metrics["test"]["all"]["ce"] if residual else None, "cells": cells}
 
 
-def _metrics(job: tuple[str, int, SimConfig]) -> dict:
-    track, seed, cfg = job
-    m = simulate(load_track(track), cfg.replace("run", seed=seed)).metrics
-    return {k: m[k] for k in ("max_abs_lateral_error", "steering_oscillation", "status")}
-
-
 def reidentified(mpc_cfg: SimConfig, fits: list[dict], workers: int) -> list[list[dict]]:
     """Each cell's (TRACKS x SEEDS, in the study's order) metrics of the MPC told each of `fits`: the study's
     MPC row (compare's reference config) with only its told actuator changed."""
-    jobs = [(track, seed, reference_configs(mpc_cfg.replace("control", tracker="preview"))[1]
-             .replace("mpc", **mpc_values(fit))) for track in TRACKS for seed in SEEDS for fit in fits]
+    mpc = reference_configs(mpc_cfg.replace("control", tracker="preview"))[1]
+    told = [mpc.replace("mpc", **mpc_values(fit)) for fit in fits]
+    jobs = [(track, seed, "reidentified", cfg) for track in TRACKS for seed in SEEDS for cfg in told]
     with worker_pool(workers) as pool:
-        flat = list(pool.map(_metrics, jobs, chunksize=1))
+        flat = [{k: m[k] for k in (*HARM_BOUNDS, "status")} for m in pool.map(run_job, jobs, chunksize=1)]
     n = len(fits)
     return [flat[i:i + n] for i in range(0, len(flat), n)]
 
@@ -135,7 +131,7 @@ def cell_change(cell: dict, runs: dict, key: str) -> float | None:
     ref = cell["summary"]["mpc"]
     if runs["status"] != "completed" or ref["status"] != "completed":
         return None
-    return 100 * (runs[key] - ref[key]) / ref[key]
+    return change_percent(ref[key], runs[key])
 
 
 def reidentified_range(variant: dict) -> dict:

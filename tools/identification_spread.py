@@ -28,9 +28,10 @@ from simcar.experiments.identify import training_logs
 from simcar.experiments.run_options import parse_seeds
 from simcar.learn.actuator_id import mpc_values, resampled
 from simcar.logs import atomic_write_text
+from simcar.metrics import change_percent
 from simcar.plant.tracks import builtin_names_by_role, load_track
 from simcar.pools import check_workers, worker_pool
-from simcar.resources import default_model_dir
+from simcar.resources import residual_model_dir
 from simcar.sim import simulate
 
 METRICS = ("max_abs_lateral_error", "steering_oscillation")
@@ -55,7 +56,7 @@ def write_report(out: Path, stem: str, result: dict, text: str) -> None:
 
 def changes(runs: dict, ref: dict, seeds: list[int]) -> dict:
     """{metric: [% change of each seed]} of `runs` against `ref` ({seed: metrics})."""
-    return {k: [100.0 * (runs[s][k] / ref[s][k] - 1.0) for s in seeds] for k in METRICS}
+    return {k: [change_percent(ref[s][k], runs[s][k]) for s in seeds] for k in METRICS}
 
 
 def spread(logs_dir: str, resamples: int, seeds: list[int], tracks: list[str], workers: int) -> dict:
@@ -67,10 +68,10 @@ def spread(logs_dir: str, resamples: int, seeds: list[int], tracks: list[str], w
         contenders[f"resample {i}"] = mpc.replace("mpc", **mpc_values(fit))
     for scale in LAG_SCALES:
         contenders[f"lag x{scale:g}"] = mpc.replace("mpc", actuator_lag_tau_s=mpc.mpc.actuator_lag_tau_s * scale)
-    residual_dir = Path(default_model_dir()).parent / "actuator_residual"
+    # compare's mpc_learned_actuator row (its config does not depend on the road)
+    contenders["residual"] = contender("mpc_learned_actuator", load_track(tracks[0]), cfg, None, None, 1.0, None,
+                                       residual_model_dir=residual_model_dir())[0]
     jobs = [(t, s, name, c) for t in tracks for s in seeds for name, c in contenders.items()]
-    jobs += [(t, s, "residual", contender("mpc_learned_actuator", load_track(t), cfg, None, None, 1.0, None,
-                                          residual_model_dir=residual_dir)[0]) for t in tracks for s in seeds]
     with worker_pool(workers) as pool:
         metrics = list(pool.map(run_job, jobs, chunksize=1))
     runs: dict = {}

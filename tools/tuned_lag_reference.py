@@ -35,6 +35,7 @@ from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, residu
 from simcar.learn.nn.artifact import save_artifact
 from simcar.learn.nn.train import train_model
 from simcar.logs import find_logs, read_log
+from simcar.metrics import change_percent
 from simcar.plant.tracks import builtin_names_by_role
 from simcar.pools import check_workers, worker_pool
 
@@ -92,7 +93,8 @@ def study(logs_dir: str, seeds: list[int], tracks: list[str], workers: int, out:
 
 
 def change(runs: dict, name: str, ref: str, key: str, seeds: list[int]) -> list[float]:
-    return [100.0 * (runs[name][s][key] / runs[ref][s][key] - 1.0) for s in seeds
+    """% change of run `name` against run `ref` at each seed where both completed."""
+    return [change_percent(runs[ref][s][key], runs[name][s][key]) for s in seeds
             if runs[name][s]["status"] == runs[ref][s]["status"] == "completed"]
 
 
