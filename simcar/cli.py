@@ -312,6 +312,10 @@ def _refine_parser(sub) -> None:
     p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes for driving (default 1)")
     p.add_argument("--out", default="runs/refine", metavar="DIR", help="output folder (default runs/refine)")
     p.add_argument("--no-early-stop", action="store_true", help="run all N iterations even when the score worsens")
+    p.add_argument("--residual-of", metavar="ACTUATOR.json",
+                   help="refine the MPC's learned actuator residual instead (LOGS: the MPC's own runs): drive "
+                        "`simcar compare`'s MPC row told this identified actuator (simcar identify) with the "
+                        "residual in the loop, add those logs, retrain it")
     p.add_argument("--force", action="store_true", help="replace an existing output folder")
     _common_run_args(p)
 

@@ -23,10 +23,10 @@ def test_refine_runs_n_iterations_adding_compensated_logs(tmp_path):
     assert [r["logs"] for r in rows] == [6, 7, 8]       # one closed-loop log added per iteration
     assert (out / "model" / "model.json").exists() and (out / "iterations.png").exists()
     # accepted: a better training-road score and no training-road run > 5 % worse than with the first model
-    assert rows[0]["accepted"] and rows[0]["worst_run_change_vs_first_percent"] == 0.0
+    assert rows[0]["accepted"] and rows[0]["worst_run_change_percent"] == 0.0
     best = rows[0]["training_road_score"]
     for r in rows[1:]:
-        assert r["accepted"] == (r["training_road_score"] < best and r["worst_run_change_vs_first_percent"] <= 5.0)
+        assert r["accepted"] == (r["training_road_score"] < best and r["worst_run_change_percent"] <= 5.0)
         best = r["training_road_score"] if r["accepted"] else best
     assert json.loads((out / "iterations.json").read_text())["kept_iteration"] == \
         max(r["iteration"] for r in rows if r["accepted"])
@@ -51,3 +51,35 @@ def test_road_score_is_two_without_change_and_infinite_when_a_run_fails():
     base = [{"max_abs_lateral_error": 0.2, "steering_oscillation": 1.0, "status": "completed"}]
     assert road_score(base, base) == 2.0
     assert road_score([dict(base[0], status="off_road")], base) == np.inf
+
+
+def test_refine_residual_drives_the_mpc_with_the_residual_acting_and_trains_on_those_runs(tmp_path):
+    from simcar.experiments.refine import closed_loop_run, mpc_told
+    from simcar.learn.nn.artifact import load_artifact
+    from simcar.resources import residual_model_dir
+    identified = {"fit": load_artifact(residual_model_dir()).training["actuator_fit"], "period_s": 0.05}
+    mpc = mpc_told(SimConfig(), identified)
+    collect(tmp_path / "c", ["rfs_straight"], 3, mpc, progress=False, test_runs_per_track=1)
+    out = tmp_path / "r"
+    result = refine([tmp_path / "c"], out, 1, SimConfig(), runs=1, ensemble=2, epochs=3, tracks=("rfs_straight",),
+                    early_stop=False, residual_of=identified)
+    rows = result["iterations"]
+    assert [r["logs"] for r in rows] == [4, 5] and result["learned"] == "mpc_actuator_residual"
+    model = load_artifact(out / "iter_1" / "model")
+    assert model.training["actuator_fit"] == identified["fit"] and model.horizon_ticks == 2
+    assert model.training["n_train"] > load_artifact(out / "iter_0" / "model").training["n_train"]
+    # the closed-loop log was driven by the MPC with iteration 0's residual acting: not the MPC's own commands
+    log = read_log(next((out / "iter_0" / "closed_loop").glob("*.parquet")))
+    spec_log = tmp_path / "plain"
+    from simcar.experiments.collect import plan_runs
+    spec = plan_runs(["rfs_straight"], 1, 0, 0)[0]
+    closed_loop_run(spec, mpc, None, str(spec_log), residual=True)
+    plain = read_log(spec_log / spec.file_name)
+    n = min(len(log), len(plain))
+    assert not np.array_equal(log.columns["steering_wheel_angle_cmd"][:n], plain.columns["steering_wheel_angle_cmd"][:n])
+
+
+def test_refine_residual_refuses_an_actuator_without_a_whole_tick_of_dead_time(tmp_path):
+    fit = {"dead_time_ticks": 0, "remainder_ticks": 0.25, "lag_tau_s": 0.1, "gain": 1.0}
+    with pytest.raises(SimcarError, match="no whole tick"):
+        refine([tmp_path], tmp_path / "r", 1, SimConfig(), residual_of={"fit": fit, "period_s": 0.05})

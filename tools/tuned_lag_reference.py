@@ -31,9 +31,8 @@ from simcar.experiments.identify import training_logs
 from simcar.experiments.run_options import parse_seeds
 from simcar.experiments.tuning import residual_gain_scores, tracker_scores
 from simcar.learn.actuator_id import identify, mpc_values
-from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, residual_logs
 from simcar.learn.nn.artifact import save_artifact
-from simcar.learn.nn.train import train_model
+from simcar.learn.nn.train import train_residual
 from simcar.logs import find_logs, read_log
 from simcar.metrics import change_percent
 from simcar.plant.tracks import builtin_names_by_role
@@ -70,9 +69,7 @@ def study(logs_dir: str, seeds: list[int], tracks: list[str], workers: int, out:
     collect(out / "collect_mpc", list(DEFAULT_TRACKS), RUNS, tuned.replace("run", seed=0), workers=workers,
             progress=False, resume=True, test_runs_per_track=1)
     mlogs = [read_log(p) for p in find_logs([out / "collect_mpc"])]
-    h = horizon_of(told_fit)
-    residual = train_model(residual_logs(mlogs, told_fit, h), "tdnn", RESIDUAL_FEATURES, None, h, ENSEMBLE)
-    residual.training["actuator_fit"] = told_fit
+    residual = train_residual(mlogs, told_fit, ensemble=ENSEMBLE)
     save_artifact(residual, out / "residual", force=True)
     gain_score, gain = min(residual_gain_scores(tuned, out / "residual", "mpc", workers))
     contenders = {"mpc": mpc, "tuned_lag": tuned,

@@ -14,12 +14,20 @@ closed-loop score (mean over the fixed runs of max|e_y| / baseline +
 oscillation / baseline, as the gain rule; lower is better) and the DLC metrics.
 Stopping: an iteration is accepted when its training-road score beats the best
 so far and none of the fixed training-road runs has a max error more than
-NO_WORSE_THAN_FIRST_PERCENT above the same run with the first model (do no
+NO_WORSE_THAN_PERCENT above the same run with the first model (do no
 harm, judged on the training roads); the loop ends after `iterations`, or at
-the first iteration not accepted. The model kept (`OUT/model`) is the last
-accepted one. The DLC and the evaluation tracks never enter a decision.
+the first iteration after the first not accepted. The model kept (`OUT/model`)
+is the last accepted one (none: no OUT/model). The DLC and the evaluation tracks never enter a decision.
 Writes OUT/iter_<i>/{model,closed_loop}, iterations.json, iterations.md and
 iterations.png.
+
+With an identified actuator (`residual_of`, `simcar refine --residual-of actuator.json`) the loop
+retrains the MPC's learned actuator residual instead (simcar.learn.actuator_residual): the logs are
+the MPC's own runs, the controller driven is `simcar compare`'s MPC row told that actuator, the
+residual acts at gain 1 under its guards, and the baseline is that MPC without it. Its target, the
+identified model's error a dead time ahead, depends only on the commands sent and the angle measured,
+so a log driven with the residual acting is trained on as it is: the data come from the loop the
+residual will be used in, not only from the MPC without it.
 """
 from __future__ import annotations
 
@@ -42,20 +50,26 @@ from simcar.logs import atomic_write_text, read_log, write_log
 from simcar.plant.tracks import load_track
 
 MAX_ITERATIONS = 20
-NO_WORSE_THAN_FIRST_PERCENT = 5.0
-"""An iteration whose model makes any training-road run's max error worse than this against the first
-model's is not accepted."""
+NO_WORSE_THAN_PERCENT = 5.0
+"""An iteration whose model makes any training-road run's max error worse than this (%) against the
+first model's (the compensator) or the MPC's without it (the actuator residual) is not accepted."""
 REPORT_TRACK = "dlc"
 """Reported each iteration, never used to decide anything."""
 
 
-def closed_loop_run(spec: RunSpec, cfg: SimConfig, model_dir: str | None, out_dir: str | None) -> dict[str, Any]:
-    """One run of `spec`, with the model's compensator in the loop (None: uncompensated); writes its log to
+def closed_loop_run(spec: RunSpec, cfg: SimConfig, model_dir: str | None, out_dir: str | None,
+                    residual: bool = False) -> dict[str, Any]:
+    """One run of `spec`, with the model's compensator in the loop (None: uncompensated) or, with
+    `residual`, the model as the MPC's actuator residual at gain 1 (cfg: the MPC's); writes its log to
     `out_dir` when given. Returns its metrics."""
     from simcar.control.learned_model import build_learned
     from simcar.sim import simulate
     run_cfg = cfg.replace("run", seed=spec.seed)
-    comp = build_learned(model_dir, run_cfg) if model_dir else None
+    comp = None
+    if residual:
+        run_cfg = run_cfg.replace("mpc", actuator_residual_model=model_dir or "", actuator_residual_gain=1.0)
+    elif model_dir:
+        comp = build_learned(model_dir, run_cfg)
     result = simulate(load_track(spec.track), run_cfg, speed_scale=spec.speed_scale, compensator=comp,
                       label="refine", extra_meta={"speed_scale": spec.speed_scale, "split": spec.split,
                                                   "refine_model": model_dir})
@@ -80,19 +94,34 @@ def road_score(metrics: list[dict[str, Any]], baseline: list[dict[str, Any]]) ->
 
 
 def worst_change_percent(metrics: list[dict[str, Any]], first: list[dict[str, Any]]) -> float:
-    """Largest change (%) of a run's max error against the same run with the first model (inf if one fails)."""
+    """Largest change (%) of a run's max error against the same run in `first` (inf if one fails)."""
     return float(max(np.inf if m["status"] != "completed" else
                      100.0 * (m["max_abs_lateral_error"] / f["max_abs_lateral_error"] - 1.0)
                      for m, f in zip(metrics, first)))
 
 
+def mpc_told(cfg: SimConfig, identified: dict[str, Any]) -> SimConfig:
+    """`simcar compare`'s MPC row on cfg's plant (its stored weights), told the `identified` actuator
+    (simcar identify's actuator.json)."""
+    from simcar.experiments.compare import reference_configs
+    from simcar.learn.actuator_id import mpc_values
+    from simcar.learn.actuator_residual import horizon_of
+    if horizon_of(identified["fit"]) < 1:
+        raise SimcarError("the identified actuator has no whole tick of dead time: the MPC then has no pipeline "
+                          "for a learned residual to correct; there is nothing to refine")
+    return reference_configs(cfg)[1].replace("mpc", **mpc_values(identified), actuator_residual_model="")
+
+
 def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cfg: SimConfig, runs: int = 6,
            ensemble: int = 10, epochs: int | None = None, seed: int = 0, workers: int = 1,
-           tracks: tuple[str, ...] = DEFAULT_TRACKS, progress: bool = False, early_stop: bool = True) -> dict[str, Any]:
-    """Run the loop; returns what iterations.json holds."""
+           tracks: tuple[str, ...] = DEFAULT_TRACKS, progress: bool = False, early_stop: bool = True,
+           residual_of: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run the loop; returns what iterations.json holds. `residual_of`: an identified actuator
+    (actuator.json's content): refine the MPC's actuator residual (module docstring)."""
+    from simcar.learn.actuator_residual import RESIDUAL_FEATURES
     from simcar.learn.nn.artifact import save_artifact
     from simcar.learn.nn.data import ERROR_COLUMNS, FEATURE_PRESETS
-    from simcar.learn.nn.train import train_model
+    from simcar.learn.nn.train import residual_columns, train_model, train_residual
     from simcar.learn.training_logs import load_logs
 
     if not 1 <= iterations <= MAX_ITERATIONS:
@@ -104,57 +133,72 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
         if load_track(name).role == "evaluation":
             raise SimcarError(f"track {name} is an evaluation track; refine drives training roads only")
     out = Path(out_dir)
-    pool = load_logs(log_paths, FEATURE_PRESETS["default"] + ERROR_COLUMNS + ("compensation",))
+    residual = residual_of is not None
+    if residual:
+        cfg = mpc_told(cfg, residual_of)
+        pool = load_logs(log_paths, residual_columns(RESIDUAL_FEATURES))
+    else:
+        pool = load_logs(log_paths, FEATURE_PRESETS["default"] + ERROR_COLUMNS + ("compensation",))
     if not any(lg.meta.get("split") == "test" for lg in pool):
         raise SimcarError("the logs hold no held-out test run (split 'test'); give a `simcar collect` folder")
     specs = [s for s in plan_runs(list(tracks), runs, seed, 0)]
-    jobs = [(s, cfg, None, None) for s in specs]
+    jobs = [(s, cfg, None, None, residual) for s in specs]
     baseline = _map(closed_loop_run, jobs, workers)
     dlc = load_track(REPORT_TRACK)
-    dlc_base = closed_loop_run(RunSpec(REPORT_TRACK, 0, cfg.run.seed, 1.0), cfg, None, None)
+    dlc_base = closed_loop_run(RunSpec(REPORT_TRACK, 0, cfg.run.seed, 1.0), cfg, None, None, residual)
     rows: list[dict[str, Any]] = []
     best = (np.inf, -1)
+    against = "the MPC without it" if residual else "the first model"
     first: list[dict[str, Any]] = []
     for i in range(iterations + 1):
         t0 = time.perf_counter()
         it_dir = out / f"iter_{i}"
-        art = train_model(pool, "tdnn", None, ensemble=ensemble, seed=seed, max_epochs=epochs, progress=progress)
+        if residual:
+            art = train_residual(pool, residual_of["fit"], ensemble=ensemble, seed=seed, max_epochs=epochs,
+                                 progress=progress)
+        else:
+            art = train_model(pool, "tdnn", None, ensemble=ensemble, seed=seed, max_epochs=epochs, progress=progress)
         model = save_artifact(art, it_dir / "model", force=True)
         cl_dir = it_dir / "closed_loop"
         cl_dir.mkdir(parents=True, exist_ok=True)
-        metrics = _map(closed_loop_run, [(s, cfg, str(model), str(cl_dir)) for s in specs], workers)
+        metrics = _map(closed_loop_run, [(s, cfg, str(model), str(cl_dir), residual) for s in specs], workers)
         score = road_score(metrics, baseline)
         first = first or metrics
-        worst = worst_change_percent(metrics, first)
-        d = closed_loop_run(RunSpec(dlc.name, 0, cfg.run.seed, 1.0), cfg, str(model), None)
+        worst = worst_change_percent(metrics, baseline if residual else first)
+        d = closed_loop_run(RunSpec(dlc.name, 0, cfg.run.seed, 1.0), cfg, str(model), None, residual)
         test = art.metrics["test"]
-        accepted = score < best[0] and worst <= NO_WORSE_THAN_FIRST_PERCENT
+        accepted = score < best[0] and worst <= NO_WORSE_THAN_PERCENT
         rows.append({"iteration": i, "train_samples": art.training["n_train"], "logs": len(pool),
                      "heldout_cc": test["all"]["cc"], "heldout_ce": test["all"]["ce"],
                      "heldout_curve_cc": test["curve"]["cc"], "heldout_curve_ce": test["curve"]["ce"],
-                     "training_road_score": score, "worst_run_change_vs_first_percent": worst, "accepted": accepted,
+                     "training_road_score": score, "worst_run_change_percent": worst, "accepted": accepted,
                      "dlc_max_abs_lateral_error": d["max_abs_lateral_error"],
                      "dlc_steering_oscillation": d["steering_oscillation"], "dlc_status": d["status"],
                      "seconds": round(time.perf_counter() - t0, 1)})
         if progress:
-            print(f"[refine] iteration {i}: training-road score {score:.3f}, worst run vs first model "
-                  f"{worst:+.1f} %, held-out CC {test['all']['cc']:.3f}, DLC max {d['max_abs_lateral_error']:.3f} m",
+            print(f"[refine] iteration {i}: training-road score {score:.3f}, worst run vs {against} "
+                  f"{worst:+.1f} %, held-out CC {test['all']['cc']:.3f}, DLC max {d['max_abs_lateral_error']:.4f} m",
                   file=sys.stderr, flush=True)
         if accepted:
             best = (score, i)
-        elif early_stop:
-            break   # not accepted: stop
+        elif early_stop and i > 0:
+            break   # not accepted: stop (the first model is where the loop starts, accepted or not)
         if i < iterations:
             pool = pool + [read_log(p) for p in sorted(cl_dir.glob("*.parquet"))]
     final = out / "model"
     if final.exists():
         shutil.rmtree(final)
-    shutil.copytree(out / f"iter_{best[1]}" / "model", final)
-    result = {"iterations": rows, "kept_iteration": best[1], "runs_per_road": runs, "tracks": list(tracks),
+    kept = best[1] if best[1] >= 0 else None
+    if kept is not None:
+        shutil.copytree(out / f"iter_{kept}" / "model", final)
+    result = {"iterations": rows, "kept_iteration": kept, "runs_per_road": runs, "tracks": list(tracks),
               "speed_scales": list(TRAIN_SPEED_SCALES), "stop_rule": ("accepted while the training-road score beats the best so far and no training-road run's "
-                            f"max error is more than {NO_WORSE_THAN_FIRST_PERCENT:g} % above the first model's"),
+                            f"max error is more than {NO_WORSE_THAN_PERCENT:g} % above {against}'s"),
+              "worst_run_against": against,
               "dlc_baseline": {k: dlc_base[k] for k in ("max_abs_lateral_error", "steering_oscillation")},
-              "target": "nominal - measured + compensation(t - dead time)"}
+              "learned": "mpc_actuator_residual" if residual else "compensator",
+              "target": (f"identified actuator model's error {art.horizon_ticks} ticks ahead" if residual
+                         else "nominal - measured + compensation(t - dead time)")}
     write_json(out / "iterations.json", result)
     atomic_write_text(out / "iterations.md", iterations_markdown(result))
     plot_iterations(result, out / "iterations.png")
@@ -163,23 +207,26 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
 
 def iterations_markdown(result: dict[str, Any]) -> str:
     b = result["dlc_baseline"]
+    residual = result.get("learned") == "mpc_actuator_residual"
+    what = ("the MPC's learned actuator residual (at gain 1; baseline: the MPC without it)" if residual
+            else "the learned compensator (baseline: uncompensated)")
     lines = ["# Closed-loop retraining", "",
              f"Each iteration drives the training roads ({', '.join(result['tracks'])}, {result['runs_per_road']} "
-             "runs each) with the previous model in the loop, adds those logs and retrains. Held-out: the "
-             "collection's test runs (uncompensated). Training-road score: mean of max error / baseline + "
+             f"runs each) with the previous model in the loop, {what}, adds those logs and retrains. Held-out: the "
+             "collection's test runs (without it). Training-road score: mean of max error / baseline + "
              "oscillation / baseline (2.0 = no change); worst run: the largest change of a training-road run's "
-             "max error against the first model. An iteration is accepted when it beats the best score and no "
-             f"run is more than {NO_WORSE_THAN_FIRST_PERCENT:g} % worse; the first one not accepted stops the loop. DLC: reported only "
-             f"(uncompensated: max {b['max_abs_lateral_error']:.3f} m, oscillation {b['steering_oscillation']:.3f} "
-             f"rad/s). Kept: iteration {result['kept_iteration']}.", "",
+             f"max error against {result['worst_run_against']}. An iteration is accepted when it beats the best score and no "
+             f"run is more than {NO_WORSE_THAN_PERCENT:g} % worse; after the first, the first one not accepted stops the loop. DLC: reported only "
+             f"({'the MPC' if residual else 'uncompensated'}: max {b['max_abs_lateral_error']:.4f} m, oscillation {b['steering_oscillation']:.3f} "
+             f"rad/s). Kept: {'none' if result['kept_iteration'] is None else 'iteration %d' % result['kept_iteration']}.", "",
              "| iteration | logs | train samples | held-out CC | CE | curve CC | curve CE | training-road score | "
-             "worst run vs first | accepted | DLC max error (m) | DLC oscillation (rad/s) |",
+             "worst run | accepted | DLC max error (m) | DLC oscillation (rad/s) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["iterations"]:
         lines.append(f"| {r['iteration']} | {r['logs']} | {r['train_samples']} | {cell(r['heldout_cc'])} | "
                      f"{cell(r['heldout_ce'])} | {cell(r['heldout_curve_cc'])} | {cell(r['heldout_curve_ce'])} | "
-                     f"{r['training_road_score']:.3f} | {r['worst_run_change_vs_first_percent']:+.1f} % | "
-                     f"{'yes' if r['accepted'] else 'no'} | {r['dlc_max_abs_lateral_error']:.3f} | "
+                     f"{r['training_road_score']:.3f} | {r['worst_run_change_percent']:+.1f} % | "
+                     f"{'yes' if r['accepted'] else 'no'} | {r['dlc_max_abs_lateral_error']:.4f} | "
                      f"{r['dlc_steering_oscillation']:.3f} |")
     return "\n".join(lines + [""])
 
@@ -205,6 +252,10 @@ def plot_iterations(result: dict[str, Any], path: Path) -> None:
 def main(args) -> int:
     from simcar.experiments.run_options import config_from_args
     cfg = config_from_args(args.config, args.seed)
+    residual_of = None
+    if args.residual_of:
+        from simcar.learn.actuator_id import read_identified
+        residual_of = read_identified(args.residual_of, "--residual-of")
     if args.ensemble < 1:
         raise SimcarError(f"--ensemble {args.ensemble} must be at least 1")
     if args.epochs is not None and args.epochs < 1:
@@ -213,7 +264,8 @@ def main(args) -> int:
     if out.exists() and not args.force:
         raise SimcarError(f"{out} already exists; pass --force to replace it or choose another --out")
     result = refine(args.logs, out, args.iterations, cfg, args.runs, args.ensemble, args.epochs, args.seed,
-                    args.workers, tuple(args.tracks or DEFAULT_TRACKS), progress=True, early_stop=not args.no_early_stop)
+                    args.workers, tuple(args.tracks or DEFAULT_TRACKS), progress=True, early_stop=not args.no_early_stop,
+                    residual_of=residual_of)
     print(iterations_markdown(result))
     print(f"wrote {out / 'iterations.md'}, iterations.json, iterations.png, model/", file=sys.stderr)
     return 0

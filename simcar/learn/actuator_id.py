@@ -155,6 +155,20 @@ def mpc_values(result: dict[str, Any]) -> dict[str, float]:
             "actuator_lag_tau_s": f["lag_tau_s"], "actuator_gain": f["gain"]}
 
 
+def read_identified(path: str, option: str) -> dict[str, Any]:
+    """The identification in `path` (an actuator.json of simcar identify); SimcarError naming `option` where
+    it is not one."""
+    import json
+    from pathlib import Path
+    try:
+        result = json.loads(Path(path).read_text())
+        result["fit"]["dead_time_ticks"], result["fit"]["lag_tau_s"], result["period_s"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise SimcarError(f"{option} {path} is not an actuator.json written by simcar identify; run `simcar "
+                          "identify LOGS --out actuator.json` first") from None
+    return result
+
+
 def mpc_config_lines(result: dict[str, Any]) -> list[str]:
     """`mpc_values` as the lines of a --config file."""
     return ["[mpc]", *(f"{k} = {v:.6g}" for k, v in mpc_values(result).items())]

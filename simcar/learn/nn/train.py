@@ -318,35 +318,48 @@ def main(args) -> int:
     return 0
 
 
-def main_residual(args) -> int:
-    """`simcar train LOGS --residual-of actuator.json`: learn the identified actuator model's error
-    (simcar.learn.actuator_residual) h ticks ahead, h = its dead time in ticks; a model for `[mpc]
-    actuator_residual_model`."""
-    import json
+def residual_columns(features: list[str] | tuple[str, ...]) -> tuple[str, ...]:
+    """The log columns a learned actuator residual on `features` is trained from."""
     from simcar.learn.actuator_id import COMMAND, MEASURED
+    return tuple(dict.fromkeys((*features, *ERROR_COLUMNS, COMMAND, MEASURED)))
+
+
+def train_residual(logs: list[Log], fit: dict[str, Any], arch: str = "tdnn", features: list[str] | tuple[str, ...] | None = None,
+                   taps: int | None = None, ensemble: int = 10, seed: int = 0, max_epochs: int | None = None,
+                   progress: bool = False) -> ModelArtifact:
+    """An ensemble learning the identified actuator model `fit`'s error h ticks ahead (h: its dead time in
+    whole ticks, simcar.learn.actuator_residual) from `logs` (any tracker's, any learned term in the loop:
+    the target depends only on the commands sent and the angle measured); its model.json records the fit
+    and the identified model's RMSE per step on the test runs. `features` None: RESIDUAL_FEATURES."""
     from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, multi_step_rmse, residual_logs
-    try:
-        ident = json.loads(Path(args.residual_of).read_text())
-        fit = ident["fit"]
-    except (OSError, ValueError, KeyError, TypeError):
-        raise SimcarError(f"--residual-of {args.residual_of} is not an actuator.json written by simcar identify; "
-                          "run `simcar identify LOGS --out actuator.json` first") from None
-    feats = resolve_features(args.features or list(RESIDUAL_FEATURES))
-    out = Path(args.out) if args.out else Path("models") / "actuator_residual"
-    if out.exists() and not args.force:
-        raise SimcarError(f"{out} already exists; pass --force to replace it or choose another --out")
-    logs = load_logs(args.logs, tuple(dict.fromkeys(feats + ERROR_COLUMNS + (COMMAND, MEASURED))))
-    common_period_s(logs)   # one control period across the logs, else SimcarError
     h = horizon_of(fit)
-    if h < 1:
-        raise SimcarError(f"{args.residual_of} identifies no whole tick of dead time: the MPC then has no pipeline "
-                          "for a learned residual to correct; there is nothing to train")
-    art = train_model(residual_logs(logs, fit, h), args.arch, feats, args.taps, h, args.ensemble, args.seed,
-                      args.epochs, progress=True)
+    art = train_model(residual_logs(logs, fit, h), arch, list(features or RESIDUAL_FEATURES), taps, h, ensemble, seed,
+                      max_epochs, progress=progress)
     art.training["target"] = f"identified actuator model's error yhat(t+{h}|t) - y(t+{h}) (rad)"
     art.training["actuator_fit"] = fit
     test = [lg for lg, sp in zip(logs, run_splits(logs)[0]) if sp == "test"] or logs
     art.metrics["linear_model_rmse_per_step_rad"] = multi_step_rmse(test, fit, h)
+    return art
+
+
+def main_residual(args) -> int:
+    """`simcar train LOGS --residual-of actuator.json`: learn the identified actuator model's error
+    (simcar.learn.actuator_residual) h ticks ahead, h = its dead time in ticks; a model for `[mpc]
+    actuator_residual_model`."""
+    from simcar.learn.actuator_id import read_identified
+    from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of
+    fit = read_identified(args.residual_of, "--residual-of")["fit"]
+    feats = resolve_features(args.features or list(RESIDUAL_FEATURES))
+    out = Path(args.out) if args.out else Path("models") / "actuator_residual"
+    if out.exists() and not args.force:
+        raise SimcarError(f"{out} already exists; pass --force to replace it or choose another --out")
+    logs = load_logs(args.logs, residual_columns(feats))
+    common_period_s(logs)   # one control period across the logs, else SimcarError
+    if horizon_of(fit) < 1:
+        raise SimcarError(f"{args.residual_of} identifies no whole tick of dead time: the MPC then has no pipeline "
+                          "for a learned residual to correct; there is nothing to train")
+    art = train_residual(logs, fit, args.arch, feats, args.taps, args.ensemble, args.seed, args.epochs, progress=True)
+    h = art.horizon_ticks
     save_artifact(art, out, force=args.force)
     m = art.metrics["test"]["all"]
     linear = art.metrics["linear_model_rmse_per_step_rad"]
