@@ -5,10 +5,14 @@ For each actuator variant (VARIANTS: the default EPS, a softer or less assisted 
 friction, a longer dead time, Autoware's simulator actuator with backlash): collect the training
 roads with the baseline tracker, identify the actuator (simcar identify) and tell the MPC; collect
 the training roads again with that MPC (its own closed-loop data); train on them (a) the actuator
-residual (`simcar train --residual-of`) and (b) the paper's compensator (eq. 5 on the MPC); then on
+residual, retrained on its own closed loop (`simcar refine --residual-of`: REFINE_ITERATIONS rounds of
+REFINE_RUNS runs per training road with the residual acting) and (b) the paper's compensator (eq. 5 on
+the MPC); then on
 the evaluation roads, over SEEDS, compare the identified-model MPC, the MPC with the learned
 residual at the gain rule's residual gain and the MPC + eq. (5) with the gain rule's kp for it (a gain
-of 0: the rule switches it off, the do-no-harm guard). Writes runs/actuator_study/{study.json, study.md, study.png} and the
+of 0: the rule switches it off, the do-no-harm guard). Beside them in every cell, the MPC told RESAMPLES
+identifications on resampled runs and told its lag at identification_spread.RESOLUTION_SCALES: what the
+reference does for changes no learning made, against which each do-no-harm break is judged. Writes runs/actuator_study/{study.json, study.md, study.png} and the
 README's videos/actuator_study.png.
 Run: `.venv/bin/python tools/actuator_study.py [--workers 2] [--out DIR] [--runs N] [--ensemble N] [--replot]
 [--only PREFIX ...]` (`--only`: the variants whose names start with one of the prefixes; the README's
@@ -21,17 +25,17 @@ import time
 from pathlib import Path
 
 import numpy as np
-from identification_spread import run_job   # tools/, beside this file
+from identification_spread import HARM_BOUNDS, RESOLUTION_SCALES, run_job, verdict   # tools/, beside this file
 
 from simcar.config import SimConfig
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
 from simcar.experiments.compare import reference_configs, run_comparison, summarise
-from simcar.experiments.roads import MAX_ERROR_BOUND_PERCENT, OSCILLATION_BOUND_PERCENT
 from simcar.experiments.tuning import MPC_KP_GRID, choose_gains, residual_gain_scores
 from simcar.figures import new_figure, save_figure
 from simcar.learn.actuator_id import identify, mpc_values, resampled
-from simcar.learn.actuator_residual import RESIDUAL_FEATURES, horizon_of, multi_step_rmse, residual_logs
-from simcar.learn.nn.artifact import save_artifact
+from simcar.experiments.refine import refine
+from simcar.learn.actuator_residual import horizon_of
+from simcar.learn.nn.artifact import load_artifact, save_artifact
 from simcar.learn.nn.train import train_model
 from simcar.logs import atomic_write_text, find_logs, read_log
 from simcar.metrics import change_percent
@@ -56,10 +60,10 @@ VARIANTS = {
 SEEDS = (0, 1, 2)
 TRACKS = ("dlc", "iso_lane_change")
 RUNS = ("baseline", "mpc", "mpc_learned_actuator", "mpc_learned")
+REFINE_ITERATIONS, REFINE_RUNS = 3, 3
+"""`simcar refine --residual-of` on each variant: retraining rounds, closed-loop runs per training road."""
 RESAMPLES = 4
 """Identifications on resampled training runs whose MPCs run beside the reference in every cell."""
-HARM_BOUNDS = {"max_abs_lateral_error": MAX_ERROR_BOUND_PERCENT, "steering_oscillation": OSCILLATION_BOUND_PERCENT}
-"""Do no harm (`simcar roads`' bounds): a learned variant at most this much worse than the MPC it is added to (%)."""
 
 
 def variant_config(changes: dict) -> SimConfig:
@@ -86,13 +90,16 @@ def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, worker
     h = horizon_of(ident["fit"])
     runs = RUNS if h >= 1 else tuple(r for r in RUNS if r != "mpc_learned_actuator")   # no pipeline: no residual
     residual, residual_gain, per_step = None, None, None
-    if h >= 1:
-        residual = train_model(residual_logs(mlogs, ident["fit"], h), "tdnn", RESIDUAL_FEATURES, None, h, ensemble)
-        residual.training["actuator_fit"] = ident["fit"]
+    if h >= 1:   # the residual retrained on its own closed loop (simcar refine --residual-of), then the gain rule
+        refined = refine([work / "collect_mpc"], work / "refine", REFINE_ITERATIONS, cfg, runs=REFINE_RUNS,
+                         ensemble=ensemble, workers=workers, residual_of=ident)
+        kept = refined["kept_iteration"]
+        residual = load_artifact(work / "refine" / f"iter_{0 if kept is None else kept}" / "model")
         save_artifact(residual, work / "residual", force=True)
-        residual_gain = min(residual_gain_scores(mpc_cfg, work / "residual", "mpc", workers))   # (score, gain)
+        residual_gain = ((2.0, 0.0) if kept is None   # no iteration kept every training run within 5 %: off
+                         else min(residual_gain_scores(mpc_cfg, work / "residual", "mpc", workers)))   # (score, gain)
         mpc_cfg = mpc_cfg.replace("mpc", actuator_residual_gain=residual_gain[1])
-        per_step = multi_step_rmse([lg for lg in mlogs if lg.meta.get("split") == "test"], ident["fit"], h)
+        per_step = residual.metrics["linear_model_rmse_per_step_rad"]
     save_artifact(train_model(mlogs, ensemble=ensemble), work / "tdnn_mpc", force=True)
     gains = choose_gains(work / "tdnn_mpc", mpc_cfg, MPC_KP_GRID, (0.0,), (0.0,), workers)   # the gain rule
     cells = []
@@ -104,25 +111,31 @@ def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, worker
                                      mpc_gains=gains)
             cells.append({"track": track, "seed": seed, "summary": summarise(results)})
     fits = resampled(train, RESAMPLES, seed=0)
-    for cell, runs_of_cell in zip(cells, reidentified(mpc_cfg, fits, workers)):
-        cell["reidentified"] = runs_of_cell
+    lag = mpc_cfg.mpc.actuator_lag_tau_s
+    resolution = [{"actuator_lag_tau_s": lag * sc} for sc in RESOLUTION_SCALES]
+    for cell, re_id, res in zip(cells, told_runs(mpc_cfg, [mpc_values(f) for f in fits], workers),
+                                told_runs(mpc_cfg, resolution, workers)):
+        cell["reidentified"], cell["resolution"] = re_id, res
     return {"name": name, "changes": changes, "identified": ident["fit"], "pure_delay": ident["pure_delay"],
             "reidentified_told": [mpc_values(f) for f in fits], "mpc_compensator_gains": gains,
             "residual_gain": None if residual_gain is None else {"gain": residual_gain[1], "score": residual_gain[0]},
+            "residual_refine": None if h < 1 else {"kept_iteration": kept, "scores": [
+                r["training_road_score"] for r in refined["iterations"]], "worst_run_percent": [
+                r["worst_run_change_percent"] for r in refined["iterations"]]},
             "linear_model_rmse_per_step_rad": per_step,
             "residual_test_rmse_rad": residual.metrics["test"]["all"]["rmse"] if residual else None,
             "residual_test_ce": residual.metrics["test"]["all"]["ce"] if residual else None, "cells": cells}
 
 
-def reidentified(mpc_cfg: SimConfig, fits: list[dict], workers: int) -> list[list[dict]]:
-    """Each cell's (TRACKS x SEEDS, in the study's order) metrics of the MPC told each of `fits`: the study's
-    MPC row (compare's reference config) with only its told actuator changed."""
+def told_runs(mpc_cfg: SimConfig, told: list[dict], workers: int) -> list[list[dict]]:
+    """Each cell's (TRACKS x SEEDS, in the study's order) metrics of the MPC told each of `told` ([mpc]
+    values): the study's MPC row (compare's reference config) with only what it is told changed."""
     mpc = reference_configs(mpc_cfg.replace("control", tracker="preview"))[1]
-    told = [mpc.replace("mpc", **mpc_values(fit)) for fit in fits]
-    jobs = [(track, seed, "reidentified", cfg) for track in TRACKS for seed in SEEDS for cfg in told]
+    configs = [mpc.replace("mpc", **values) for values in told]
+    jobs = [(track, seed, "told", cfg) for track in TRACKS for seed in SEEDS for cfg in configs]
     with worker_pool(workers) as pool:
         flat = [{k: m[k] for k in (*HARM_BOUNDS, "status")} for m in pool.map(run_job, jobs, chunksize=1)]
-    n = len(fits)
+    n = len(told)
     return [flat[i:i + n] for i in range(0, len(flat), n)]
 
 
@@ -155,7 +168,8 @@ def reidentified_range(variant: dict) -> dict:
 
 def harm_cells(study: dict) -> list[dict]:
     """Every cell where a learned variant breaks a do-no-harm bound, with the re-identified MPCs' changes
-    in the same cell (the most any of them moved that metric)."""
+    in the same cell, the changes of the MPC told its lag at RESOLUTION_SCALES there and the verdict
+    (identification_spread.verdict: "beyond" that resolution or "unresolved")."""
     out = []
     for v in study["variants"]:
         for c in v["cells"]:
@@ -166,9 +180,11 @@ def harm_cells(study: dict) -> list[dict]:
                     ch = cell_change(c, c["summary"][run], key)
                     if ch is None or ch <= bound:
                         continue
-                    re_id = [x for x in (cell_change(c, r, key) for r in c.get("reidentified", [])) if x is not None]
+                    re_id, res = ([x for x in (cell_change(c, r, key) for r in c.get(told, [])) if x is not None]
+                                  for told in ("reidentified", "resolution"))
                     out.append({"variant": v["name"], "run": run, "track": c["track"], "seed": c["seed"],
-                                "metric": key, "change": ch, "reidentified": re_id})
+                                "metric": key, "change": ch, "reidentified": re_id, "resolution": res,
+                                "verdict": verdict(ch, bound, res) if res else "unresolved"})
     return out
 
 
@@ -184,7 +200,7 @@ def gains(variant: dict, run: str) -> dict:
 
 def markdown(study: dict) -> str:
     lines = ["| actuator | identified (dead time, lag, gain) | fit RMSE (rad) | h-step RMSE: linear / learned (rad) "
-             "| MPC max error (m) | residual gain (rule) | learned residual: max error / oscillation vs MPC "
+             "| MPC max error (m) | residual gain (rule; refine's kept iteration) | learned residual: max error / oscillation vs MPC "
              "| eq. (5) kp (rule) | MPC + eq. (5): max error / oscillation vs MPC "
              "| MPC re-identified: max error / oscillation vs MPC |",
              "|---|---|---|---|---|---|---|---|---|---|"]
@@ -199,6 +215,9 @@ def markdown(study: dict) -> str:
         steps = (f"{v['linear_model_rmse_per_step_rad'][-1]:.4f} / {v['residual_test_rmse_rad']:.4f}"
                  if v.get("linear_model_rmse_per_step_rad") else "n/a (no whole tick of dead time)")
         rgain = f"{v['residual_gain']['gain']:g}" if v.get("residual_gain") else "n/a"
+        if v.get("residual_refine"):
+            kept = v["residual_refine"]["kept_iteration"]
+            rgain += f" (refine kept {'none' if kept is None else 'iteration %d' % kept})"
         band = reidentified_range(v)
         cols.append(" / ".join(f"{band[k]['low']:+.1f} to {band[k]['high']:+.1f} % (worst {band[k]['worst']:+.1f})"
                                for k in HARM_BOUNDS) if band else "n/a")
@@ -206,17 +225,21 @@ def markdown(study: dict) -> str:
                      f"{f['rmse_rad']:.4f} | {steps} | {mpc_err:.3f} | {rgain} | {cols[0]} | "
                      f"{v['mpc_compensator_gains']['kp']:g} | {cols[1]} | {cols[2]} |")
     harm = harm_cells(study)
+    scales = " / ".join(f"x{sc:g}" for sc in RESOLUTION_SCALES)
     lines += ["", f"Cells where a learned variant breaks a do-no-harm bound (max error +{HARM_BOUNDS['max_abs_lateral_error']:g} %, "
-              f"oscillation +{HARM_BOUNDS['steering_oscillation']:g} %): {len(harm)}"]
+              f"oscillation +{HARM_BOUNDS['steering_oscillation']:g} %): {len(harm)}, "
+              f"{sum(h['verdict'] == 'beyond' for h in harm)} beyond the cell's resolution (every change of the MPC "
+              f"told its lag {scales} in the cell is smaller)"]
     if harm:
-        lines += ["", "| actuator | variant | road, seed | metric | change vs MPC | re-identified MPCs' changes in the cell |",
-                  "|---|---|---|---|---|---|"]
+        lines += ["", "| actuator | variant | road, seed | metric | change vs MPC | re-identified MPCs' changes in the cell "
+                  f"| the MPC told its lag {scales} | verdict |",
+                  "|---|---|---|---|---|---|---|---|"]
         names = {"mpc_learned_actuator": "residual", "mpc_learned": "eq. (5)",
                  "max_abs_lateral_error": "max error", "steering_oscillation": "oscillation"}
         for h in harm:
-            re_id = ", ".join(f"{x:+.1f} %" for x in h["reidentified"]) or "n/a"
+            re_id, res = (", ".join(f"{x:+.1f} %" for x in h[told]) or "n/a" for told in ("reidentified", "resolution"))
             lines.append(f"| {h['variant']} | {names[h['run']]} | {h['track']}, {h['seed']} | {names[h['metric']]} | "
-                         f"{h['change']:+.1f} % | {re_id} |")
+                         f"{h['change']:+.1f} % | {re_id} | {res} | {h['verdict']} |")
     return "\n".join(lines) + "\n"
 
 

@@ -9,7 +9,9 @@ residual (`simcar compare`'s mpc_learned_actuator row, the gain rule's gain) is 
 told the committed identification (`simcar compare`'s mpc row). A change the re-identified MPCs also
 show is one a learned variant cannot be told apart from by these runs. Beside them, the MPC told the
 committed fit with its lag scaled by LAG_SCALES: what a small change in what it is told does (whether
-the tracker rule would find such a lag, and what learning adds on top: tools/tuned_lag_reference.py).
+the tracker rule would find such a lag, and what learning adds on top: tools/tuned_lag_reference.py),
+and by RESOLUTION_SCALES: how far a road and seed's figures move for a change that no identification
+tells apart, the resolution against which a learned variant's do-no-harm breaks are judged (`verdict`).
 Writes OUT/spread.json and OUT/spread.md (default runs/identification_spread).
 Run: `.venv/bin/python tools/identification_spread.py [--logs runs/demo/collect] [--resamples 5]
 [--seeds 0-4] [--tracks dlc ...] [--workers 2] [--out DIR]` (the logs: the default collection, which
@@ -25,6 +27,7 @@ import numpy as np
 from simcar.config import SimConfig
 from simcar.experiments.compare import contender, reference_configs
 from simcar.experiments.identify import training_logs
+from simcar.experiments.roads import MAX_ERROR_BOUND_PERCENT, OSCILLATION_BOUND_PERCENT
 from simcar.experiments.run_options import parse_seeds
 from simcar.learn.actuator_id import mpc_values, resampled
 from simcar.logs import atomic_write_text
@@ -37,6 +40,21 @@ from simcar.sim import simulate
 METRICS = ("max_abs_lateral_error", "steering_oscillation")
 LAG_SCALES = (0.93, 1.07)
 """The told lag's scales beside the resamples (0.07: about the lag's spread over resamples of one dead time)."""
+RESOLUTION_SCALES = (0.999, 1.001, 0.99, 1.01)
+"""Told-lag scales far inside the identification's spread (its lag's std over resamples: 16 %): how much a
+cell's figures move for nothing. A learned variant's change within their range is one these runs cannot
+call harm."""
+HARM_BOUNDS = {"max_abs_lateral_error": MAX_ERROR_BOUND_PERCENT, "steering_oscillation": OSCILLATION_BOUND_PERCENT}
+"""Do no harm (`simcar roads`' bounds): a learned variant at most this much worse than the MPC it is added to (%)."""
+
+
+def verdict(change: float, bound: float, resolution: list[float]) -> str:
+    """"within" where `change` (%) keeps the bound; "beyond" where it breaks it and is above every change of
+    the reference told a lag no identification tells apart (`resolution`, %, the same road and seed);
+    "unresolved" where it breaks it but one of those changes is as large."""
+    if change <= bound:
+        return "within"
+    return "beyond" if change > max(resolution) else "unresolved"
 
 
 def run_job(job: tuple[str, int, str, SimConfig]) -> dict:
@@ -66,7 +84,7 @@ def spread(logs_dir: str, resamples: int, seeds: list[int], tracks: list[str], w
     contenders = {"mpc": mpc}
     for i, fit in enumerate(fits):
         contenders[f"resample {i}"] = mpc.replace("mpc", **mpc_values(fit))
-    for scale in LAG_SCALES:
+    for scale in LAG_SCALES + RESOLUTION_SCALES:
         contenders[f"lag x{scale:g}"] = mpc.replace("mpc", actuator_lag_tau_s=mpc.mpc.actuator_lag_tau_s * scale)
     # compare's mpc_learned_actuator row (its config does not depend on the road)
     contenders["residual"] = contender("mpc_learned_actuator", load_track(tracks[0]), cfg, None, None, 1.0, None,
@@ -86,6 +104,7 @@ def spread(logs_dir: str, resamples: int, seeds: list[int], tracks: list[str], w
         roads[t] = {"mpc": {k: float(np.median([ref[s][k] for s in seeds])) for k in METRICS},
                     "resamples": re_id, "residual": changes(runs[t]["residual"], ref, seeds),
                     "lag_scaled": {f"{sc:g}": changes(runs[t][f"lag x{sc:g}"], ref, seeds) for sc in LAG_SCALES}}
+        roads[t]["resolution"] = {f"{sc:g}": changes(runs[t][f"lag x{sc:g}"], ref, seeds) for sc in RESOLUTION_SCALES}
     return {"logs": logs_dir, "seeds": seeds, "tracks": tracks, "period_s": cfg.control.control_period_s,
             "fits": [{k: f["fit"][k] for k in ("dead_time_s", "lag_tau_s", "gain")} | {"told": mpc_values(f)}
                      for f in fits],
@@ -123,10 +142,37 @@ def markdown(result: dict) -> str:
             for i, f in enumerate(fits)]
     rows += [(f"committed fit, lag x{sc}", [road["lag_scaled"][sc] for road in result["roads"].values()])
              for sc in next(iter(result["roads"].values()))["lag_scaled"]]
+    rows += [(f"committed fit, lag x{sc} (resolution)", [road["resolution"][sc] for road in result["roads"].values()])
+             for sc in next(iter(result["roads"].values()))["resolution"]]
     for label, per_road in rows:
         lines.append(f"| {label} | " + " | ".join(" / ".join(f"{np.median(ch[k]):+.1f} %" for k in METRICS)
                                                   for ch in per_road) + " |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + [""] + break_table(result)) + "\n"
+
+
+def break_table(result: dict) -> list[str]:
+    """Markdown lines: every road and seed where the residual breaks a do-no-harm bound, beside the changes
+    of the MPC told the committed fit's lag at RESOLUTION_SCALES on the same road and seed."""
+    names = {"max_abs_lateral_error": "max error", "steering_oscillation": "oscillation"}
+    rows = []
+    for t, road in result["roads"].items():
+        for i, seed in enumerate(result["seeds"]):
+            for k, bound in HARM_BOUNDS.items():
+                ch = road["residual"][k][i]
+                resolution = [r[k][i] for r in road["resolution"].values()]
+                v = verdict(ch, bound, resolution)
+                if v != "within":
+                    rows.append(f"| {t}, {seed} | {names[k]} | {ch:+.1f} % | "
+                                + ", ".join(f"{x:+.1f} %" for x in resolution) + f" | {v} |")
+    scales = " / ".join(f"x{sc}" for sc in next(iter(result["roads"].values()))["resolution"])
+    head = [f"Roads and seeds where the learned residual breaks a do-no-harm bound (max error "
+            f"+{HARM_BOUNDS['max_abs_lateral_error']:g} %, oscillation +{HARM_BOUNDS['steering_oscillation']:g} %): "
+            f"{len(rows)}, {sum(r.endswith('| beyond |') for r in rows)} beyond the resolution (every change of the "
+            f"MPC told its lag {scales} on that road and seed is smaller)"]
+    if not rows:
+        return head
+    return head + ["", f"| road, seed | metric | residual vs MPC | the MPC told its lag {scales} | verdict |",
+                   "|---|---|---|---|---|", *rows]
 
 
 def main() -> None:
