@@ -198,6 +198,29 @@ def gains(variant: dict, run: str) -> dict:
     return out
 
 
+def per_road_lines(study: dict) -> list[str]:
+    """Markdown lines: each learned variant the rule left on, per road, its median change over seeds
+    against the MPC and its worst seed, max error / oscillation."""
+    lines = ["| actuator, learned variant | " + " | ".join(f"{t}: max error / oscillation" for t in study["tracks"]) + " |",
+             "|---|" + "---|" * len(study["tracks"])]
+    for v in study["variants"]:
+        for run, label, on in (("mpc_learned_actuator", "residual", (v.get("residual_gain") or {}).get("gain")),
+                               ("mpc_learned", "eq. (5) on the MPC", v["mpc_compensator_gains"]["kp"])):
+            if not on:
+                continue
+            cols = []
+            for track in study["tracks"]:
+                cells = [c for c in v["cells"] if c["track"] == track and run in c["summary"]]
+                parts = []
+                for key in HARM_BOUNDS:
+                    ch = [x for x in (cell_change(c, c["summary"][run], key) for c in cells) if x is not None]
+                    parts.append(f"{np.median(ch):+.1f} % (worst {max(ch):+.1f})" if ch else "n/a")
+                cols.append(" / ".join(parts))
+            lines.append(f"| {v['name']}, {label} ({'gain' if run == 'mpc_learned_actuator' else 'kp'} {on:g}) | "
+                         + " | ".join(cols) + " |")
+    return lines
+
+
 def markdown(study: dict) -> str:
     lines = ["| actuator | identified (dead time, lag, gain) | fit RMSE (rad) | h-step RMSE: linear / learned (rad) "
              "| MPC max error (m) | residual gain (rule; refine's kept iteration) | learned residual: max error / oscillation vs MPC "
@@ -224,6 +247,8 @@ def markdown(study: dict) -> str:
         lines.append(f"| {v['name']} | {f['dead_time_s']:.3f} s, {f['lag_tau_s']:.3f} s, {f['gain']:.3f} | "
                      f"{f['rmse_rad']:.4f} | {steps} | {mpc_err:.3f} | {rgain} | {cols[0]} | "
                      f"{v['mpc_compensator_gains']['kp']:g} | {cols[1]} | {cols[2]} |")
+    lines += ["", "Per road, where the rule left a learned variant on (median of the seeds, worst seed, against the "
+              "identified-model MPC):", "", *per_road_lines(study)]
     harm = harm_cells(study)
     scales = " / ".join(f"x{sc:g}" for sc in RESOLUTION_SCALES)
     lines += ["", f"Cells where a learned variant breaks a do-no-harm bound (max error +{HARM_BOUNDS['max_abs_lateral_error']:g} %, "
