@@ -267,5 +267,6 @@ def main(args) -> int:
                     args.workers, tuple(args.tracks or DEFAULT_TRACKS), progress=True, early_stop=not args.no_early_stop,
                     residual_of=residual_of)
     print(iterations_markdown(result))
-    print(f"wrote {out / 'iterations.md'}, iterations.json, iterations.png, model/", file=sys.stderr)
+    kept = "model/" if result["kept_iteration"] is not None else "no model/ (no iteration was accepted)"
+    print(f"wrote {out / 'iterations.md'}, iterations.json, iterations.png, {kept}", file=sys.stderr)
     return 0
