@@ -89,15 +89,15 @@ def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, worker
     mlogs = [read_log(p) for p in find_logs([work / "collect_mpc"])]
     h = horizon_of(ident["fit"])
     runs = RUNS if h >= 1 else tuple(r for r in RUNS if r != "mpc_learned_actuator")   # no pipeline: no residual
-    residual, residual_gain, per_step = None, None, None
+    residual, residual_gain, per_step, residual_dir = None, None, None, None
     if h >= 1:   # the residual retrained on its own closed loop (simcar refine --residual-of), then the gain rule
         refined = refine([work / "collect_mpc"], work / "refine", REFINE_ITERATIONS, cfg, runs=REFINE_RUNS,
                          ensemble=ensemble, workers=workers, residual_of=ident)
         kept = refined["kept_iteration"]
-        residual = load_artifact(work / "refine" / f"iter_{0 if kept is None else kept}" / "model")
-        save_artifact(residual, work / "residual", force=True)
+        residual_dir = work / "refine" / ("model" if kept is not None else "iter_0/model")
+        residual = load_artifact(residual_dir)
         residual_gain = ((2.0, 0.0) if kept is None   # no iteration kept every training run within 5 %: off
-                         else min(residual_gain_scores(mpc_cfg, work / "residual", "mpc", workers)))   # (score, gain)
+                         else min(residual_gain_scores(mpc_cfg, residual_dir, "mpc", workers)))   # (score, gain)
         mpc_cfg = mpc_cfg.replace("mpc", actuator_residual_gain=residual_gain[1])
         per_step = residual.metrics["linear_model_rmse_per_step_rad"]
     save_artifact(train_model(mlogs, ensemble=ensemble), work / "tdnn_mpc", force=True)
@@ -107,15 +107,14 @@ def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, worker
         for seed in SEEDS:
             results = run_comparison(load_track(track), mpc_cfg.replace("control", tracker="preview")
                                      .replace("run", seed=seed), work / "tdnn_mpc", runs=runs, check_model=False,
-                                     mpc_model_dir=work / "tdnn_mpc", residual_model_dir=work / "residual",
+                                     mpc_model_dir=work / "tdnn_mpc", residual_model_dir=residual_dir,
                                      mpc_gains=gains)
             cells.append({"track": track, "seed": seed, "summary": summarise(results)})
     fits = resampled(train, RESAMPLES, seed=0)
     lag = mpc_cfg.mpc.actuator_lag_tau_s
-    resolution = [{"actuator_lag_tau_s": lag * sc} for sc in RESOLUTION_SCALES]
-    for cell, re_id, res in zip(cells, told_runs(mpc_cfg, [mpc_values(f) for f in fits], workers),
-                                told_runs(mpc_cfg, resolution, workers)):
-        cell["reidentified"], cell["resolution"] = re_id, res
+    told = [mpc_values(f) for f in fits] + [{"actuator_lag_tau_s": lag * sc} for sc in RESOLUTION_SCALES]
+    for cell, runs_of_cell in zip(cells, told_runs(mpc_cfg, told, workers)):   # one pool for both
+        cell["reidentified"], cell["resolution"] = runs_of_cell[:len(fits)], runs_of_cell[len(fits):]
     return {"name": name, "changes": changes, "identified": ident["fit"], "pure_delay": ident["pure_delay"],
             "reidentified_told": [mpc_values(f) for f in fits], "mpc_compensator_gains": gains,
             "residual_gain": None if residual_gain is None else {"gain": residual_gain[1], "score": residual_gain[0]},

@@ -93,11 +93,11 @@ def road_score(metrics: list[dict[str, Any]], baseline: list[dict[str, Any]]) ->
     return float(np.mean(scores))
 
 
-def worst_change_percent(metrics: list[dict[str, Any]], first: list[dict[str, Any]]) -> float:
-    """Largest change (%) of a run's max error against the same run in `first` (inf if one fails)."""
+def worst_change_percent(metrics: list[dict[str, Any]], reference: list[dict[str, Any]]) -> float:
+    """Largest change (%) of a run's max error against the same run in `reference` (inf if one fails)."""
     return float(max(np.inf if m["status"] != "completed" else
                      100.0 * (m["max_abs_lateral_error"] / f["max_abs_lateral_error"] - 1.0)
-                     for m, f in zip(metrics, first)))
+                     for m, f in zip(metrics, reference)))
 
 
 def mpc_told(cfg: SimConfig, identified: dict[str, Any]) -> SimConfig:

@@ -18,7 +18,9 @@ NumPy only.
 """
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -158,8 +160,6 @@ def mpc_values(result: dict[str, Any]) -> dict[str, float]:
 def read_identified(path: str, option: str) -> dict[str, Any]:
     """The identification in `path` (an actuator.json of simcar identify); SimcarError naming `option` where
     it is not one."""
-    import json
-    from pathlib import Path
     try:
         result = json.loads(Path(path).read_text())
         result["fit"]["dead_time_ticks"], result["fit"]["lag_tau_s"], result["period_s"]
