@@ -233,8 +233,8 @@ class MpcParams:
     road-wheel angle each tick ("": none)."""
     actuator_residual_gain: float = 1.0
     """How much of the learned residual is taken off (0: none, 1: all). `simcar compare` uses the gain
-    rule's choice from {0, 0.5, 1} on the training roads (tools/tune_mpc.py), so that a residual that
-    does harm there is switched off."""
+    rule's choice from {0, 0.25, 0.5, 0.75, 1} on the training roads (tools/tune_mpc.py), so that a
+    residual that does harm there is switched off."""
     residual_spread_full_factor: float = 1.0
     residual_spread_zero_factor: float = 3.0
     """The residual's online guard (simcar.control.authority): full authority while its members' spread

@@ -7,7 +7,7 @@ runs (`simcar identify`); the tracker rule (simcar.experiments.tuning) over the 
 LAG_SCALES picks the told lag; the training roads are collected with that MPC (RUNS per road, its
 own closed-loop data, as tools/actuator_study.py does); an actuator residual (ENSEMBLE members) is
 trained on them against the told model (the fit with the chosen lag); the gain rule chooses its gain
-over {0, 0.5, 1}. Then on each evaluation road and seed: the MPC told the identified actuator (the
+over RESIDUAL_GAIN_GRID. Then on each evaluation road and seed: the MPC told the identified actuator (the
 compare table's reference), the MPC told the chosen lag, and that MPC with its residual.
 Writes OUT/tuned_lag.json, OUT/tuned_lag.md (default runs/tuned_lag); the collection and the model
 under OUT are reused on a rerun.

@@ -58,9 +58,11 @@ MPC_KP_GRID = (0.0, 0.1, 0.25, 0.5)
 tracker); kp = 0 is the MPC alone, so the rule may say that learning adds nothing there."""
 
 
-RESIDUAL_GAIN_GRID = (0.0, 0.5, 1.0)
+RESIDUAL_GAIN_GRID = (0.0, 0.25, 0.5, 0.75, 1.0)
 """The gain rule's grid for a learned actuator residual (`[mpc] actuator_residual_gain`); 0 is the
-controller without it, so a residual that does harm on the training roads is switched off."""
+controller without it, so a residual that does harm on the training roads is switched off. (Quarter
+steps since the coarser {0, 0.5, 1} missed the training roads' best, 0.75: score 1.914 against 1.925
+at 1.)"""
 RESIDUAL_PAIRINGS = ("mpc", "model_based")
 """The controllers a learned actuator residual goes into: the MPC and the model-based compensator."""
 
