@@ -40,6 +40,22 @@ def test_refine_runs_n_iterations_adding_compensated_logs(tmp_path):
     np.testing.assert_allclose(target_error(log, 99), expected)
 
 
+def test_refine_keeps_no_model_when_no_iteration_is_accepted(tmp_path, monkeypatch):
+    """With a bound no run can meet, every iteration is refused: no OUT/model (a stale one from an
+    earlier run is removed), kept_iteration None, and the loop went on past iteration 0 only."""
+    import simcar.experiments.refine as refine_module
+    monkeypatch.setattr(refine_module, "NO_WORSE_THAN_PERCENT", -1e9)
+    cfg = SimConfig().replace("compensator", prediction_deadband_rad=0.0)
+    collect(tmp_path / "c", ["rfs_straight"], 5, cfg, progress=False, test_runs_per_track=1)
+    out = tmp_path / "r"
+    (out / "model").mkdir(parents=True)
+    (out / "model" / "model.json").write_text("{}")
+    result = refine([tmp_path / "c"], out, 3, cfg, runs=1, ensemble=2, epochs=3, tracks=("rfs_straight",))
+    assert [r["accepted"] for r in result["iterations"]] == [False, False]   # stopped at the first refusal after 0
+    assert result["kept_iteration"] is None and not (out / "model").exists()
+    assert json.loads((out / "iterations.json").read_text())["kept_iteration"] is None
+
+
 def test_refine_refuses_evaluation_tracks_and_collections_without_test_runs(tmp_path):
     with pytest.raises(SimcarError, match="evaluation track"):
         refine([tmp_path], tmp_path / "r", 1, SimConfig(), tracks=("dlc",))
