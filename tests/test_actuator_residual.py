@@ -177,3 +177,24 @@ def test_the_accuracy_guard_scores_each_prediction_on_the_value_measured_its_hor
             # the model predicts truth[k + 2] + model_error; the learned error is a share of that error
             guard.record(truth[k + 2] + model_error, learned_share * model_error)
         assert guard.target() == pytest.approx(expected, abs=0.02), learned_share
+
+
+def test_the_gain_rules_stored_residual_gain_applies_to_the_committed_residual_only(tmp_path):
+    """compare runs the committed residual at the rule's stored gain; another residual (a study's, a
+    user's --residual-model) at `[mpc] actuator_residual_gain`, since the rule never scored it."""
+    import shutil
+
+    from simcar.experiments.compare import contender, reference_configs
+    from simcar.experiments.tuning import stored_residual_gain
+    from simcar.resources import residual_model_dir
+    cfg = SimConfig().replace("mpc", actuator_residual_gain=0.3)
+    stored = stored_residual_gain(reference_configs(cfg)[1], "mpc")
+    assert stored is not None and stored != 0.3
+    track = load_track("dlc")
+    committed = contender("mpc_learned_actuator", track, cfg, None, None, 1.0, None,
+                          residual_model_dir=residual_model_dir())[0]
+    other_dir = tmp_path / "other_residual"
+    shutil.copytree(residual_model_dir(), other_dir)
+    other = contender("mpc_learned_actuator", track, cfg, None, None, 1.0, None, residual_model_dir=other_dir)[0]
+    assert committed.mpc.actuator_residual_gain == stored and other.mpc.actuator_residual_gain == 0.3
+    assert other.mpc.actuator_residual_model == str(other_dir)

@@ -213,24 +213,27 @@ def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str,
     if name == "model_based":
         return cfg, ModelBasedCompensator(track, cfg, told_actuator(cfg), name, speed_override_m_s, speed_scale), None
     if name == "model_based_learned_actuator":
-        run_cfg = cfg.replace("mpc", actuator_residual_gain=_residual_gain(cfg, "model_based"))
+        run_cfg = cfg.replace("mpc", actuator_residual_gain=_residual_gain(cfg, "model_based", residual_model_dir))
         return run_cfg, model_based_with_residual(track, run_cfg, residual_model_dir, speed_override_m_s,
                                                   speed_scale), None
     configs = {"no_delay": ideal, "eps_no_dead_time": cfg.replace("actuator", dead_time_s=0.0),
                "mpc_no_delay": mpc_ideal, "mpc": mpc, "mpc_learned": mpc}
     if name == "mpc_learned_actuator":
         configs[name] = mpc.replace("mpc", actuator_residual_model=str(residual_model_dir),
-                                    actuator_residual_gain=_residual_gain(mpc, "mpc"))
+                                    actuator_residual_gain=_residual_gain(mpc, "mpc", residual_model_dir))
     if name == "mpc_learned":   # eq. (5)'s gains on the MPC: the gain rule's own choice for that pairing
         configs[name] = mpc.replace("compensator", **(mpc_gains or {}))
     comp = {"learned": learned, "mpc_learned": mpc_learned}.get(name)
     return configs.get(name, cfg), comp, None
 
 
-def _residual_gain(cfg: SimConfig, pairing: str) -> float:
-    """The residual gain of `pairing`: the gain rule's stored choice, else `[mpc] actuator_residual_gain`."""
+def _residual_gain(cfg: SimConfig, pairing: str, residual_model_dir: str | Path) -> float:
+    """The residual gain of `pairing`: for the committed residual the gain rule's stored choice (it was
+    chosen for that model), for any other residual and where none is stored `[mpc] actuator_residual_gain`."""
     from simcar.experiments.tuning import stored_residual_gain
-    gain = stored_residual_gain(cfg, pairing)
+    from simcar.resources import residual_model_dir as committed_residual_dir
+    committed = Path(residual_model_dir).resolve() == committed_residual_dir().resolve()
+    gain = stored_residual_gain(cfg, pairing) if committed else None
     return cfg.mpc.actuator_residual_gain if gain is None else gain
 
 
