@@ -278,7 +278,8 @@ def _compare_parser(sub) -> None:
     p.add_argument("--mpc-model", metavar="DIR", help="learned compensator of the MPC + learned run, trained on the "
                    "MPC's own runs (default: the committed models/tdnn_mpc)")
     p.add_argument("--residual-model", metavar="DIR", help="learned actuator residual of the MPC run that uses one "
-                   "(default: the committed models/actuator_residual)")
+                   "(default: the committed models/actuator_residual, at the gain rule's stored gain; another DIR "
+                   "runs at [mpc] actuator_residual_gain)")
     _add_out_force(p, "runs/compare", "DIR", "output folder")
     p.add_argument("--video", metavar="FILE.mp4", help="render baseline vs learned side by side")
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")
