@@ -180,21 +180,30 @@ def test_the_accuracy_guard_scores_each_prediction_on_the_value_measured_its_hor
 
 
 def test_the_gain_rules_stored_residual_gain_applies_to_the_committed_residual_only(tmp_path):
-    """compare runs the committed residual at the rule's stored gain; another residual (a study's, a
-    user's --residual-model) at `[mpc] actuator_residual_gain`, since the rule never scored it."""
+    """compare runs the committed residual at the rule's stored gain (matched by its weights' SHA-256, so a
+    copy elsewhere is the same model); another residual (a study's, a user's --residual-model, here the
+    committed one with one weight changed) at `[mpc] actuator_residual_gain`, since the rule never scored it."""
     import shutil
 
     from simcar.experiments.compare import contender, reference_configs
     from simcar.experiments.tuning import stored_residual_gain
+    from simcar.learn.nn.artifact import load_artifact, save_artifact
     from simcar.resources import residual_model_dir
     cfg = SimConfig().replace("mpc", actuator_residual_gain=0.3)
-    stored = stored_residual_gain(reference_configs(cfg)[1], "mpc")
+    stored = stored_residual_gain(reference_configs(cfg)[1], "mpc", residual_model_dir())
     assert stored is not None and stored != 0.3
     track = load_track("dlc")
-    committed = contender("mpc_learned_actuator", track, cfg, None, None, 1.0, None,
-                          residual_model_dir=residual_model_dir())[0]
-    other_dir = tmp_path / "other_residual"
-    shutil.copytree(residual_model_dir(), other_dir)
+
+    def gain_of(model_dir):
+        return contender("mpc_learned_actuator", track, cfg, None, None, 1.0, None,
+                         residual_model_dir=model_dir)[0].mpc.actuator_residual_gain
+    copy_dir = tmp_path / "copy"
+    shutil.copytree(residual_model_dir(), copy_dir)
+    art = load_artifact(residual_model_dir())
+    name = sorted(art.params)[0]
+    art.params[name] = art.params[name] + 1e-3
+    other_dir = save_artifact(art, tmp_path / "other_residual")
+    assert gain_of(residual_model_dir()) == stored and gain_of(copy_dir) == stored
+    assert gain_of(other_dir) == 0.3
     other = contender("mpc_learned_actuator", track, cfg, None, None, 1.0, None, residual_model_dir=other_dir)[0]
-    assert committed.mpc.actuator_residual_gain == stored and other.mpc.actuator_residual_gain == 0.3
     assert other.mpc.actuator_residual_model == str(other_dir)

@@ -15,7 +15,8 @@ import time
 
 from simcar.config import load_config
 from simcar.experiments.tuning import (MPC_FILE, MPC_GRID, MPC_KP_GRID, RESIDUAL_PAIRINGS, gain_scores, mpc_scores,
-                                       plant_key, residual_gain_scores, tuning_cases)
+                                       model_weights_sha256, plant_key, residual_gain_scores,
+                                       tuning_cases)
 from simcar.logs import atomic_write_text
 from simcar.resources import data_dir, mpc_model_dir, residual_model_dir
 
@@ -73,7 +74,7 @@ def residual_gains(cfg, table: dict, workers: int) -> dict:
     """The gain rule for the learned actuator residual in each of RESIDUAL_PAIRINGS (the MPC at its stored
     weights; the model-based compensator on the baseline tracker)."""
     weights = table["weights"][f"{cfg.actuator.dead_time_s:g}"]["params"]
-    out = {"dead_time_s": cfg.actuator.dead_time_s}
+    out = {"dead_time_s": cfg.actuator.dead_time_s, "model_weights_sha256": model_weights_sha256(residual_model_dir())}
     for pairing in RESIDUAL_PAIRINGS:
         scores = residual_gain_scores(cfg.replace("mpc", **weights), residual_model_dir(), pairing, workers)
         score, gain = min(scores)

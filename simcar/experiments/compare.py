@@ -228,12 +228,10 @@ def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str,
 
 
 def _residual_gain(cfg: SimConfig, pairing: str, residual_model_dir: str | Path) -> float:
-    """The residual gain of `pairing`: for the committed residual the gain rule's stored choice (it was
-    chosen for that model), for any other residual and where none is stored `[mpc] actuator_residual_gain`."""
+    """The residual gain of `pairing`: the gain rule's stored choice where it was chosen for this residual
+    (the committed one), else `[mpc] actuator_residual_gain`."""
     from simcar.experiments.tuning import stored_residual_gain
-    from simcar.resources import residual_model_dir as committed_residual_dir
-    committed = Path(residual_model_dir).resolve() == committed_residual_dir().resolve()
-    gain = stored_residual_gain(cfg, pairing) if committed else None
+    gain = stored_residual_gain(cfg, pairing, residual_model_dir)
     return cfg.mpc.actuator_residual_gain if gain is None else gain
 
 

@@ -226,12 +226,21 @@ def residual_gain_scores(cfg: SimConfig, residual_dir: str | Path, pairing: str,
     return [(relative_score(m, runs[0]), g) for m, g in zip(runs, RESIDUAL_GAIN_GRID)]
 
 
-def stored_residual_gain(cfg: SimConfig, pairing: str) -> float | None:
-    """The residual gain the rule chose for `pairing` on cfg's plant and dead time (mpc.json); None where the
-    rule was not run (the caller keeps `[mpc] actuator_residual_gain`)."""
+def model_weights_sha256(model_dir: str | Path) -> str | None:
+    """The SHA-256 of a model folder's weights, as its model.json records it (None: no model.json)."""
+    path = Path(model_dir) / "model.json"
+    return json.loads(path.read_text()).get("weights_sha256") if path.exists() else None
+
+
+def stored_residual_gain(cfg: SimConfig, pairing: str, residual_dir: str | Path) -> float | None:
+    """The residual gain the rule chose for `pairing` on cfg's plant and dead time (mpc.json), when it was
+    chosen for the residual in `residual_dir` (the same weights); None where the rule did not score that
+    residual there (the caller keeps `[mpc] actuator_residual_gain`)."""
     table = stored_table(MPC_FILE, cfg)
     entry = (table or {}).get("residual_gains", {})
     if cfg.actuator.ideal or entry.get("dead_time_s") != cfg.actuator.dead_time_s or pairing not in entry:
+        return None
+    if entry.get("model_weights_sha256") != model_weights_sha256(residual_dir):
         return None
     return float(entry[pairing]["gain"])
 
