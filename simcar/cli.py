@@ -276,7 +276,8 @@ def _compare_parser(sub) -> None:
     p.add_argument("--speed", type=float, metavar="KMH", help="constant target speed instead of the track's")
     p.add_argument("--model", metavar="DIR", help="model directory (default: the committed one)")
     p.add_argument("--mpc-model", metavar="DIR", help="learned compensator of the MPC + learned run, trained on the "
-                   "MPC's own runs (default: the committed models/tdnn_mpc)")
+                   "MPC's own runs (default: the committed models/tdnn_mpc, at the gain rule's stored eq. (5) gains; "
+                   "another DIR runs at [compensator]'s gains)")
     p.add_argument("--residual-model", metavar="DIR", help="learned actuator residual of the MPC run that uses one "
                    "(default: the committed models/actuator_residual, at the gain rule's stored gain; another DIR "
                    "runs at [mpc] actuator_residual_gain)")

@@ -111,3 +111,32 @@ def test_seeds_over_two_workers_give_the_runs_of_one_process():
                 assert np.array_equal(one[seed][name].columns[col], two[seed][name].columns[col]), (seed, name, col)
     assert not np.array_equal(one[0]["baseline"].columns["steering_wheel_angle"],
                               one[1]["baseline"].columns["steering_wheel_angle"])   # the seeds differ
+
+
+def test_the_gain_rules_stored_mpc_compensator_gains_apply_to_the_committed_model_only(tmp_path):
+    """compare runs eq. (5) on the MPC at the rule's stored gains with the model they were chosen for (matched
+    by its weights' SHA-256, so a copy elsewhere is the same model); another model (a user's --mpc-model, here
+    the committed one with one weight changed) at `[compensator]`'s gains, since the rule never scored it."""
+    import shutil
+
+    from simcar.experiments.compare import build_contenders, reference_configs
+    from simcar.experiments.tuning import mpc_compensator_gains
+    from simcar.learn.nn.artifact import load_artifact, save_artifact
+    from simcar.resources import mpc_model_dir
+    cfg = SimConfig().replace("compensator", kp=0.37, ki=0.0, kd=0.0)
+    stored = mpc_compensator_gains(reference_configs(cfg)[1], mpc_model_dir())
+    assert stored is not None and stored["kp"] != 0.37
+    track = load_track("dlc")
+
+    def kp_of(model_dir):
+        (run,) = build_contenders(track, cfg, mpc_model_dir(), runs=("mpc_learned",), mpc_model_dir=model_dir,
+                                  check_model=False)
+        return run.cfg.compensator.kp
+    copy_dir = tmp_path / "copy"
+    shutil.copytree(mpc_model_dir(), copy_dir)
+    art = load_artifact(mpc_model_dir())
+    name = sorted(art.params)[0]
+    art.params[name] = art.params[name] + 1e-3
+    other_dir = save_artifact(art, tmp_path / "other_model")
+    assert kp_of(mpc_model_dir()) == stored["kp"] and kp_of(copy_dir) == stored["kp"]
+    assert kp_of(other_dir) == 0.37

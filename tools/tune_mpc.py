@@ -65,6 +65,7 @@ def mpc_gains(cfg, table: dict, workers: int) -> dict:
     scores = gain_scores(mpc_model_dir(), mpc, MPC_KP_GRID, (0.0,), (0.0,), workers)
     score, kp, ki, kd = min(scores)
     gains = {"kp": kp, "ki": ki, "kd": kd, "score": score, "dead_time_s": cfg.actuator.dead_time_s,
+             "model_weights_sha256": model_weights_sha256(mpc_model_dir()),
              "grid": [{"score": s, "kp": p, "ki": i, "kd": d} for s, p, i, d in scores]}
     print(f"eq. (5) on the MPC: {gains}", flush=True)
     return gains

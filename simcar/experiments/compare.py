@@ -102,7 +102,7 @@ def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_
     compensator of `mpc_learned` (None: the committed models/tdnn_mpc, else `model_dir`), `residual_model_dir`
     the actuator residual of the `*_learned_actuator` runs (None: the committed models/actuator_residual;
     without one those runs are left out), `mpc_gains` eq. (5)'s gains on the MPC (None: the gain rule's stored
-    choice, else `[compensator]`'s). `check_model` compares the model's training actuator with cfg's (a
+    choice where it was made for that compensator, else `[compensator]`'s). `check_model` compares the model's training actuator with cfg's (a
     warning, or an error with `strict`). `plugin` (`module:Class` or `file.py:Class`) adds a delayed run with
     that compensator under the name PLUGIN; `tracker` a delayed, uncompensated run with that plug-in tracker
     under the name TRACKER_PLUGIN."""
@@ -112,7 +112,7 @@ def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_
     learned = build_learned(model_dir, cfg, strict, check_model) if "learned" in runs else None   # fail first
     mpc_model_dir, residual_model_dir = mpc_models(model_dir, mpc_model_dir, residual_model_dir)
     mpc_cfg = cfg.replace("control", tracker="mpc")
-    mpc_gains = {k: v for k, v in (mpc_gains or mpc_compensator_gains(mpc_cfg) or {}).items() if k in ("kp", "ki", "kd")}
+    mpc_gains = {k: v for k, v in (mpc_gains or mpc_compensator_gains(mpc_cfg, mpc_model_dir) or {}).items() if k in ("kp", "ki", "kd")}
     mpc_cfg = mpc_cfg.replace("compensator", **mpc_gains)
     mpc_learned = build_learned(mpc_model_dir, mpc_cfg, strict, check_model) if "mpc_learned" in runs else None
     if residual_model_dir is None:

@@ -160,14 +160,17 @@ def mpc_weights(cfg: SimConfig) -> dict[str, float] | None:
     return table.get("weights", {}).get(key, {}).get("params")
 
 
-def mpc_compensator_gains(cfg: SimConfig) -> dict[str, float] | None:
+def mpc_compensator_gains(cfg: SimConfig, model_dir: str | Path) -> dict[str, float] | None:
     """The eq. (5) gains the gain rule chose for the learned compensator on top of the MPC (mpc.json), for
-    cfg's plant and dead time; None where the rule was not run (the caller keeps `[compensator]`'s)."""
+    cfg's plant and dead time, when they were chosen for the model in `model_dir` (the same weights); None
+    where the rule did not score that model there (the caller keeps `[compensator]`'s)."""
     table = stored_table(MPC_FILE, cfg)
-    if (table is None or "compensator_gains" not in table or cfg.actuator.ideal
-            or table["compensator_gains"].get("dead_time_s") != cfg.actuator.dead_time_s):
+    entry = (table or {}).get("compensator_gains", {})
+    if cfg.actuator.ideal or entry.get("dead_time_s") != cfg.actuator.dead_time_s:
         return None
-    return {k: table["compensator_gains"][k] for k in ("kp", "ki", "kd")}
+    if entry.get("model_weights_sha256") != model_weights_sha256(model_dir):
+        return None
+    return {k: entry[k] for k in ("kp", "ki", "kd")}
 
 
 def choose_tracker(cfg: SimConfig, workers: int = 1) -> dict[str, Any]:
