@@ -70,7 +70,7 @@ def test_road_score_is_two_without_change_and_infinite_when_a_run_fails():
 
 
 def test_refine_residual_drives_the_mpc_with_the_residual_acting_and_trains_on_those_runs(tmp_path):
-    from simcar.experiments.refine import closed_loop_run, mpc_told
+    from simcar.experiments.refine import LearnedResidual, closed_loop_run, mpc_told
     from simcar.learn.nn.artifact import load_artifact
     from simcar.resources import residual_model_dir
     identified = {"fit": load_artifact(residual_model_dir()).training["actuator_fit"], "period_s": 0.05}
@@ -89,7 +89,7 @@ def test_refine_residual_drives_the_mpc_with_the_residual_acting_and_trains_on_t
     spec_log = tmp_path / "plain"
     from simcar.experiments.collect import plan_runs
     spec = plan_runs(["rfs_straight"], 1, 0, 0)[0]
-    closed_loop_run(spec, mpc, None, str(spec_log), residual=True)
+    closed_loop_run(spec, mpc, None, str(spec_log), LearnedResidual(identified))
     plain = read_log(spec_log / spec.file_name)
     n = min(len(log), len(plain))
     assert not np.array_equal(log.columns["steering_wheel_angle_cmd"][:n], plain.columns["steering_wheel_angle_cmd"][:n])

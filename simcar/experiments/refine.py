@@ -57,19 +57,84 @@ REPORT_TRACK = "dlc"
 """Reported each iteration, never used to decide anything."""
 
 
+class LearnedCompensator:
+    """What refine retrains by default: the paper's learned compensator on cfg's tracker; a training-road
+    run is judged against the same run with the first model (iteration 0), which is already far ahead of
+    the uncompensated baseline."""
+
+    name = "compensator"
+    baseline_label = "uncompensated"
+    against = "the first model"
+    what = "the learned compensator (baseline: uncompensated)"
+
+    def loop_config(self, cfg: SimConfig) -> SimConfig:
+        return cfg
+
+    def columns(self) -> tuple[str, ...]:
+        from simcar.learn.nn.data import ERROR_COLUMNS, FEATURE_PRESETS
+        return tuple(FEATURE_PRESETS["default"]) + tuple(ERROR_COLUMNS) + ("compensation",)
+
+    def train(self, pool: list, **kwargs: Any):
+        from simcar.learn.nn.train import train_model
+        return train_model(pool, "tdnn", None, **kwargs)
+
+    def in_loop(self, run_cfg: SimConfig, model_dir: str | None) -> tuple[SimConfig, Any]:
+        """(run config, compensator or None) of a run with the model in the loop (None: without it)."""
+        from simcar.control.learned_model import build_learned
+        return run_cfg, (build_learned(model_dir, run_cfg) if model_dir else None)
+
+    def harm_reference(self, baseline: list, first: list) -> list:
+        return first
+
+    def target(self, art) -> str:
+        return "nominal - measured + compensation(t - dead time)"
+
+
+class LearnedResidual:
+    """`--residual-of`: the MPC's learned actuator residual on top of the `identified` actuator (simcar
+    identify's actuator.json content), acting at gain 1 under its guards; a training-road run is judged
+    against the MPC without it, since here the first model is the harmful one."""
+
+    name = "mpc_actuator_residual"
+    baseline_label = "the MPC"
+    against = "the MPC without it"
+    what = "the MPC's learned actuator residual (at gain 1; baseline: the MPC without it)"
+
+    def __init__(self, identified: dict[str, Any]):
+        self.identified = identified
+
+    def loop_config(self, cfg: SimConfig) -> SimConfig:
+        return mpc_told(cfg, self.identified)
+
+    def columns(self) -> tuple[str, ...]:
+        from simcar.learn.actuator_residual import RESIDUAL_FEATURES
+        from simcar.learn.nn.train import residual_columns
+        return residual_columns(RESIDUAL_FEATURES)
+
+    def train(self, pool: list, **kwargs: Any):
+        from simcar.learn.nn.train import train_residual
+        return train_residual(pool, self.identified["fit"], **kwargs)
+
+    def in_loop(self, run_cfg: SimConfig, model_dir: str | None) -> tuple[SimConfig, Any]:
+        return run_cfg.replace("mpc", actuator_residual_model=model_dir or "", actuator_residual_gain=1.0), None
+
+    def harm_reference(self, baseline: list, first: list) -> list:
+        return baseline
+
+    def target(self, art) -> str:
+        return f"identified actuator model's error {art.horizon_ticks} ticks ahead"
+
+
+LEARNERS = {c.name: c for c in (LearnedCompensator, LearnedResidual)}
+"""What iterations.json's `learned` names, for its report."""
+
+
 def closed_loop_run(spec: RunSpec, cfg: SimConfig, model_dir: str | None, out_dir: str | None,
-                    residual: bool = False) -> dict[str, Any]:
-    """One run of `spec`, with the model's compensator in the loop (None: uncompensated) or, with
-    `residual`, the model as the MPC's actuator residual at gain 1 (cfg: the MPC's); writes its log to
-    `out_dir` when given. Returns its metrics."""
-    from simcar.control.learned_model import build_learned
+                    learner: LearnedCompensator | LearnedResidual) -> dict[str, Any]:
+    """One run of `spec` with the learner's model in the loop (model_dir None: without it; cfg: the
+    learner's loop config); writes its log to `out_dir` when given. Returns its metrics."""
     from simcar.sim import simulate
-    run_cfg = cfg.replace("run", seed=spec.seed)
-    comp = None
-    if residual:
-        run_cfg = run_cfg.replace("mpc", actuator_residual_model=model_dir or "", actuator_residual_gain=1.0)
-    elif model_dir:
-        comp = build_learned(model_dir, run_cfg)
+    run_cfg, comp = learner.in_loop(cfg.replace("run", seed=spec.seed), model_dir)
     result = simulate(load_track(spec.track), run_cfg, speed_scale=spec.speed_scale, compensator=comp,
                       label="refine", extra_meta={"speed_scale": spec.speed_scale, "split": spec.split,
                                                   "refine_model": model_dir})
@@ -118,10 +183,7 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
            residual_of: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run the loop; returns what iterations.json holds. `residual_of`: an identified actuator
     (actuator.json's content): refine the MPC's actuator residual (module docstring)."""
-    from simcar.learn.actuator_residual import RESIDUAL_FEATURES
     from simcar.learn.nn.artifact import save_artifact
-    from simcar.learn.nn.data import ERROR_COLUMNS, FEATURE_PRESETS
-    from simcar.learn.nn.train import residual_columns, train_model, train_residual
     from simcar.learn.training_logs import load_logs
 
     if not 1 <= iterations <= MAX_ITERATIONS:
@@ -133,39 +195,30 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
         if load_track(name).role == "evaluation":
             raise SimcarError(f"track {name} is an evaluation track; refine drives training roads only")
     out = Path(out_dir)
-    residual = residual_of is not None
-    if residual:
-        cfg = mpc_told(cfg, residual_of)
-        pool = load_logs(log_paths, residual_columns(RESIDUAL_FEATURES))
-    else:
-        pool = load_logs(log_paths, FEATURE_PRESETS["default"] + ERROR_COLUMNS + ("compensation",))
+    learner = LearnedCompensator() if residual_of is None else LearnedResidual(residual_of)
+    cfg = learner.loop_config(cfg)
+    pool = load_logs(log_paths, learner.columns())
     if not any(lg.meta.get("split") == "test" for lg in pool):
         raise SimcarError("the logs hold no held-out test run (split 'test'); give a `simcar collect` folder")
     specs = [s for s in plan_runs(list(tracks), runs, seed, 0)]
-    jobs = [(s, cfg, None, None, residual) for s in specs]
-    baseline = _map(closed_loop_run, jobs, workers)
+    baseline = _map(closed_loop_run, [(s, cfg, None, None, learner) for s in specs], workers)
     dlc = load_track(REPORT_TRACK)
-    dlc_base = closed_loop_run(RunSpec(REPORT_TRACK, 0, cfg.run.seed, 1.0), cfg, None, None, residual)
+    dlc_base = closed_loop_run(RunSpec(REPORT_TRACK, 0, cfg.run.seed, 1.0), cfg, None, None, learner)
     rows: list[dict[str, Any]] = []
     best = (np.inf, -1)
-    against = "the MPC without it" if residual else "the first model"
     first: list[dict[str, Any]] = []
     for i in range(iterations + 1):
         t0 = time.perf_counter()
         it_dir = out / f"iter_{i}"
-        if residual:
-            art = train_residual(pool, residual_of["fit"], ensemble=ensemble, seed=seed, max_epochs=epochs,
-                                 progress=progress)
-        else:
-            art = train_model(pool, "tdnn", None, ensemble=ensemble, seed=seed, max_epochs=epochs, progress=progress)
+        art = learner.train(pool, ensemble=ensemble, seed=seed, max_epochs=epochs, progress=progress)
         model = save_artifact(art, it_dir / "model", force=True)
         cl_dir = it_dir / "closed_loop"
         cl_dir.mkdir(parents=True, exist_ok=True)
-        metrics = _map(closed_loop_run, [(s, cfg, str(model), str(cl_dir), residual) for s in specs], workers)
+        metrics = _map(closed_loop_run, [(s, cfg, str(model), str(cl_dir), learner) for s in specs], workers)
         score = road_score(metrics, baseline)
         first = first or metrics
-        worst = worst_change_percent(metrics, baseline if residual else first)
-        d = closed_loop_run(RunSpec(dlc.name, 0, cfg.run.seed, 1.0), cfg, str(model), None, residual)
+        worst = worst_change_percent(metrics, learner.harm_reference(baseline, first))
+        d = closed_loop_run(RunSpec(dlc.name, 0, cfg.run.seed, 1.0), cfg, str(model), None, learner)
         test = art.metrics["test"]
         accepted = score < best[0] and worst <= NO_WORSE_THAN_PERCENT
         rows.append({"iteration": i, "train_samples": art.training["n_train"], "logs": len(pool),
@@ -176,7 +229,7 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
                      "dlc_steering_oscillation": d["steering_oscillation"], "dlc_status": d["status"],
                      "seconds": round(time.perf_counter() - t0, 1)})
         if progress:
-            print(f"[refine] iteration {i}: training-road score {score:.3f}, worst run vs {against} "
+            print(f"[refine] iteration {i}: training-road score {score:.3f}, worst run vs {learner.against} "
                   f"{worst:+.1f} %, held-out CC {test['all']['cc']:.3f}, DLC max {d['max_abs_lateral_error']:.4f} m",
                   file=sys.stderr, flush=True)
         if accepted:
@@ -193,12 +246,10 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
         shutil.copytree(out / f"iter_{kept}" / "model", final)
     result = {"iterations": rows, "kept_iteration": kept, "runs_per_road": runs, "tracks": list(tracks),
               "speed_scales": list(TRAIN_SPEED_SCALES), "stop_rule": ("accepted while the training-road score beats the best so far and no training-road run's "
-                            f"max error is more than {NO_WORSE_THAN_PERCENT:g} % above {against}'s"),
-              "worst_run_against": against,
+                            f"max error is more than {NO_WORSE_THAN_PERCENT:g} % above {learner.against}'s"),
+              "worst_run_against": learner.against,
               "dlc_baseline": {k: dlc_base[k] for k in ("max_abs_lateral_error", "steering_oscillation")},
-              "learned": "mpc_actuator_residual" if residual else "compensator",
-              "target": (f"identified actuator model's error {art.horizon_ticks} ticks ahead" if residual
-                         else "nominal - measured + compensation(t - dead time)")}
+              "learned": learner.name, "target": learner.target(art)}
     write_json(out / "iterations.json", result)
     atomic_write_text(out / "iterations.md", iterations_markdown(result))
     plot_iterations(result, out / "iterations.png")
@@ -207,17 +258,15 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
 
 def iterations_markdown(result: dict[str, Any]) -> str:
     b = result["dlc_baseline"]
-    residual = result.get("learned") == "mpc_actuator_residual"
-    what = ("the MPC's learned actuator residual (at gain 1; baseline: the MPC without it)" if residual
-            else "the learned compensator (baseline: uncompensated)")
+    learner = LEARNERS[result.get("learned", LearnedCompensator.name)]
     lines = ["# Closed-loop retraining", "",
              f"Each iteration drives the training roads ({', '.join(result['tracks'])}, {result['runs_per_road']} "
-             f"runs each) with the previous model in the loop, {what}, adds those logs and retrains. Held-out: the "
+             f"runs each) with the previous model in the loop, {learner.what}, adds those logs and retrains. Held-out: the "
              "collection's test runs (without it). Training-road score: mean of max error / baseline + "
              "oscillation / baseline (2.0 = no change); worst run: the largest change of a training-road run's "
              f"max error against {result['worst_run_against']}. An iteration is accepted when it beats the best score and no "
              f"run is more than {NO_WORSE_THAN_PERCENT:g} % worse; after the first, the first one not accepted stops the loop. DLC: reported only "
-             f"({'the MPC' if residual else 'uncompensated'}: max {b['max_abs_lateral_error']:.4f} m, oscillation {b['steering_oscillation']:.3f} "
+             f"({learner.baseline_label}: max {b['max_abs_lateral_error']:.4f} m, oscillation {b['steering_oscillation']:.3f} "
              f"rad/s). Kept: {'none' if result['kept_iteration'] is None else 'iteration %d' % result['kept_iteration']}.", "",
              "| iteration | logs | train samples | held-out CC | CE | curve CC | curve CE | training-road score | "
              "worst run | accepted | DLC max error (m) | DLC oscillation (rad/s) |",
