@@ -183,11 +183,9 @@ def test_the_gain_rules_stored_residual_gain_applies_to_the_committed_residual_o
     """compare runs the committed residual at the rule's stored gain (matched by its weights' SHA-256, so a
     copy elsewhere is the same model); another residual (a study's, a user's --residual-model, here the
     committed one with one weight changed) at `[mpc] actuator_residual_gain`, since the rule never scored it."""
-    import shutil
-
     from simcar.experiments.compare import contender, reference_configs
     from simcar.experiments.tuning import stored_residual_gain
-    from simcar.learn.nn.artifact import load_artifact, save_artifact
+    from tiny import copy_and_altered
     from simcar.resources import residual_model_dir
     cfg = SimConfig().replace("mpc", actuator_residual_gain=0.3)
     stored = stored_residual_gain(reference_configs(cfg)[1], "mpc", residual_model_dir())
@@ -197,12 +195,7 @@ def test_the_gain_rules_stored_residual_gain_applies_to_the_committed_residual_o
     def gain_of(model_dir):
         return contender("mpc_learned_actuator", track, cfg, None, None, 1.0, None,
                          residual_model_dir=model_dir)[0].mpc.actuator_residual_gain
-    copy_dir = tmp_path / "copy"
-    shutil.copytree(residual_model_dir(), copy_dir)
-    art = load_artifact(residual_model_dir())
-    name = sorted(art.params)[0]
-    art.params[name] = art.params[name] + 1e-3
-    other_dir = save_artifact(art, tmp_path / "other_residual")
+    copy_dir, other_dir = copy_and_altered(residual_model_dir(), tmp_path)
     assert gain_of(residual_model_dir()) == stored and gain_of(copy_dir) == stored
     assert gain_of(other_dir) == 0.3
     other = contender("mpc_learned_actuator", track, cfg, None, None, 1.0, None, residual_model_dir=other_dir)[0]

@@ -117,11 +117,9 @@ def test_the_gain_rules_stored_mpc_compensator_gains_apply_to_the_committed_mode
     """compare runs eq. (5) on the MPC at the rule's stored gains with the model they were chosen for (matched
     by its weights' SHA-256, so a copy elsewhere is the same model); another model (a user's --mpc-model, here
     the committed one with one weight changed) at `[compensator]`'s gains, since the rule never scored it."""
-    import shutil
-
     from simcar.experiments.compare import build_contenders, reference_configs
     from simcar.experiments.tuning import mpc_compensator_gains
-    from simcar.learn.nn.artifact import load_artifact, save_artifact
+    from tiny import copy_and_altered
     from simcar.resources import mpc_model_dir
     cfg = SimConfig().replace("compensator", kp=0.37, ki=0.0, kd=0.0)
     stored = mpc_compensator_gains(reference_configs(cfg)[1], mpc_model_dir())
@@ -132,11 +130,6 @@ def test_the_gain_rules_stored_mpc_compensator_gains_apply_to_the_committed_mode
         (run,) = build_contenders(track, cfg, mpc_model_dir(), runs=("mpc_learned",), mpc_model_dir=model_dir,
                                   check_model=False)
         return run.cfg.compensator.kp
-    copy_dir = tmp_path / "copy"
-    shutil.copytree(mpc_model_dir(), copy_dir)
-    art = load_artifact(mpc_model_dir())
-    name = sorted(art.params)[0]
-    art.params[name] = art.params[name] + 1e-3
-    other_dir = save_artifact(art, tmp_path / "other_model")
+    copy_dir, other_dir = copy_and_altered(mpc_model_dir(), tmp_path)
     assert kp_of(mpc_model_dir()) == stored["kp"] and kp_of(copy_dir) == stored["kp"]
     assert kp_of(other_dir) == 0.37

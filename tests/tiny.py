@@ -60,3 +60,17 @@ def write_track(folder: Path, text: str, name: str) -> Path:
     path = folder / name
     path.write_text(text)
     return path
+
+
+def copy_and_altered(model_dir: Path, tmp_path: Path) -> tuple[Path, Path]:
+    """(a byte-identical copy of the model in `model_dir`, the same model with one weight changed by
+    1e-3): the same model elsewhere, and another one, for what is matched to a model by its weights."""
+    import shutil
+
+    from simcar.learn.nn.artifact import load_artifact
+    copy_dir = tmp_path / "copy"
+    shutil.copytree(model_dir, copy_dir)
+    art = load_artifact(model_dir)
+    name = sorted(art.params)[0]
+    art.params[name] = art.params[name] + 1e-3
+    return copy_dir, save_artifact(art, tmp_path / "altered")
