@@ -35,7 +35,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -55,6 +55,34 @@ NO_WORSE_THAN_PERCENT = 5.0
 first model's (the compensator) or the MPC's without it (the actuator residual) is not accepted."""
 REPORT_TRACK = "dlc"
 """Reported each iteration, never used to decide anything."""
+
+
+class Learner(Protocol):
+    """What the loop retrains: how its runs are configured, what it trains on, how its model enters
+    a run, and against which runs a training-road run's harm is judged."""
+
+    name: str   # iterations.json's `learned`
+    baseline_label: str   # the run without the model, in the report
+    against: str   # what harm is judged against, in words
+    what: str   # the model and its baseline, in the report
+
+    def loop_config(self, cfg: SimConfig) -> SimConfig:
+        """The config every run of the loop starts from."""
+
+    def columns(self) -> tuple[str, ...]:
+        """The log columns the training needs."""
+
+    def train(self, pool: list, **kwargs: Any) -> Any:
+        """A model trained on `pool` (an artifact; kwargs: ensemble, seed, max_epochs, progress)."""
+
+    def in_loop(self, run_cfg: SimConfig, model_dir: str | None) -> tuple[SimConfig, Any]:
+        """(run config, compensator or None) of a run with the model in the loop (None: without it)."""
+
+    def harm_reference(self, baseline: list, first: list) -> list:
+        """The runs' metrics a run is judged against: the runs without the model, or with the first one."""
+
+    def target(self, art: Any) -> str:
+        """What the model predicts, in words."""
 
 
 class LearnedCompensator:
@@ -79,7 +107,6 @@ class LearnedCompensator:
         return train_model(pool, "tdnn", None, **kwargs)
 
     def in_loop(self, run_cfg: SimConfig, model_dir: str | None) -> tuple[SimConfig, Any]:
-        """(run config, compensator or None) of a run with the model in the loop (None: without it)."""
         from simcar.control.learned_model import build_learned
         return run_cfg, (build_learned(model_dir, run_cfg) if model_dir else None)
 
@@ -130,7 +157,7 @@ LEARNERS = {c.name: c for c in (LearnedCompensator, LearnedResidual)}
 
 
 def closed_loop_run(spec: RunSpec, cfg: SimConfig, model_dir: str | None, out_dir: str | None,
-                    learner: LearnedCompensator | LearnedResidual) -> dict[str, Any]:
+                    learner: Learner) -> dict[str, Any]:
     """One run of `spec` with the learner's model in the loop (model_dir None: without it; cfg: the
     learner's loop config); writes its log to `out_dir` when given. Returns its metrics."""
     from simcar.sim import simulate
@@ -195,7 +222,7 @@ def refine(log_paths: list[str | Path], out_dir: str | Path, iterations: int, cf
         if load_track(name).role == "evaluation":
             raise SimcarError(f"track {name} is an evaluation track; refine drives training roads only")
     out = Path(out_dir)
-    learner = LearnedCompensator() if residual_of is None else LearnedResidual(residual_of)
+    learner: Learner = LearnedCompensator() if residual_of is None else LearnedResidual(residual_of)
     cfg = learner.loop_config(cfg)
     pool = load_logs(log_paths, learner.columns())
     if not any(lg.meta.get("split") == "test" for lg in pool):
