@@ -164,13 +164,8 @@ def mpc_compensator_gains(cfg: SimConfig, model_dir: str | Path) -> dict[str, fl
     """The eq. (5) gains the gain rule chose for the learned compensator on top of the MPC (mpc.json), for
     cfg's plant and dead time, when they were chosen for the model in `model_dir` (the same weights); None
     where the rule did not score that model there (the caller keeps `[compensator]`'s)."""
-    table = stored_table(MPC_FILE, cfg)
-    entry = (table or {}).get("compensator_gains", {})
-    if cfg.actuator.ideal or entry.get("dead_time_s") != cfg.actuator.dead_time_s:
-        return None
-    if entry.get("model_weights_sha256") != model_weights_sha256(model_dir):
-        return None
-    return {k: entry[k] for k in ("kp", "ki", "kd")}
+    entry = _stored_gains_of(cfg, "compensator_gains", model_dir)
+    return None if entry is None else {k: entry[k] for k in ("kp", "ki", "kd")}
 
 
 def choose_tracker(cfg: SimConfig, workers: int = 1) -> dict[str, Any]:
@@ -239,13 +234,17 @@ def stored_residual_gain(cfg: SimConfig, pairing: str, residual_dir: str | Path)
     """The residual gain the rule chose for `pairing` on cfg's plant and dead time (mpc.json), when it was
     chosen for the residual in `residual_dir` (the same weights); None where the rule did not score that
     residual there (the caller keeps `[mpc] actuator_residual_gain`)."""
-    table = stored_table(MPC_FILE, cfg)
-    entry = (table or {}).get("residual_gains", {})
-    if cfg.actuator.ideal or entry.get("dead_time_s") != cfg.actuator.dead_time_s or pairing not in entry:
+    entry = _stored_gains_of(cfg, "residual_gains", residual_dir)
+    return None if entry is None or pairing not in entry else float(entry[pairing]["gain"])
+
+
+def _stored_gains_of(cfg: SimConfig, key: str, model_dir: str | Path) -> dict[str, Any] | None:
+    """mpc.json's `key` entry of gains when the gain rule chose them on cfg's plant, at cfg's dead time,
+    for the model whose weights are in `model_dir`; else None."""
+    entry = (stored_table(MPC_FILE, cfg) or {}).get(key, {})
+    if cfg.actuator.ideal or entry.get("dead_time_s") != cfg.actuator.dead_time_s:
         return None
-    if entry.get("model_weights_sha256") != model_weights_sha256(residual_dir):
-        return None
-    return float(entry[pairing]["gain"])
+    return entry if entry.get("model_weights_sha256") == model_weights_sha256(model_dir) else None
 
 
 def choose_gains(model_dir: str | Path, cfg: SimConfig, kp: tuple[float, ...], ki: tuple[float, ...],
