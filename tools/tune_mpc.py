@@ -15,8 +15,8 @@ import time
 
 from simcar.config import load_config
 from simcar.experiments.tuning import (MPC_FILE, MPC_GRID, MPC_KP_GRID, RESIDUAL_PAIRINGS, gain_scores, mpc_scores,
-                                       model_weights_sha256, plant_key, residual_gain_scores,
-                                       tuning_cases)
+                                       plant_key, residual_gain_scores, tuning_cases)
+from simcar.learn.nn.artifact import weights_sha256
 from simcar.logs import atomic_write_text
 from simcar.resources import data_dir, mpc_model_dir, residual_model_dir
 
@@ -65,7 +65,7 @@ def mpc_gains(cfg, table: dict, workers: int) -> dict:
     scores = gain_scores(mpc_model_dir(), mpc, MPC_KP_GRID, (0.0,), (0.0,), workers)
     score, kp, ki, kd = min(scores)
     gains = {"kp": kp, "ki": ki, "kd": kd, "score": score, "dead_time_s": cfg.actuator.dead_time_s,
-             "model_weights_sha256": model_weights_sha256(mpc_model_dir()),
+             "model_weights_sha256": weights_sha256(mpc_model_dir()),
              "grid": [{"score": s, "kp": p, "ki": i, "kd": d} for s, p, i, d in scores]}
     print(f"eq. (5) on the MPC: {gains}", flush=True)
     return gains
@@ -75,7 +75,7 @@ def residual_gains(cfg, table: dict, workers: int) -> dict:
     """The gain rule for the learned actuator residual in each of RESIDUAL_PAIRINGS (the MPC at its stored
     weights; the model-based compensator on the baseline tracker)."""
     weights = table["weights"][f"{cfg.actuator.dead_time_s:g}"]["params"]
-    out = {"dead_time_s": cfg.actuator.dead_time_s, "model_weights_sha256": model_weights_sha256(residual_model_dir())}
+    out = {"dead_time_s": cfg.actuator.dead_time_s, "model_weights_sha256": weights_sha256(residual_model_dir())}
     for pairing in RESIDUAL_PAIRINGS:
         scores = residual_gain_scores(cfg.replace("mpc", **weights), residual_model_dir(), pairing, workers)
         score, gain = min(scores)

@@ -102,8 +102,8 @@ def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_
     compensator of `mpc_learned` (None: the committed models/tdnn_mpc, else `model_dir`), `residual_model_dir`
     the actuator residual of the `*_learned_actuator` runs (None: the committed models/actuator_residual;
     without one those runs are left out), `mpc_gains` eq. (5)'s gains on the MPC (None: the gain rule's stored
-    choice where it was made for that compensator, else `[compensator]`'s). `check_model` compares the model's training actuator with cfg's (a
-    warning, or an error with `strict`). `plugin` (`module:Class` or `file.py:Class`) adds a delayed run with
+    choice where it was made for that compensator, else `[compensator]`'s). `check_model` compares the
+    model's training actuator with cfg's (a warning, or an error with `strict`). `plugin` (`module:Class` or `file.py:Class`) adds a delayed run with
     that compensator under the name PLUGIN; `tracker` a delayed, uncompensated run with that plug-in tracker
     under the name TRACKER_PLUGIN."""
     from simcar.control.learned_model import build_learned

@@ -28,6 +28,7 @@ import numpy as np
 
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
+from simcar.learn.nn.artifact import weights_sha256
 from simcar.plant.tracks import builtin_names_by_role, load_track
 from simcar.pools import worker_pool
 from simcar.resources import data_dir
@@ -224,12 +225,6 @@ def residual_gain_scores(cfg: SimConfig, residual_dir: str | Path, pairing: str,
     return [(relative_score(m, runs[0]), g) for m, g in zip(runs, RESIDUAL_GAIN_GRID)]
 
 
-def model_weights_sha256(model_dir: str | Path) -> str | None:
-    """The SHA-256 of a model folder's weights, as its model.json records it (None: no model.json)."""
-    path = Path(model_dir) / "model.json"
-    return json.loads(path.read_text()).get("weights_sha256") if path.exists() else None
-
-
 def stored_residual_gain(cfg: SimConfig, pairing: str, residual_dir: str | Path) -> float | None:
     """The residual gain the rule chose for `pairing` on cfg's plant and dead time (mpc.json), when it was
     chosen for the residual in `residual_dir` (the same weights); None where the rule did not score that
@@ -244,7 +239,7 @@ def _stored_gains_of(cfg: SimConfig, key: str, model_dir: str | Path) -> dict[st
     entry = (stored_table(MPC_FILE, cfg) or {}).get(key, {})
     if cfg.actuator.ideal or entry.get("dead_time_s") != cfg.actuator.dead_time_s:
         return None
-    return entry if entry.get("model_weights_sha256") == model_weights_sha256(model_dir) else None
+    return entry if entry.get("model_weights_sha256") == weights_sha256(model_dir) else None
 
 
 def choose_gains(model_dir: str | Path, cfg: SimConfig, kp: tuple[float, ...], ki: tuple[float, ...],

@@ -130,6 +130,13 @@ def load_artifact(path: str | Path) -> ModelArtifact:
                          meta.get("training", {}), meta.get("metrics", {}), meta.get("trained_on") or {})
 
 
+def weights_sha256(path: str | Path) -> str | None:
+    """The SHA-256 of a model directory's weights as its model.json records it (None: no model.json);
+    what tells one trained model from another without loading it."""
+    meta = Path(path) / META_FILE
+    return json.loads(meta.read_text()).get("weights_sha256") if meta.exists() else None
+
+
 def _validate(path: Path, spec: NetSpec, features: tuple[str, ...], horizon: int, period: float,
               norm: Normalisation, params: dict[str, np.ndarray], seeds: list[int]) -> None:
     if spec.arch not in ARCHS:
