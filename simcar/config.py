@@ -22,6 +22,7 @@ SUSPENSIONS = ("rigid", "raycast")
 TYRE_LOADS = ("strut", "static")
 TRACKERS = ("preview", "mpc")
 ACTUATOR_MODELS = ("eps", "dead_time")
+SENSOR_PRESETS = ("ideal", "rtk_ins", "gnss_mems")
 
 
 @dataclass(frozen=True)
@@ -132,7 +133,8 @@ class ActuatorParams:
     disturbance_corr_time_s: float = 0.5
     measurement_noise_std_rad: float = 0.004
     substeps: int = 4
-    """Steps per control period of the dead-time FIFO (and the "dead_time" lag and rate limit)."""
+    """Steps per control period of the dead-time FIFO (and the "dead_time" lag and rate limit); with the
+    EPS it must divide the physics steps per control period (4 at 80 Hz)."""
     ideal: bool = False
     eps_disturbance_std_rad: float = 0.01
     """Std of the "eps" model's OU disturbance, added to the EPS's reference (the random part
@@ -163,7 +165,14 @@ class ControlParams:
     """Planning layer (the preview tracker, simcar/control/tracker.py) and drive-by-wire layer at 20 Hz."""
 
     control_period_s: float = 0.05
-    physics_hz: float = 240.0
+    physics_hz: float = 80.0
+    """Rate of the plant's own per-step work (s^-1): tyre forces, struts, the EPS column. A control
+    period must be a whole number of these steps."""
+    solver_substeps: int = 6
+    """Bullet's integration steps per physics step (the tyre and strut forces held over them): the body's
+    motion is integrated at physics_hz x solver_substeps (480 Hz). The pair is the convergence study's
+    choice (tools/convergence_study.py, docs/convergence.md): every DLC headline figure within 1 % of
+    960 Hz, at the lowest cost."""
     lookahead_min_m: float = 3.0
     lookahead_time_s: float = 1.0
     """Feedback preview distance Ld = max(lookahead_min_m, lookahead_time_s * v)."""
@@ -297,6 +306,19 @@ class CompensatorParams:
 
 
 @dataclass(frozen=True)
+class SensorParams:
+    """What the controllers see of the car (simcar.sensing): the sensor set and the state estimator."""
+
+    preset: str = "ideal"
+    """"ideal": the plant's exact state, no latency (the oracle); "rtk_ins": RTK GNSS/INS pose, MEMS IMU,
+    wheel speeds and steering sensor, through the state estimator; "gnss_mems": a cheaper GNSS
+    receiver and automotive IMU (simcar.sensing.sensors.PRESETS gives each figure and its source)."""
+    noise_scale: float = 1.0
+    """Every noise, bias and drift std of the preset times this (0: exact values with the preset's
+    rate and latency)."""
+
+
+@dataclass(frozen=True)
 class RunParams:
     """Run-level settings: start, limits that end a run early, seed."""
 
@@ -322,6 +344,7 @@ class SimConfig:
     compensator: CompensatorParams = field(default_factory=CompensatorParams)
     run: RunParams = field(default_factory=RunParams)
     mpc: MpcParams = field(default_factory=MpcParams)
+    sensors: SensorParams = field(default_factory=SensorParams)
 
     @property
     def physics_steps_per_tick(self) -> int:
@@ -343,12 +366,12 @@ def physics_steps_per_tick(control_period_s: float, physics_hz: float) -> int:
     if control_period_s <= 0 or physics_hz <= 0 or abs(n - round(n)) > 1e-6 or round(n) < 1:
         raise SimcarError(
             f"control period {control_period_s} s is not a whole number of physics steps at "
-            f"{physics_hz} Hz; choose control.physics_hz so that period * hz is an integer (e.g. 240)")
+            f"{physics_hz} Hz; choose control.physics_hz so that period * hz is an integer (e.g. 80)")
     return int(round(n))
 
 
 _CLASSES = {"vehicle": VehicleParams, "actuator": ActuatorParams, "control": ControlParams,
-            "compensator": CompensatorParams, "run": RunParams, "mpc": MpcParams}
+            "compensator": CompensatorParams, "run": RunParams, "mpc": MpcParams, "sensors": SensorParams}
 
 
 def _coerce(section: str, key: str, value: Any, default: Any) -> Any:
@@ -462,6 +485,8 @@ def validate(cfg: SimConfig) -> None:
         positive("actuator", key, allow_zero=True)
     if cfg.actuator.substeps < 1:
         raise SimcarError(f"config [actuator] substeps = {cfg.actuator.substeps} must be >= 1")
+    if not 1 <= cfg.control.solver_substeps <= 64:
+        raise SimcarError(f"config [control] solver_substeps = {cfg.control.solver_substeps} must be between 1 and 64")
     for key in ("control_period_s", "physics_hz", "lookahead_min_m", "max_planned_lateral_accel_m_s2"):
         positive("control", key)
     positive("control", "lookahead_time_s", allow_zero=True)
@@ -496,6 +521,9 @@ def validate(cfg: SimConfig) -> None:
         raise SimcarError('config [vehicle] suspension = "raycast" needs tyre_model = "fiala" (its tyre forces); '
                           'set one of them ("rigid" or "fiala")')
     choice("control", "tracker", TRACKERS)
+    choice("sensors", "preset", SENSOR_PRESETS)
+    if not 0.0 <= cfg.sensors.noise_scale <= 10.0:
+        raise SimcarError(f"config [sensors] noise_scale = {cfg.sensors.noise_scale} must be between 0 and 10")
     if cfg.mpc.horizon_ticks < 1 or cfg.mpc.horizon_ticks > 200:
         raise SimcarError(f"config [mpc] horizon_ticks = {cfg.mpc.horizon_ticks} must be between 1 and 200")
     for key in ("q_lateral", "q_heading", "r_reference", "actuator_dead_time_s", "actuator_lag_tau_s"):

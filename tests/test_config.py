@@ -20,7 +20,8 @@ def test_defaults_are_the_mkz_and_the_paper():
     assert cfg.vehicle.steering_ratio == 14.8
     assert cfg.vehicle.max_swa_rad == 8.2
     assert cfg.control.control_period_s == 0.05
-    assert cfg.physics_steps_per_tick == 12   # 240 Hz physics, 20 Hz control
+    assert cfg.physics_steps_per_tick == 4   # 80 Hz plant steps, 20 Hz control
+    assert cfg.control.physics_hz * cfg.control.solver_substeps == 480.0   # Bullet integrates at 480 Hz
 
 
 def test_toml_overrides_only_the_keys_given(tmp_path):

@@ -22,9 +22,13 @@ def test_on_a_road_with_height_the_raycast_car_rides_smoothly_and_keeps_every_wh
     assert ride["front_load_std_over_mean"] < 0.15, ride
 
 
-def test_the_rigid_car_still_hops_on_the_crest():
-    """The preset keeps rounds 1-3's car, sphere wheels bouncing on the mesh (what the struts remove)."""
-    assert road_ride(RIGID, "crest_road", 30.0)["vertical_std_m_s2"] > 0.8
+def test_the_rigid_cars_hop_on_the_crest_comes_from_the_physics_step():
+    """Sphere wheels on the road mesh hop at 240 Hz with one Bullet step per physics step (vertical
+    specific force std 1.2 m/s^2 measured, 7.2 at 80 Hz); integrated at the default 480 Hz they ride
+    within 0.3 (measured 0.29), about the raycast car's figure."""
+    coarse = RIGID.replace("control", physics_hz=240.0, solver_substeps=1)
+    assert road_ride(coarse, "crest_road", 30.0)["vertical_std_m_s2"] > 0.8
+    assert road_ride(RIGID, "crest_road", 30.0)["vertical_std_m_s2"] < 0.4
 
 
 def test_roll_gradient_is_a_mid_size_sedans():

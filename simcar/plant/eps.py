@@ -14,8 +14,10 @@ T_d is what the drive-by-wire sends the EPS in place of a driver's torque (the
 (positive to the left), so the aligning moment turns the wheels back towards
 the straight. The integrator holds while the demand saturates (anti-windup).
 The assist motor's top speed caps the column rate at `rate_limit_rad_s`. Coulomb friction sticks: at rest the column stays put while the other torques
-are within T_c. Semi-implicit Euler with the damping implicit, one step per
-physics step (240 Hz by default).
+are within T_c. Semi-implicit Euler with the damping implicit, in substeps of at
+most MAX_SUBSTEP_S within each physics step (the load held over the physics step),
+so the column's own motion (about 6.5 Hz, damping ratio 0.4) does not depend on
+the physics rate.
 
 What this makes of the tracking error, beyond the dead time: a step of the
 reference is followed at the top rate min(rate_limit, (T_max / (1 - assist) - T_c - T_load) / b),
@@ -29,17 +31,25 @@ is of speed and cornering.
 """
 from __future__ import annotations
 
+import math
+
 from simcar.config import ActuatorParams, VehicleParams
 
 STICK_RATE_RAD_S = 1e-3
 """Below this column rate, Coulomb friction may hold the column at rest."""
+MAX_SUBSTEP_S = 1.0 / 1920.0
+"""Longest integration step of the column (s): a physics step is cut into as many equal substeps as
+keep each at or below it (24 at the default 80 Hz), so the column's motion does not depend on the physics rate."""
 
 
 class EpsColumn:
-    """The steering column with its EPS position loop; `step` advances one physics step."""
+    """The steering column with its EPS position loop; `step` advances one physics step of `dt_s`."""
 
     def __init__(self, actuator: ActuatorParams, vehicle: VehicleParams, dt_s: float) -> None:
         self.dt_s = float(dt_s)
+        self.substeps = max(1, math.ceil(self.dt_s / MAX_SUBSTEP_S - 1e-9))
+        """Integration substeps per physics step."""
+        self._h = self.dt_s / self.substeps
         self._j = float(actuator.eps_column_inertia_kg_m2)
         self._b = float(actuator.eps_damping_nms_rad)
         self._tc = float(actuator.eps_coulomb_friction_nm)
@@ -68,8 +78,16 @@ class EpsColumn:
         """`step` against a column load `load_nm` (N m at the steering wheel, + turning the column
         back towards negative angles) and `extra_friction_nm` more Coulomb friction (the tyres'
         parking scrub, at the steering wheel)."""
-        dt = self.dt_s
         theta, omega = self.angle_rad, self.rate_rad_s
+        for _ in range(self.substeps):
+            theta, omega = self._substep(theta, omega, reference_rad, load_nm, self._tc + extra_friction_nm)
+        self.angle_rad, self.rate_rad_s = theta, omega
+        return theta
+
+    def _substep(self, theta: float, omega: float, reference_rad: float, load_nm: float,
+                 tc: float) -> tuple[float, float]:
+        """(angle, rate) after one integration substep of self._h seconds."""
+        dt = self._h
         err = reference_rad - theta
         demand = self._kp * err + self._ki * self._integral - self._kd * omega
         tmax = self._tmax
@@ -81,7 +99,6 @@ class EpsColumn:
             self._integral += err * dt
         self.torque_nm = demand
         drive = demand * self._boost - load_nm
-        tc = self._tc + extra_friction_nm
         if -STICK_RATE_RAD_S < omega < STICK_RATE_RAD_S and -tc <= drive - self._b * omega <= tc:
             omega = 0.0
         else:
@@ -98,5 +115,4 @@ class EpsColumn:
         if theta > lim or theta < -lim:
             theta = lim if theta > 0 else -lim
             omega = 0.0
-        self.angle_rad, self.rate_rad_s = theta, omega
-        return theta
+        return theta, omega

@@ -15,9 +15,10 @@ from simcar.plant.vehicle import Vehicle
 class PyBulletPlant:
     """The MKZ on `track` at its start, rolling at `start_speed_m_s`; a `Plant`.
 
-    `step` runs `cfg.physics_steps_per_tick` physics steps (240 Hz by default): with no
+    `step` runs `cfg.physics_steps_per_tick` physics steps (80 Hz by default): with no
     Python between them for the "contact" tyres, through `Vehicle.physics_step` (tyre forces,
-    EPS) for the "fiala" tyres. `eps` is the EPS column (None without one). Use as a context
+    EPS) for the "fiala" tyres. Bullet integrates each physics step in `[control] solver_substeps`
+    equal substeps (480 Hz by default) with the forces of that step held. `eps` is the EPS column (None without one). Use as a context
     manager, or call `close`. `visual` adds the road's pictures (visual-only bodies: the physics
     is the same), for a GUI window; `options` go to `pybullet.connect`.
     """
@@ -32,7 +33,8 @@ class PyBulletPlant:
                 p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=c)
             p.setGravity(0, 0, -GRAVITY_M_S2, physicsClientId=c)
             p.setTimeStep(1.0 / cfg.control.physics_hz, physicsClientId=c)
-            p.setPhysicsEngineParameter(enableConeFriction=0, deterministicOverlappingPairs=1, physicsClientId=c)
+            p.setPhysicsEngineParameter(enableConeFriction=0, deterministicOverlappingPairs=1,
+                                        numSubSteps=cfg.control.solver_substeps, physicsClientId=c)
             build_world(c, track, cfg.vehicle.tyre_friction, visual=visual)
             start_pitch_rad = math.atan(float(track.grade[0]))
             self.vehicle = Vehicle(c, cfg, track.xyz[0], float(track.heading_rad[0]), start_pitch_rad,

@@ -18,7 +18,7 @@ and the road's normal force along the hit normal. The front tyres' aligning mome
 force times the mechanical trail plus Fiala's pneumatic trail (shrinking to 0 at full sliding,
 changing side in reverse), and their parking scrub (a Coulomb torque fading out by 1 m/s) load the
 EPS column. Forces act on the body at the hits, the state read with forward kinematics recomputed
-(PyBullet's cached link frames lag one step). All in SI units, one call per physics step (240 Hz).
+(PyBullet's cached link frames lag one step). All in SI units, one call per physics step (80 Hz by default).
 """
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ from simcar.config import SimConfig
 from simcar.constants import GRAVITY_M_S2
 from simcar.plant.suspension import BUMP_STOP_RATE_FACTOR, RAY_ABOVE_CENTRE_M, strut_for
 from simcar.plant.tyres import (LOW_SPEED_BLEND_M_S, LOW_SPEED_DAMPING_RATIO, low_speed_weight,
-                                parking_scrub_torque_nm, pneumatic_trail_m)
+                                parking_scrub_torque_nm, pneumatic_trail_m, relax_deflection_m)
 
 WHEEL_SPIN_MOTOR_NM = 50.0
 """Torque of the motors that spin the (show-only) wheels at the car's speed."""
@@ -94,11 +94,17 @@ class RaycastGear:
         self._bars = ((0, 1, params.anti_roll_front_n_m), (2, 3, params.anti_roll_rear_n_m))
         self._fixed_loads = params.tyre_loads == "static"
 
-    def set_drive(self, throttle: float, brake: float, speed_m_s: float) -> None:
-        """Throttle and brake in [0, 1] as rim forces (N) for the physics steps to come; the
-        wheels' motors spin them at `speed_m_s` (they only show)."""
+    def set_drive(self, throttle: float, brake: float) -> None:
+        """Throttle and brake in [0, 1] as rim forces (N) for the physics steps to come; the wheels'
+        motors spin them at the car's true forward speed (they only show, and the wheel-speed sensors
+        read them)."""
         params = self.params
         r = params.wheel_radius_m
+        lin, _ = p.getBaseVelocity(self.body, physicsClientId=self.client)
+        _, q = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        qx, qy, qz, qw = q
+        speed_m_s = (lin[0] * (1.0 - 2.0 * (qy * qy + qz * qz)) + lin[1] * 2.0 * (qx * qy + qw * qz)
+                     + lin[2] * 2.0 * (qx * qz - qw * qy))
         drive_each = throttle * params.max_drive_torque_nm / 2.0 / r if brake <= 0.0 else 0.0
         self._drive_n = [drive_each, drive_each, 0.0, 0.0]
         self._brake_n = [brake * params.max_brake_torque_nm / 4.0 / r] * 4
@@ -170,8 +176,7 @@ class RaycastGear:
             brake = cap if brake > cap else -cap if brake < -cap else brake
             fx = self._drive_n[i] - brake
             fx = total if fx > total else -total if fx < -total else fx
-            y = (defl[i] + v_lat * dt) / (1.0 + abs(v_lon) * dt / sigma)
-            defl[i] = y
+            y = defl[i] = relax_deflection_m(defl[i], v_lat, v_lon, sigma, dt)
             rest = total * total - fx * fx
             f, share = 0.0, 1.0
             if rest > 0.0:

@@ -14,9 +14,9 @@ wheel the other way, along -y, with `F`.
   carries leaves sqrt((mu Fz)^2 - Fx^2) for the lateral force.
 - Relaxation length sigma: the lateral deflection y of the contact patch obeys
   dy/dt = v_lateral - |v_longitudinal| y / sigma and alpha = atan(y / sigma)
-  (Pacejka, sec. 7.2), integrated implicitly, so the force builds up over
-  about sigma of travel and stays stable down to standstill, where the tyre
-  acts as a lateral spring of stiffness C / sigma.
+  (Pacejka, sec. 7.2), integrated exactly over a step (speeds held), so the
+  force builds up over about sigma of travel whatever the step and stays stable
+  down to standstill, where the tyre acts as a lateral spring of stiffness C / sigma.
 """
 from __future__ import annotations
 
@@ -50,8 +50,14 @@ def lateral_grip_n(mu: float, normal_load_n: float, longitudinal_force_n: float)
 
 def relax_deflection_m(deflection_m: float, v_lateral_m_s: float, v_longitudinal_m_s: float,
                        relaxation_length_m: float, dt_s: float) -> float:
-    """The contact patch's lateral deflection after `dt_s` (implicit Euler of the relaxation ODE)."""
-    return (deflection_m + v_lateral_m_s * dt_s) / (1.0 + abs(v_longitudinal_m_s) * dt_s / relaxation_length_m)
+    """The contact patch's lateral deflection after `dt_s` with both speeds held: the exact solution
+    of the linear relaxation ODE (an exponential approach to sigma v_lat / |v_lon|), so the tyre's
+    lag does not depend on the step."""
+    rate = abs(v_longitudinal_m_s) / relaxation_length_m
+    if rate * dt_s < 1e-9:
+        return deflection_m + v_lateral_m_s * dt_s
+    keep = math.exp(-rate * dt_s)
+    return deflection_m * keep + v_lateral_m_s * (1.0 - keep) / rate
 
 
 def axle_loads_n(mass_kg: float, wheelbase_m: float, com_from_rear_axle_m: float,

@@ -36,7 +36,7 @@ from simcar.plant.eps import EpsColumn
 from simcar.plant.interface import VehicleState
 from simcar.plant.steering_actuator import dead_time_substeps
 from simcar.plant.raycast_gear import RaycastGear
-from simcar.plant.tyres import axle_loads_n
+from simcar.plant.tyres import axle_loads_n, relax_deflection_m
 from simcar.resources import urdf_file
 
 MAX_ROAD_WHEEL_ANGLE_RAD = 0.7
@@ -103,7 +103,7 @@ class Vehicle:
         p.changeDynamics(self.body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=client)
         # place the rear axle (not the centre of mass) at the start point
         self.reset_pose(base, orn, start_speed_m_s)
-        self._last_delta = 0.0
+        self._steer_target_rad = (0.0, 0.0)
         self.tyres = params.tyre_model == "fiala"
         self.raycast = params.suspension == "raycast"
         self.eps = None
@@ -161,7 +161,7 @@ class Vehicle:
         # the delayed reference switches to this tick's value r = D mod substeps substeps into the period
         self._switch_step = (d % cfg.actuator.substeps) * per_sub
         self._ref_prev = self._ref_new = 0.0
-        self._steer_sent = (math.nan, math.nan)
+        self._steer_sent = math.nan
         self._tick_step = 0
 
     def reset_pose(self, axle_xyz: np.ndarray, quaternion_xyzw, speed_m_s: float) -> None:
@@ -188,14 +188,7 @@ class Vehicle:
             self._tick_step = 0
             return
         delta = max(-MAX_ROAD_WHEEL_ANGLE_RAD, min(MAX_ROAD_WHEEL_ANGLE_RAD, swa_rad / self.params.steering_ratio))
-        left, right = ackermann_angles(delta, self.params.wheelbase_m, self.params.track_m)
-        # the joints travel at the rate that reaches the target at the period's end
-        rate = max(abs(delta - self._last_delta) / period_s * 1.05, 0.05)
-        for j, target in zip(self.steer_joints, (left, right)):
-            p.setJointMotorControl2(self.body, j, p.POSITION_CONTROL, targetPosition=target,
-                                    force=self.params.steer_joint_force_nm, maxVelocity=rate,
-                                    physicsClientId=self.client)
-        self._last_delta = delta
+        self._steer_joints_to(ackermann_angles(delta, self.params.wheelbase_m, self.params.track_m), period_s)
 
     def apply_drive(self, throttle: float, brake: float, speed_m_s: float) -> None:
         """Throttle and brake in [0, 1]: front-wheel drive torque, brake torque on all four wheels.
@@ -205,7 +198,7 @@ class Vehicle:
         """
         r = self.params.wheel_radius_m
         if self.gear is not None:
-            self.gear.set_drive(throttle, brake, speed_m_s)
+            self.gear.set_drive(throttle, brake)
             return
         fl, fr, rl, rr = self.wheel_joints
         brake_each = brake * self.params.max_brake_torque_nm / 4.0
@@ -245,8 +238,7 @@ class Vehicle:
             v = st[6]
             v_lat = v[0] * lx + v[1] * ly
             v_lon = v[0] * ly - v[1] * lx
-            y = (defl[i] + v_lat * dt) / (1.0 + abs(v_lon) * dt / sigma)
-            defl[i] = y
+            y = defl[i] = relax_deflection_m(defl[i], v_lat, v_lon, sigma, dt)
             # Fiala brush force within the friction circle (simcar.plant.tyres, inlined for speed)
             total = mu * fz[i] if fz[i] > 0.0 else 0.0
             rest = total * total - fx[i] * fx[i]
@@ -275,20 +267,27 @@ class Vehicle:
         return ref
 
     def steer_to_column(self, swa_rad: float) -> None:
-        """The joints' targets for the EPS column's angle; skipped while the column stands still
-        (Coulomb friction holds it), when the motors already hold that target."""
-        sent = (swa_rad, self.eps.rate_rad_s)
-        if sent == self._steer_sent and sent[1] == 0.0:
+        """The joints' targets for the EPS column's angle at the end of this physics step: each joint
+        travels there at the constant rate that reaches it at the step's end (position gain 1), through
+        Bullet's substeps. Skipped while the column stands still (Coulomb friction holds it), when the
+        motors already hold that target."""
+        if swa_rad == self._steer_sent:
             return
-        self._steer_sent = sent
+        self._steer_sent = swa_rad
         ratio = self.params.steering_ratio
         delta = max(-MAX_ROAD_WHEEL_ANGLE_RAD, min(MAX_ROAD_WHEEL_ANGLE_RAD, swa_rad / ratio))
-        left, right = ackermann_angles(delta, self.params.wheelbase_m, self.params.track_m)
-        rate = self.eps.rate_rad_s / ratio
-        force = self.params.steer_joint_force_nm
-        p.setJointMotorControlArray(self.body, self.steer_joints, p.POSITION_CONTROL, targetPositions=(left, right),
-                                    targetVelocities=(rate, rate), forces=(force, force),
-                                    physicsClientId=self.client)
+        self._steer_joints_to(ackermann_angles(delta, self.params.wheelbase_m, self.params.track_m), self._dt_s)
+
+    def _steer_joints_to(self, targets: tuple[float, float], duration_s: float) -> None:
+        """Each steering joint (left, right) to its target at the constant rate that reaches it in
+        `duration_s` (position gain 1: the motor closes what is left within one solver step, at most
+        rate x step), so when the wheels turn does not depend on the physics step."""
+        for j, target, start in zip(self.steer_joints, targets, self._steer_target_rad):
+            p.setJointMotorControl2(self.body, j, p.POSITION_CONTROL, targetPosition=target,
+                                    force=self.params.steer_joint_force_nm,
+                                    maxVelocity=max(abs(target - start) / duration_s * (1.0 + 1e-9), 1e-9),
+                                    positionGain=1.0, velocityGain=1.0, physicsClientId=self.client)
+        self._steer_target_rad = targets
 
     def _read_contacts(self) -> None:
         """Normal load and longitudinal force of each wheel's contact, from the last solve."""

@@ -176,6 +176,9 @@ def check_compatible(art: ModelArtifact, sample_period_s: float | None = None,
 
 TRAINED_ON_SECTIONS = ("actuator", "control")
 """The config sections a model depends on: the plant it learned the error of and the tracker that steered."""
+NUMERICAL_KEYS = ("physics_hz", "solver_substeps")
+"""Keys of those sections that set how finely the plant is integrated, not what it is (the figures are
+converged in them, docs/convergence.md): a model is not checked against them."""
 
 
 def trained_on_from_configs(configs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -197,6 +200,8 @@ def training_mismatch(art: ModelArtifact, run_config: dict[str, Any]) -> list[st
     diffs = []
     for section in TRAINED_ON_SECTIONS:
         for key, trained in (art.trained_on.get(section) or {}).items():
+            if key in NUMERICAL_KEYS:
+                continue
             used = run_config.get(section, {}).get(key)
             same = (trained == used if not isinstance(trained, float) or not isinstance(used, (int, float))
                     else abs(trained - used) <= 1e-9 * max(1.0, abs(trained)))
