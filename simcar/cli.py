@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable
 
 from simcar import __version__
-from simcar.config import ActuatorParams
+from simcar.config import SENSOR_PRESETS, ActuatorParams
 from simcar.errors import SimcarError
 from simcar.resources import tracks_dir
 
@@ -101,8 +101,11 @@ def _finish(sub: argparse._SubParsersAction) -> None:
 def _config_arg(p: argparse.ArgumentParser) -> None:
     """The one --config of every command that runs the car."""
     p.add_argument("--config", metavar="FILE.toml", help="TOML file overriding default parameters "
-                   "(tables [vehicle] [actuator] [control] [mpc] [compensator] [run]; `simcar config --show` "
-                   "prints them all)")
+                   "(tables [vehicle] [actuator] [control] [mpc] [compensator] [run] [sensors]; `simcar config "
+                   "--show` prints them all)")
+    p.add_argument("--sensors", choices=SENSOR_PRESETS, default=None,
+                   help="what the controllers see: 'ideal' (the plant's exact state), 'rtk_ins' (RTK GNSS/INS, "
+                        "MEMS IMU, through the state estimator) or 'gnss_mems'; overrides [sensors] preset")
 
 
 def _common_run_args(p: argparse.ArgumentParser) -> None:

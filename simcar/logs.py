@@ -41,8 +41,21 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "path_curvature_preview",   # 1/m: reference-path curvature PREVIEW_TIME_S ahead of the car (planner's preview)
     "predicted_error_spread",   # rad: the ensemble members' std of predicted_error (NaN without a learned model)
     "compensation_authority",   # [0, 1]: the learned compensator's authority factor (NaN without one)
+    # the plant's truth, for metrics, figures and the video only (x, y, yaw, vx, vy, wz, s, lateral_error and
+    # heading_error above are what the car measured and estimated; equal to these with ideal sensors)
+    "true_x", "true_y", "true_yaw", "true_vx", "true_vy", "true_wz", "true_s", "true_lateral_error",
+    "true_heading_error",
 )
 """Also written by simcar's own runs: what replay and analysis need beyond the required set."""
+
+TRUE_PREFIX = "true_"
+
+
+def true_column(columns: dict[str, np.ndarray], name: str) -> np.ndarray:
+    """The plant's true `name` (x, y, yaw, lateral_error, ...) where the log has it, else `name` itself
+    (a log from a real car, or one written before the sensors were modelled)."""
+    return columns.get(TRUE_PREFIX + name, columns[name])
+
 
 PREVIEW_TIME_S = 0.5
 """How far ahead (at the current speed) `path_curvature_preview` reads the path."""

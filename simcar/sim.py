@@ -23,6 +23,7 @@ from simcar.control.drive_by_wire import DbwSteering, SpeedController, clamp
 from simcar.control.mpc import MpcTracker
 from simcar.control.tracker import OBSERVATION_COLUMNS, PreviewTracker, Tracker
 from simcar.errors import SimcarError
+from simcar.control.lateral_model import CarModel
 from simcar.logs import EXTRA_COLUMNS, PREVIEW_TIME_S, REQUIRED_COLUMNS
 from simcar.metrics import steering_oscillation, tracking_metrics
 from simcar.plant.faults import fault_records
@@ -31,6 +32,8 @@ from simcar.plant.pybullet_plant import PyBulletPlant
 from simcar.plant.steering_actuator import SteeringActuator, make_actuator, oscillation_floor_rad_s
 from simcar.plant.tracks import Track
 from simcar.plant.vehicle import steering_wheel_torque_nm
+from simcar.sensing.estimator import EstimatorModel, StateEstimator
+from simcar.sensing.sensors import Sensors, sensor_spec
 
 COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + EXTRA_COLUMNS
 STATUSES = ("completed", "off_road", "rolled_over", "stalled", "timeout")
@@ -41,6 +44,13 @@ STALL_SPEED_M_S = 0.3
 ends the run as stalled."""
 STALL_GRACE_S = 1.0
 """The first second of a run never counts towards a stall (the car may start slowly)."""
+SENSOR_STREAM = 1
+"""The sensors draw from their own generator, seeded (run seed, this): adding them changes no other draw."""
+
+
+def wrap_rad(angle_rad: float) -> float:
+    """`angle_rad` in [-pi, pi)."""
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
 
 
 def require_columns(who: str, needed: tuple[str, ...], available: tuple[str, ...], what: str) -> None:
@@ -123,6 +133,18 @@ class Simulation:
         except BaseException:
             self.plant.close()
             raise
+        spec = sensor_spec(cfg.sensors.preset, cfg.sensors.noise_scale)
+        self.sensors = Sensors(spec, period, np.random.default_rng([cfg.run.seed, SENSOR_STREAM]),
+                               cfg.vehicle.wheel_radius_m)
+        self.estimator: StateEstimator | None = None
+        """The state estimator the controllers read (None with ideal sensors: they read the truth)."""
+        if not self.sensors.ideal:
+            car = CarModel.from_config(cfg)
+            model = EstimatorModel(car.mass_kg, car.yaw_inertia_kg_m2, car.lf_m, car.lr_m, car.cf_n_rad,
+                                   car.cr_n_rad, car.steering_ratio, cfg.vehicle.wheel_radius_m)
+            self.estimator = StateEstimator(model, spec, period, self.sensors.latency_ticks)
+        self._s_hint_true = 0.0
+        self._truth: dict[str, float] = {}
         self.rows: list[dict[str, float]] = []
         self.status: str | None = None
         self._k = 0
@@ -154,21 +176,34 @@ class Simulation:
             raise RuntimeError(f"the run has ended ({self.status})")
         track, cfg, period, state, k = self.track, self.cfg, self.period_s, self._state, self._k
         t = k * period
-        x, y, z = state.position_m
-        vx, vy, vz = state.velocity_m_s
-        wx, wy, wz = state.angular_velocity_rad_s
-        ax, ay, az = self.plant.specific_force_m_s2(state, self._prev_world_v, period) if k else (0.0, 0.0, GRAVITY_M_S2)
-        s, lat_err, path_heading = track.project(x, y, self._s_hint)
-        self._s_hint = s
-        heading_err = (state.yaw_rad - path_heading + math.pi) % (2 * math.pi) - math.pi
+        x_true, y_true, z = state.position_m
+        vx_true, vy_true, vz = state.velocity_m_s
+        wx, wy, wz_true = state.angular_velocity_rad_s
+        force = self.plant.specific_force_m_s2(state, self._prev_world_v, period) if k else (0.0, 0.0, GRAVITY_M_S2)
+        s_true, lat_true, path_heading = track.project(x_true, y_true, self._s_hint_true)
+        self._s_hint_true = s_true
+        heading_true = wrap_rad(state.yaw_rad - path_heading)
+        meas = self.sensors.measure(x_true, y_true, state.yaw_rad, wz_true, force, state.wheel_speed_rad_s)
+        swa_meas, swa_true = self._swa_meas + meas.steering_offset_rad, self._swa_true
+        if self.estimator is None:   # ideal sensors: the truth
+            x, y, yaw, vx, vy, wz = x_true, y_true, state.yaw_rad, vx_true, vy_true, wz_true
+            s, lat_err, heading_err = s_true, lat_true, heading_true
+        else:
+            rim = 0.5 * (meas.wheel_speed_rad_s[2] + meas.wheel_speed_rad_s[3]) * cfg.vehicle.wheel_radius_m
+            est = self.estimator.update(meas, swa_meas, rim)
+            x, y, yaw, vx, vy, wz = est.x_m, est.y_m, est.yaw_rad, est.vx_m_s, est.vy_m_s, est.yaw_rate_rad_s
+            s, lat_err, path_heading = track.project(x, y, self._s_hint)
+            self._s_hint = s
+            heading_err = wrap_rad(yaw - path_heading)
+        ax, ay, az = meas.specific_force_m_s2
         speed = math.hypot(vx, vy)
-        swa_meas, swa_true = self._swa_meas, self._swa_true
+        self._truth = {"t": t, "s": s_true, "speed": math.hypot(vx_true, vy_true), "lateral_error": lat_true}
         if self._eps is not None:
             torque = self._eps.torque_nm
         else:
-            torque = steering_wheel_torque_nm(cfg.vehicle, swa_meas / cfg.vehicle.steering_ratio, vx, vy, wz,
-                                              (swa_true - self._prev_swa_true) / period)
-        obs = {"t": t, "x": x, "y": y, "yaw": state.yaw_rad, "vx": vx, "vy": vy, "wz": wz, "ax": ax, "ay": ay,
+            torque = steering_wheel_torque_nm(cfg.vehicle, self._swa_meas / cfg.vehicle.steering_ratio, vx_true,
+                                              vy_true, wz_true, (swa_true - self._prev_swa_true) / period)
+        obs = {"t": t, "x": x, "y": y, "yaw": yaw, "vx": vx, "vy": vy, "wz": wz, "ax": ax, "ay": ay,
                "s": s, "lateral_error": lat_err, "heading_error": heading_err, "speed": speed,
                "steering_wheel_angle": swa_meas, "steering_wheel_torque": torque,
                "steering_wheel_angle_cmd_prev": swa_meas if self._last_cmd is None else self._last_cmd}
@@ -177,7 +212,7 @@ class Simulation:
             nominal = self.dbw.nominal_swa_rad(plan.yaw_rate_des_rad_s, plan.v_des_m_s, vx, wz)
         else:
             nominal = clamp(plan.swa_cmd_rad, cfg.vehicle.max_swa_rad)
-        fl, fr, rl, rr = state.wheel_speed_rad_s
+        fl, fr, rl, rr = meas.wheel_speed_rad_s
         turning_radius = vx / wz if abs(wz) > 1e-3 else math.copysign(1e4, wz or 1.0)
         throttle, brake = self.speed_pi.step(plan.v_des_m_s, vx, period)
         s_preview = s + PREVIEW_TIME_S * max(vx, 0.0)
@@ -186,7 +221,7 @@ class Simulation:
         steer_fl, steer_fr = state.steer_angle_rad
         spin_fl, spin_fr, spin_rl, spin_rr = state.wheel_angle_rad
         self._row = {
-            "t": t, "x": x, "y": y, "z": z, "yaw": state.yaw_rad, "qx": qx, "qy": qy, "qz": qz, "qw": qw,
+            "t": t, "x": x, "y": y, "z": z, "yaw": yaw, "qx": qx, "qy": qy, "qz": qz, "qw": qw,
             "vx": vx, "vy": vy, "vz": vz, "wx": wx, "wy": wy, "wz": wz, "ax": ax, "ay": ay, "az": az,
             "steering_wheel_angle_cmd_nominal": nominal, "steering_wheel_angle_cmd": nominal,
             "steering_wheel_angle": swa_meas, "steering_wheel_torque": torque,
@@ -198,6 +233,8 @@ class Simulation:
             "wheel_angle_fr": spin_fr, "wheel_angle_rl": spin_rl, "wheel_angle_rr": spin_rr,
             "roll": state.roll_rad, "pitch": state.pitch_rad, "speed": speed, "path_curvature_preview": kappa_preview,
             "predicted_error_spread": math.nan, "compensation_authority": math.nan,
+            "true_x": x_true, "true_y": y_true, "true_yaw": state.yaw_rad, "true_vx": vx_true, "true_vy": vy_true,
+            "true_wz": wz_true, "true_s": s_true, "true_lateral_error": lat_true, "true_heading_error": heading_true,
         }
         return dict(self._row)
 
@@ -222,8 +259,8 @@ class Simulation:
             cmd = nominal
         self.rows.append(row)
         self._last_cmd = cmd
-        self.status, self._slow_since = end_status(row, state.roll_rad, state.pitch_rad, self.track.length_m, run,
-                                                   self._slow_since)
+        self.status, self._slow_since = end_status(self._truth, state.roll_rad, state.pitch_rad, self.track.length_m,
+                                                   run, self._slow_since)
         if self.status is not None:
             return self.status
         self._prev_swa_true = self._swa_true
@@ -278,7 +315,7 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
                 on_tick(sim.rows[-1])
     rows, status, actuator = sim.rows, sim.status, sim.actuator
     columns = _columns(rows)
-    metrics = tracking_metrics(columns["lateral_error"], columns["steering_wheel_angle"], period)
+    metrics = tracking_metrics(columns["true_lateral_error"], columns["steering_wheel_angle"], period)
     metrics["steering_oscillation_true"] = steering_oscillation(columns["steering_wheel_angle_true"], period)
     metrics["oscillation_floor"] = oscillation_floor_rad_s(cfg.actuator, period)
     duration = float(columns["t"][-1]) if rows else 0.0

@@ -1,7 +1,7 @@
 """The package's layers: every import points down a layer, and no module-level import cycle.
 
 Layers, bottom to top (a module may import its own layer and any layer below):
-base (the top-level shared modules) < plant, learn < control < sim, render < integrations
+base (the top-level shared modules) < plant, learn < sensing < control < sim, render < integrations
 < experiments < cli. Imports inside functions count too: a lazy import is still a dependency.
 """
 import ast
@@ -10,8 +10,8 @@ from pathlib import Path
 import simcar
 
 PACKAGE = Path(simcar.__file__).resolve().parent
-RANK = {"base": 0, "plant": 1, "learn": 1, "control": 2, "sim": 3, "render": 3, "integrations": 4,
-        "experiments": 5, "cli": 6}
+RANK = {"base": 0, "plant": 1, "learn": 1, "sensing": 2, "control": 3, "sim": 4, "render": 4, "integrations": 5,
+        "experiments": 6, "cli": 7}
 
 
 def layer(module: str) -> str:
@@ -81,8 +81,8 @@ def test_no_import_cycle_at_module_level():
             visit(node, [])
 
 
-def test_the_readme_layout_lists_every_subpackage():
-    readme = (PACKAGE.parent / "README.md").read_text()
-    section = readme.split("## Layout", 1)[1].split("\n## ", 1)[0]
+def test_the_architecture_page_lists_every_subpackage():
+    page = (PACKAGE.parent / "docs" / "architecture.md").read_text()
+    section = page.split("## The layers", 1)[1].split("\n## ", 1)[0]
     for sub in sorted(p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()):
-        assert f"{sub}/" in section, f"README's Layout section does not list simcar/{sub}/"
+        assert f"`{sub}/`" in section, f"docs/architecture.md's layers do not list simcar/{sub}/"

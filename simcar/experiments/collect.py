@@ -222,7 +222,7 @@ def _remove_temp_files(out: Path) -> None:
 
 
 def main(args) -> int:
-    cfg = config_from_args(args.config, args.seed, args.no_delay, actuator_overrides(args))
+    cfg = config_from_args(args.config, args.seed, args.no_delay, actuator_overrides(args), sensors=args.sensors)
     tracks = list(args.tracks or DEFAULT_TRACKS)
     if args.runs is not None and args.minutes is not None:
         raise SimcarError("give either --runs or --minutes, not both")

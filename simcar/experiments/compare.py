@@ -434,7 +434,7 @@ def main_compare(args) -> int:
 
     seeds = parse_seeds(args.seeds)
     check_workers(args.workers)
-    cfg = config_from_args(args.config, seeds[0], actuator=actuator_overrides(args))
+    cfg = config_from_args(args.config, seeds[0], actuator=actuator_overrides(args), sensors=args.sensors)
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)
     video = check_output(args.video, args.force, ".mp4")

@@ -73,7 +73,7 @@ def main(args) -> int:
         raise SimcarError("--model names the compensator's model; add --compensate (or drop --model)")
     if args.model and args.paper:
         raise SimcarError("--paper picks the paper-faithful model itself; give either --paper or --model")
-    cfg = config_from_args(args.config, args.seed, args.no_delay, actuator_overrides(args))
+    cfg = config_from_args(args.config, args.seed, args.no_delay, actuator_overrides(args), sensors=args.sensors)
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)
     out = check_output(args.out, args.force, ".parquet")

@@ -327,7 +327,7 @@ def plot_iterations(result: dict[str, Any], path: Path) -> None:
 
 def main(args) -> int:
     from simcar.experiments.run_options import config_from_args
-    cfg = config_from_args(args.config, args.seed)
+    cfg = config_from_args(args.config, args.seed, sensors=args.sensors)
     residual_of = None
     if args.residual_of:
         from simcar.learn.actuator_id import read_identified

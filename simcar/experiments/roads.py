@@ -89,7 +89,7 @@ def write_roads(rows: list[dict[str, Any]], out_dir: str | Path) -> None:
 def main(args) -> int:
     from simcar.experiments.drive import DEFAULT_MODEL
     from simcar.experiments.run_options import config_from_args
-    cfg = config_from_args(args.config, args.seed)
+    cfg = config_from_args(args.config, args.seed, sensors=args.sensors)
     model = args.model or str(DEFAULT_MODEL)
     if not Path(model).exists():
         raise SimcarError(f"model {model} does not exist; train one with `simcar train` or omit --model")

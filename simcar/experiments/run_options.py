@@ -31,9 +31,12 @@ def actuator_overrides(args) -> dict[str, float]:
 
 
 def config_from_args(config_path: str | None, seed: int, no_delay: bool = False,
-                     actuator: dict[str, float] | None = None) -> SimConfig:
-    """The effective config of a run: defaults, then the TOML file, then the flags."""
+                     actuator: dict[str, float] | None = None, sensors: str | None = None) -> SimConfig:
+    """The effective config of a run: defaults, then the TOML file, then the flags (`sensors`: a
+    `[sensors] preset`)."""
     cfg = load_config(config_path)
+    if sensors is not None:
+        cfg = cfg.replace("sensors", preset=sensors)
     cfg = cfg.replace("run", seed=check_seed(seed))
     if actuator:
         if no_delay:
@@ -116,5 +119,8 @@ def main_config(args) -> int:
     if not args.show:
         raise SimcarError("nothing to do; pass --show to print the effective config")
     source = args.config or "the defaults of simcar/config.py"
-    print(f"# simcar effective config: {source}\n{to_toml(load_config(args.config))}", end="")
+    cfg = load_config(args.config)
+    if args.sensors is not None:
+        cfg = cfg.replace("sensors", preset=args.sensors)
+    print(f"# simcar effective config: {source}\n{to_toml(cfg)}", end="")
     return 0

@@ -263,6 +263,8 @@ def grid_from_args(args, cfg: SimConfig) -> Grid:
 
 def main(args) -> int:
     cfg = load_config(args.config)
+    if args.sensors is not None:
+        cfg = cfg.replace("sensors", preset=args.sensors)
     grid = grid_from_args(args, cfg)
     try:
         result = sweep(args.out, grid, cfg, args.backend, args.workers, args.address, args.resume, args.force,

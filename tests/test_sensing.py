@@ -1,0 +1,109 @@
+"""The sensors and the state estimator (simcar.sensing): ideal sensors are the truth, the presets err as
+stated, the estimator tracks the truth within its targets, and no controller reads a true column."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from simcar.config import SENSOR_PRESETS, SimConfig
+from simcar.control.tracker import OBSERVATION_COLUMNS, PreviewTracker
+from simcar.logs import EXTRA_COLUMNS, TRUE_PREFIX
+from simcar.plant.tracks import load_track
+from simcar.sensing.estimator import EstimatorModel, StateEstimator
+from simcar.sensing.sensors import PRESETS, Sensors, sensor_spec
+from simcar.sim import simulate
+
+PERIOD_S = 0.05
+RTK = SimConfig().replace("sensors", preset="rtk_ins")
+
+
+def test_the_config_names_every_preset():
+    assert SENSOR_PRESETS == tuple(PRESETS)
+    assert sensor_spec("ideal") == sensor_spec("rtk_ins", noise_scale=0.0).__class__()
+
+
+def test_ideal_sensors_report_the_truth_on_every_tick():
+    sensors = Sensors(sensor_spec("ideal"), PERIOD_S, np.random.default_rng(0), 0.33)
+    m = sensors.measure(1.0, 2.0, 0.3, 0.1, (0.1, 0.2, 9.8), (10.0, 10.0, 10.0, 10.0))
+    assert (m.x_m, m.y_m, m.yaw_rad, m.yaw_rate_rad_s, m.pose_age_ticks) == (1.0, 2.0, 0.3, 0.1, 0)
+    assert m.specific_force_m_s2 == (0.1, 0.2, 9.8) and m.steering_offset_rad == 0.0
+
+
+def test_the_pose_arrives_a_latency_late_and_is_held_between_fixes():
+    spec = dataclasses.replace(sensor_spec("gnss_mems", noise_scale=0.0), pose_latency_s=0.1, pose_rate_hz=10.0)
+    sensors = Sensors(spec, PERIOD_S, np.random.default_rng(0), 0.33)
+    xs = [sensors.measure(float(k), 0.0, 0.0, 0.0, (0.0, 0.0, 9.8), (0.0,) * 4) for k in range(8)]
+    assert sensors.latency_ticks == 2
+    fresh = [k for k, m in enumerate(xs) if m.pose_fresh]
+    assert fresh == [2, 4, 6]   # 10 Hz fixes once the first is two ticks old
+    for k in fresh:
+        assert xs[k].x_m == k - 2
+        assert xs[k + 1].x_m == xs[k].x_m   # held until the next fix
+
+
+def test_per_run_biases_follow_the_seed():
+    a = Sensors(sensor_spec("rtk_ins"), PERIOD_S, np.random.default_rng(5), 0.33)
+    b = Sensors(sensor_spec("rtk_ins"), PERIOD_S, np.random.default_rng(5), 0.33)
+    c = Sensors(sensor_spec("rtk_ins"), PERIOD_S, np.random.default_rng(6), 0.33)
+    assert a.gyro_bias_rad_s == b.gyro_bias_rad_s != c.gyro_bias_rad_s
+    assert a.steering_offset_rad == b.steering_offset_rad
+
+
+def test_the_estimator_rejects_a_pose_jump_and_keeps_its_track():
+    spec = sensor_spec("rtk_ins")
+    model = EstimatorModel(1736.0, 3000.0, 1.23, 1.62, 1.2e5, 1.4e5, 14.8, 0.33)
+    est = StateEstimator(model, spec, PERIOD_S, latency_ticks=1)
+    sensors = Sensors(spec, PERIOD_S, np.random.default_rng(0), 0.33)
+    v, x = 10.0, 0.0
+    rejected = []
+    for k in range(80):
+        x = v * k * PERIOD_S
+        m = sensors.measure(x, 0.0, 0.0, 0.0, (0.0, 0.0, 9.81), (v / 0.33,) * 4)
+        if 40 <= k < 60:   # a 0.5 m multipath jump for 1 s
+            m.y_m += 0.5
+        e = est.update(m, 0.0, v)
+        if 40 <= k < 60:
+            rejected.append(e.pose_rejected)
+    assert sum(rejected) >= 15
+    assert abs(e.y_m) < 0.05 and abs(e.x_m - x) < 0.05
+
+
+def test_the_observation_holds_no_true_column():
+    assert not [c for c in OBSERVATION_COLUMNS if c.startswith(TRUE_PREFIX) or c.endswith("_true")]
+    assert {c for c in EXTRA_COLUMNS if c.startswith(TRUE_PREFIX)} >= {"true_x", "true_y", "true_lateral_error"}
+
+
+@pytest.fixture(scope="module")
+def rtk_dlc():
+    seen = []
+
+    class Recording(PreviewTracker):
+        def command(self, obs):
+            seen.append(dict(obs))
+            return super().command(obs)
+
+    cfg = dataclasses.replace(RTK, run=dataclasses.replace(RTK.run, seed=1))
+    run = simulate(load_track("dlc"), cfg, tracker_factory=lambda *a: Recording(*a))
+    return run, seen
+
+
+def test_with_rtk_ins_the_tracker_sees_the_estimate_not_the_truth(rtk_dlc):
+    run, seen = rtk_dlc
+    c = run.columns
+    assert run.status == "completed"
+    assert len(seen) == len(c["t"])
+    assert set(seen[0]) <= set(OBSERVATION_COLUMNS)
+    lateral_seen = np.array([o["lateral_error"] for o in seen])
+    np.testing.assert_array_equal(lateral_seen, c["lateral_error"])
+    assert not np.array_equal(c["lateral_error"], c["true_lateral_error"])
+    # the metrics are the truth's
+    assert run.metrics["max_abs_lateral_error"] == pytest.approx(np.max(np.abs(c["true_lateral_error"])))
+
+
+def test_the_estimator_meets_its_targets_on_the_dlc(rtk_dlc):
+    c = rtk_dlc[0].columns
+    rms = {k: math.sqrt(np.mean((c[k] - c[TRUE_PREFIX + k]) ** 2)) for k in ("vy", "wz", "lateral_error")}
+    assert rms["vy"] <= 0.02          # m/s, the issue's target
+    assert rms["wz"] <= math.radians(0.5)
+    assert rms["lateral_error"] <= 0.03   # about the pose's own 1.5 cm drift
