@@ -36,6 +36,25 @@ TOLERANCE = 0.01
 """The default rate keeps every figure within this share of the reference's."""
 
 
+EXPLANATION = """A figure that moves when the physics step halves is not a result. The plant's figures carried a
+first-order error in the step; its causes, each removed at its root:
+
+- the steering joints' position motors ran at PyBullet's default position gain (0.1), a lag of ten
+  physics steps; they now run at gain 1, each joint at the constant rate that reaches its target at
+  the end of the control period (no delay) or of the physics step (the EPS column's angle);
+- the EPS's joints were sent the column's rate as a target velocity, which made them lead the column
+  by a step;
+- the EPS column integrates in substeps of at most 1/1920 s within each physics step;
+- the tyre's relaxation is integrated exactly (the exponential of its linear ODE);
+- what remained is Bullet's own integration of the body with the tyre and strut forces held over a
+  step: `[control] solver_substeps` integrates each physics step in equal Bullet substeps.
+
+The default is the cheapest pair within 1 % of the reference on every figure: 80 Hz plant steps
+(tyre forces, struts, the EPS) with 6 Bullet substeps (the body integrated at 480 Hz). The MPC's
+max error, a few millimetres, still moves by about 9 % (0.6 mm) between 480 and 960 Hz of Bullet
+integration; its change against the baseline moves by under 0.3 percentage points."""
+
+
 def rate_config(hz: int, substeps: int) -> SimConfig:
     """The default config at `hz` with `substeps` Bullet substeps (the FIFO's substeps dividing the steps
     per tick)."""
@@ -90,7 +109,7 @@ def study(seeds: list[int], workers: int) -> dict:
 def markdown(figures: dict, seeds: list[int]) -> str:
     ref = figures["{}x{}".format(*REFERENCE)]
     keys = [k for k in ref if k != "baseline_wall_s"]
-    lines = ["# Convergence of the plant with its time step", "",
+    lines = ["# Convergence of the plant with its time step", "", EXPLANATION, "",
              f"Made by `tools/convergence_study.py --seeds {seeds[0]}-{seeds[-1]}` on {cpu_model()} "
              f"({platform.python_version()}). Columns: plant rate (Hz) x Bullet substeps; each cell the figure "
              f"and its distance from the {REFERENCE[0]} Hz reference. DLC figures are medians over seeds "
@@ -102,6 +121,12 @@ def markdown(figures: dict, seeds: list[int]) -> str:
             d = (f[k] - ref[k]) / abs(ref[k]) * 100 if ref[k] else 0.0
             cells.append(f"{f[k]:.4g} ({d:+.1f} %)")
         lines.append(f"| {k} | " + " | ".join(cells) + " |")
+    for row in DLC_ROWS[1:]:
+        k = f"{row}_max_error_m"
+        change = {n: (f[k] / f["baseline_max_error_m"] - 1.0) * 100 for n, f in figures.items()}
+        ref_change = change["{}x{}".format(*REFERENCE)]
+        lines.append(f"| {row} max error against the baseline (%) | " + " | ".join(
+            f"{c:+.2f} ({c - ref_change:+.2f} pp)" for c in change.values()) + " |")
     base = ref["baseline_wall_s"]
     lines.append("| DLC baseline wall (s), speed-up vs 240x1 | " + " | ".join(
         f"{f['baseline_wall_s']:.2f} ({figures['240x1']['baseline_wall_s'] / f['baseline_wall_s']:.2f}x)"
@@ -109,8 +134,10 @@ def markdown(figures: dict, seeds: list[int]) -> str:
     judged = [k for k in keys if k != "mpc_max_error_m"]
     within = [name for name, f in figures.items()
               if all(abs(f[k] - ref[k]) <= TOLERANCE * abs(ref[k]) for k in judged)]
-    lines += ["", f"Within {TOLERANCE:.0%} of the reference on every figure but the MPC's max error "
-              f"(a few mm, where 0.5 mm is 10 %): {', '.join(within) or 'none'}. Reference wall {base:.2f} s.", ""]
+    lines += ["", f"Within {TOLERANCE:.0%} of the reference on every figure but the MPC's max error: "
+              f"{', '.join(within) or 'none'}. Reference wall {base:.2f} s; the wall times are one run each "
+              "with two runs in parallel, so `make bench` gives the speed-up (one core, repeated).",
+              "", "![DLC max error against the physics step](convergence.png)", ""]
     return "\n".join(lines)
 
 
