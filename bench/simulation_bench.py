@@ -10,6 +10,11 @@ from typing import Any
 from common import RATIO_TARGET, REPS, ROOT, RTF_TARGET, SIM_TRACK, median, one_core
 
 
+def _previous_default():
+    from simcar.config import SimConfig
+    return SimConfig().replace("control", physics_hz=240.0, solver_substeps=1)
+
+
 def _bare_stepping(track, cfg, n_steps: int) -> dict[str, float]:
     """The same world, car and time step as simulate(), stepped n_steps times with nothing in between."""
     import pybullet as p
@@ -75,6 +80,11 @@ def bench_simulation(quick: bool) -> dict[str, Any]:
             n_steps = (ticks - 1) * n_sub   # the loop steps physics after every tick but the last
             bare.append(_bare_stepping(track, cfg, n_steps))
         split = [_time_inside_stepping(track, cfg) for _ in range(reps)]
+        old_walls = []
+        for _ in range(reps):   # the same run at the rate the default was before the convergence study
+            t0 = time.perf_counter()
+            simulate(track, _previous_default())
+            old_walls.append(time.perf_counter() - t0)
     sim_s = (ticks - 1) * cfg.control.control_period_s
     sim_wall = median(sim_walls)
     bare_total = median([b["total_s"] for b in bare])
@@ -112,6 +122,10 @@ def bench_simulation(quick: bool) -> dict[str, Any]:
         "engine_rtf_limit_note": ("bare stepping itself is below the RTF target: the engine does not allow it "
                                   "on this machine" if sim_s / bare_step < RTF_TARGET else
                                   "bare stepping exceeds the RTF target"),
+        "previous_default": "physics_hz 240, solver_substeps 1 (the default before docs/convergence.md)",
+        "previous_default_wall_s": round(median(old_walls), 4),
+        "previous_default_rtf": round(sim_s / median(old_walls), 1),
+        "speedup_vs_previous_default": round(median(old_walls) / sim_wall, 2),
         "samples_simulate_wall_s": [round(x, 4) for x in sim_walls],
         "samples_bare_total_wall_s": [round(b["total_s"], 4) for b in bare],
     }

@@ -31,6 +31,9 @@ def table(results: dict[str, Any]) -> str:
                  ("", "Python per control tick", _fmt(s["python_us_per_tick"], " us")),
                  ("", "simulate / its own stepSimulation calls", _fmt(s["ratio_to_own_stepping"])),
                  ("", "Python per control tick, measured outside stepping", _fmt(s["python_us_per_tick_measured"], " us"))]
+        if "previous_default_rtf" in s:
+            rows.append(("", "real-time factor at the previous default (240 Hz, one Bullet step), same run",
+                         f"{_fmt(s['previous_default_rtf'], 'x')} (now {_fmt(s['speedup_vs_previous_default'], 'x')} faster)"))
         cli = s.get("cli", {})
         if "wall_s" in cli:
             rows.append(("", "`simcar drive --track dlc` wall (process start incl.)", _fmt(cli["wall_s"], " s")))

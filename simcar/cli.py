@@ -285,7 +285,7 @@ def _compare_parser(sub) -> None:
                    "(default: the committed models/actuator_residual, at the gain rule's stored gain; another DIR "
                    "runs at [mpc] actuator_residual_gain)")
     _add_out_force(p, "runs/compare", "DIR", "output folder")
-    p.add_argument("--video", metavar="FILE.mp4", help="render baseline vs learned side by side")
+    p.add_argument("--video", metavar="FILE.mp4", help="render the baseline, the learned compensator and the MPC side by side (854x480 each)")
     p.add_argument("--json", action="store_true", help="print compare.json to stdout")
     p.add_argument("--mcap", metavar="FILE.mcap", help="also write every run as MCAP for Foxglove (extra 'mcap')")
     _plugin_arg(p)

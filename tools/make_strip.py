@@ -1,5 +1,6 @@
 """Writes videos/dlc_compare_strip.png, the README's picture: three frames of
-videos/dlc_compare.mp4 (at 6, 10 and 14 s, i.e. through the double lane change) stacked.
+videos/dlc_compare.mp4 (baseline, learned compensator and MPC side by side, at 6, 10 and 14 s, i.e.
+through the double lane change) stacked.
 Run: `.venv/bin/python tools/make_strip.py` after re-rendering the video."""
 import subprocess
 from pathlib import Path
@@ -15,7 +16,7 @@ def main() -> None:
     pick = "+".join(f"eq(n\\,{int(t * FPS)})" for t in TIMES_S)
     tmp = STRIP.with_suffix(".tmp.png")
     subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-y", "-i", str(VIDEO), "-vf",
-                    f"select='{pick}',scale=1280:-1,tile=1x{len(TIMES_S)}", "-frames:v", "1", str(tmp)], check=True)
+                    f"select='{pick}',scale=1800:-1,tile=1x{len(TIMES_S)}", "-frames:v", "1", str(tmp)], check=True)
     tmp.replace(STRIP)
     print(f"wrote {STRIP}")
 

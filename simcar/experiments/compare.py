@@ -60,6 +60,8 @@ PLUGINS = (PLUGIN, TRACKER_PLUGIN)
 FIGURE_RUNS = ("no_delay", "baseline", "retuned", "learned", "model_based", "mpc", "mpc_learned_actuator",
                "mpc_learned")
 """The runs Figs 11-12 draw (the others are in the table)."""
+VIDEO_PANEL_SIZE = (854, 480)
+"""One panel of `--video` (three side by side: baseline, learned compensator, MPC)."""
 METRIC_KEYS = ("max_abs_lateral_error", "rms_lateral_error", "steering_oscillation")
 REPORTED_KEYS = METRIC_KEYS + ("steering_oscillation_true", "oscillation_floor")
 PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
@@ -475,8 +477,9 @@ def main_compare(args) -> int:
     data = write_comparison(per_seed, track, out, title, scene)
     if video is not None:
         from simcar.render.replay import render_logs
-        render_logs([out / "baseline.parquet", out / "learned.parquet"], video,
-                    labels=[LABELS["baseline"], LABELS["learned"]], ghost_paths=[out / "no_delay.parquet"],
+        shown = ("baseline", "learned", "mpc")   # the delayed car, the paper's fix, the field's reference
+        render_logs([out / f"{name}.parquet" for name in shown], video, size=VIDEO_PANEL_SIZE,
+                    labels=[LABELS[name] for name in shown], ghost_paths=[out / "no_delay.parquet"],
                     force=args.force)
     if mcap is not None:
         from simcar.integrations.mcap_export import export_mcap
