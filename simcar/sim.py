@@ -112,7 +112,8 @@ class Simulation:
     def __init__(self, track: Track, cfg: SimConfig, *, speed_override_m_s: float | None = None,
                  speed_scale: float = 1.0, actuator_wrapper: Callable[[SteeringActuator], Any] | None = None,
                  plant_factory: Callable[[Track, SimConfig, float], Plant] | None = None,
-                 tracker_factory: Callable[..., Any] | None = None) -> None:
+                 tracker_factory: Callable[..., Any] | None = None,
+                 sensor_wrapper: Callable[[Sensors], Any] | None = None) -> None:
         self.track, self.cfg = track, cfg
         self.period_s = period = cfg.control.control_period_s
         rng = np.random.default_rng(cfg.run.seed)
@@ -136,6 +137,8 @@ class Simulation:
         spec = sensor_spec(cfg.sensors.preset, cfg.sensors.noise_scale)
         self.sensors = Sensors(spec, period, np.random.default_rng([cfg.run.seed, SENSOR_STREAM]),
                                cfg.vehicle.wheel_radius_m)
+        if sensor_wrapper is not None:
+            self.sensors = sensor_wrapper(self.sensors)
         self.estimator: StateEstimator | None = None
         """The state estimator the controllers read (None with ideal sensors: they read the truth)."""
         if not self.sensors.ideal:
@@ -286,7 +289,8 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
              actuator_wrapper: Callable[[SteeringActuator], Any] | None = None,
              plant_factory: Callable[[Track, SimConfig, float], Plant] | None = None,
              on_tick: Callable[[dict[str, float]], None] | None = None,
-             tracker_factory: Callable[..., Any] | None = None) -> RunResult:
+             tracker_factory: Callable[..., Any] | None = None,
+             sensor_wrapper: Callable[[Sensors], Any] | None = None) -> RunResult:
     """Drive `track` once with config `cfg`; returns the log and metrics. Deterministic in cfg.run.seed.
 
     `actuator_wrapper` (e.g. `simcar.plant.faults.actuator_wrapper`) wraps the actuator before the run;
@@ -295,12 +299,13 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
     tick's finished log row, after its physics step (the live GUI draws and paces there).
     `tracker_factory(track, cfg, speed_override_m_s, speed_scale)` builds the planning layer
     (default: `default_tracker`, what `[control] tracker` names; a plug-in:
-    `simcar.integrations.plugins.tracker_factory`).
+    `simcar.integrations.plugins.tracker_factory`). `sensor_wrapper` (e.g.
+    `simcar.sensing.faults.sensor_wrapper`) wraps the sensors; its faults join `meta["faults"]`.
     """
     period = cfg.control.control_period_s
     with Simulation(track, cfg, speed_override_m_s=speed_override_m_s, speed_scale=speed_scale,
                     actuator_wrapper=actuator_wrapper, plant_factory=plant_factory,
-                    tracker_factory=tracker_factory) as sim:
+                    tracker_factory=tracker_factory, sensor_wrapper=sensor_wrapper) as sim:
         if compensator is not None:
             require_columns(f"compensator {compensator.name}", compensator.columns, COLUMNS, "the log row")
             compensator.reset()
@@ -318,9 +323,16 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
     metrics = tracking_metrics(columns["true_lateral_error"], columns["steering_wheel_angle"], period)
     metrics["steering_oscillation_true"] = steering_oscillation(columns["steering_wheel_angle_true"], period)
     metrics["oscillation_floor"] = oscillation_floor_rad_s(cfg.actuator, period)
+    if sim.estimator is not None:   # the estimate's RMS error against the truth, per state
+        metrics["estimator_rms_error"] = {
+            name: float(np.sqrt(np.mean((columns[name] - columns["true_" + name]) ** 2)))
+            for name in ("x", "y", "vx", "vy", "wz", "lateral_error")}
+        metrics["estimator_rejected_poses"] = sim.estimator.rejected_poses
     duration = float(columns["t"][-1]) if rows else 0.0
     metrics.update(duration=duration, status=status)
     faults = fault_records(actuator, compensator.predictor if compensator is not None else None)
+    faults += [{"kind": type(f).__name__, "target": "sensors", **{k: v for k, v in vars(f).items()}, "count": n}
+               for f, n in zip(getattr(sim.sensors, "faults", ()), getattr(sim.sensors, "counts", ()))]
     if faults:
         metrics["injected_faults"] = sum(f["count"] for f in faults)
     if compensator is not None:

@@ -107,3 +107,48 @@ def test_the_estimator_meets_its_targets_on_the_dlc(rtk_dlc):
     assert rms["vy"] <= 0.02          # m/s, the issue's target
     assert rms["wz"] <= math.radians(0.5)
     assert rms["lateral_error"] <= 0.03   # about the pose's own 1.5 cm drift
+
+
+def _drive_with(faults, seed=1):
+    """(true max |lateral error|, status, the estimator's position std per tick, its rejected poses)."""
+    from simcar.sensing.faults import sensor_wrapper
+    from simcar.sim import Simulation
+    cfg = dataclasses.replace(RTK, run=dataclasses.replace(RTK.run, seed=seed))
+    stds, errors = [], []
+    with Simulation(load_track("dlc"), cfg, sensor_wrapper=sensor_wrapper(faults, PERIOD_S)) as sim:
+        while sim.status is None:
+            errors.append(sim.observe()["true_lateral_error"])
+            sim.act()
+            stds.append(sim.estimator.position_std_m)
+        return max(abs(e) for e in errors), sim.status, np.array(stds), sim.estimator.rejected_poses
+
+
+@pytest.fixture(scope="module")
+def clean_max_error():
+    return _drive_with([])[0]
+
+
+def test_a_gnss_outage_is_dead_reckoned_and_the_car_stays_on_the_road(clean_max_error):
+    from simcar.sensing.faults import GnssOutage
+    worst, status, stds, _ = _drive_with([GnssOutage(6.0, 10.0)])
+    assert status == "completed"
+    t = np.arange(len(stds)) * PERIOD_S
+    assert stds[(t > 9.5) & (t < 10.0)].min() > 3 * stds[(t > 5.0) & (t < 6.0)].max()   # the covariance grows
+    assert stds[(t > 12.0) & (t < 13.0)].max() < 2 * stds[(t > 5.0) & (t < 6.0)].max()  # and shrinks after
+    assert worst < clean_max_error + 0.5
+
+
+def test_a_pose_jump_is_rejected_by_the_gate(clean_max_error):
+    from simcar.sensing.faults import PoseJump
+    worst, status, _, rejected = _drive_with([PoseJump(8.0, 9.0, dx_m=0.5, dy_m=0.5)])
+    assert status == "completed"
+    assert rejected >= 15
+    assert worst < clean_max_error + 0.05
+
+
+def test_an_imu_bias_step_and_stale_reports_leave_the_car_on_the_road(clean_max_error):
+    from simcar.sensing.faults import ImuBiasStep, StaleReports
+    for fault in (ImuBiasStep(5.0, bias_rad_s=math.radians(0.5)), StaleReports(7.0, 8.0)):
+        worst, status, _, _ = _drive_with([fault])
+        assert status == "completed", fault
+        assert worst < clean_max_error + 0.1, fault

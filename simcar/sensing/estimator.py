@@ -9,7 +9,8 @@ controllers were told (Rajamani, Vehicle Dynamics and Control, eq. 2.31), discre
 tick; the bias is a random walk. Measurements: the gyro (r + b_g) each tick; the GNSS/INS pose when
 a fix arrives, `latency` ticks old, fused at the tick it belongs to and the state rolled forward
 again through the stored inputs and gyro readings (as Autoware's ekf_localizer compensates its
-pose delay); a pose whose innovation lies beyond a chi-square gate (3 dof, 99.9 %) is rejected.
+pose delay); a pose whose innovation lies beyond a chi-square gate (3 dof, 99.9 %) is rejected, until
+GATE_RESET_TICKS fixes in a row have been.
 
 No production car measures vy: here it is estimated from the model and the pose. Pure NumPy/SciPy.
 """
@@ -29,6 +30,10 @@ MIN_SPEED_M_S = 1.0
 """Below this the tyre model is evaluated at this speed (its terms divide by the speed)."""
 POSE_GATE_CHI2 = 16.27
 """Chi-square value of 3 degrees of freedom at 99.9 %: a pose innovation beyond it is rejected."""
+GATE_RESET_TICKS = 30
+"""After this many fixes in a row rejected (1.5 s), the next is taken whatever its innovation, with the
+pose's uncertainty widened to it: after an outage the dead-reckoned estimate may have drifted further
+than its covariance admits, and a gate that never reopens would leave it lost."""
 PROCESS_STD = {"x": 0.003, "y": 0.003, "yaw": 2e-4, "vy": 0.03, "r": 0.01, "b_g": 2e-5}
 """Per-tick process noise std of each state (m, rad, m/s, rad/s): what the nominal model misses."""
 
@@ -78,6 +83,7 @@ class StateEstimator:
         """(state, covariance, input, gyro) after each of the last ticks, oldest first."""
         self._inputs: tuple[float, float] | None = None
         self.rejected_poses = 0
+        self._rejected_in_a_row = 0
 
     def _propagate(self, s: np.ndarray, p: np.ndarray, vx: float, delta: float) -> tuple[np.ndarray, np.ndarray]:
         """One tick of the process model from (s, p) with inputs vx (m/s) and delta (rad)."""
@@ -110,6 +116,9 @@ class StateEstimator:
         return new, f @ p @ f.T + self._q
 
     def _fuse_gyro(self, s: np.ndarray, p: np.ndarray, gyro: float) -> tuple[np.ndarray, np.ndarray]:
+        """(state, covariance) after the gyro's reading (NaN: a stale report, not fused)."""
+        if math.isnan(gyro):
+            return s, p
         h = np.zeros(6)
         h[R] = h[BG] = 1.0
         innovation = gyro - (s[R] + s[BG])
@@ -117,12 +126,16 @@ class StateEstimator:
         k = ph / (h @ ph + self._r_gyro)
         return s + k * innovation, p - np.outer(k, ph)
 
-    def _fuse_pose(self, s: np.ndarray, p: np.ndarray, pose: tuple[float, float, float]):
-        """(state, covariance, accepted) after fusing a pose fix."""
+    def _fuse_pose(self, s: np.ndarray, p: np.ndarray, pose: tuple[float, float, float], force: bool = False):
+        """(state, covariance, accepted) after fusing a pose fix; `force` takes it past the gate, the
+        pose's uncertainty widened to its innovation first."""
         innovation = np.array([pose[0] - s[X], pose[1] - s[Y], (pose[2] - s[YAW] + math.pi) % (2 * math.pi) - math.pi])
+        if force:
+            p = p.copy()
+            p[:3, :3] += np.diag(innovation ** 2)
         s_cov = p[:3, :3] + self._r_pose
         inv = np.linalg.inv(s_cov)
-        if innovation @ inv @ innovation > POSE_GATE_CHI2:
+        if not force and innovation @ inv @ innovation > POSE_GATE_CHI2:
             return s, p, False
         k = p[:, :3] @ inv
         return s + k @ innovation, p - k @ p[:3, :], True
@@ -131,22 +144,25 @@ class StateEstimator:
         """The estimate at this tick from its measurement, the measured steering-wheel angle (rad) and the
         wheel-speed longitudinal speed (m/s)."""
         delta = swa_rad / self.model.steering_ratio
+        gyro = meas.yaw_rate_rad_s if meas.reports_fresh else math.nan
         if self._s is None:   # the first fix: start there, at rest laterally
             self._s = np.array([meas.x_m, meas.y_m, meas.yaw_rad, 0.0, meas.yaw_rate_rad_s, 0.0])
             self._history.append((self._s.copy(), self._p.copy(), (vx_m_s, delta), meas.yaw_rate_rad_s))
             self._inputs = (vx_m_s, delta)
             return self._estimate(vx_m_s)
         s, p = self._propagate(self._s, self._p, *self._inputs)
-        s, p = self._fuse_gyro(s, p, meas.yaw_rate_rad_s)
-        self._history.append((s, p, (vx_m_s, delta), meas.yaw_rate_rad_s))
+        s, p = self._fuse_gyro(s, p, gyro)
+        self._history.append((s, p, (vx_m_s, delta), gyro))
         rejected = False
         if meas.pose_fresh:
             lag = min(meas.pose_age_ticks, len(self._history) - 1)
             index = len(self._history) - 1 - lag
             s0, p0, _, _ = self._history[index]
-            s0, p0, accepted = self._fuse_pose(s0, p0, (meas.x_m, meas.y_m, meas.yaw_rad))
+            s0, p0, accepted = self._fuse_pose(s0, p0, (meas.x_m, meas.y_m, meas.yaw_rad),
+                                               force=self._rejected_in_a_row >= GATE_RESET_TICKS)
             rejected = not accepted
             self.rejected_poses += rejected
+            self._rejected_in_a_row = self._rejected_in_a_row + 1 if rejected else 0
             if accepted:   # roll forward again to now through the stored inputs and gyro readings
                 self._history[index] = (s0, p0, self._history[index][2], self._history[index][3])
                 for j in range(index + 1, len(self._history)):

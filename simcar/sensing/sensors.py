@@ -106,6 +106,9 @@ class Measurement:
     wheel_speed_rad_s: tuple[float, float, float, float]
     steering_offset_rad: float
     """The steering sensor's centre offset (added to the angle where it is read)."""
+    reports_fresh: bool = True
+    """The CAN reports (yaw rate, wheel speeds) are new this tick; stale ones repeat the last, which a car
+    tells from their unchanged time stamps."""
 
 
 class Sensors:
