@@ -7,19 +7,18 @@ so a crash never leaves half a log behind.
 """
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from simcar.jsonfmt import dumps
+from simcar.output.atomic import atomic_write
+from simcar.output.json_format import dumps
 from simcar.errors import SimcarError
 
 REQUIRED_COLUMNS: tuple[str, ...] = (
@@ -82,10 +81,7 @@ class Log:
         return float(self.meta.get("control_period_s", np.median(np.diff(self.columns["t"]))))
 
 
-def _discard(tmp: Path) -> None:
-    """Remove a temporary file if it is there; never raise (the caller is already failing)."""
-    with contextlib.suppress(OSError):
-        tmp.unlink()
+
 
 
 def _atomic_write_table(table: pa.Table, path: Path) -> None:
@@ -191,34 +187,6 @@ def check_finite(log: Log, names: tuple[str, ...] | list[str]) -> None:
             bad = int(np.sum(~np.isfinite(values)))
             raise SimcarError(f"log {log.path} column {name!r} holds {bad} NaN/inf value(s); "
                               "drop the log or re-collect it")
-
-
-def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
-    """Call `write(tmp)` on a temporary file beside `path`, then rename it to `path`.
-
-    Any failure leaves `path` as it was and no temporary file behind (SimcarError on OSError).
-    """
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise SimcarError(f"cannot create folder {path.parent} ({exc.strerror}); choose a writable output") from None
-    tmp = path.parent / f".{path.name}.{os.getpid()}.tmp"
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except OSError as exc:
-        _discard(tmp)
-        raise SimcarError(f"cannot write {path} ({exc.strerror}); choose a writable output") from None
-    except BaseException:
-        _discard(tmp)
-        raise
-    return path
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write a text file by temporary file and rename."""
-    return atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
 def finite_or_none(x: float) -> float | None:

@@ -87,7 +87,7 @@ def test_compare_writes_every_run_over_seeds_with_medians(tmp_path, capsys):
 
 
 def test_report_html_embeds_images_and_tables(tmp_path):
-    from simcar.figures import new_figure, save_figure
+    from simcar.output.figures import new_figure, save_figure
     from simcar.experiments.report import write_report
 
     save_figure(new_figure(2, 2), tmp_path / "fig.png")

@@ -10,7 +10,7 @@ import pytest
 
 from simcar.cli import EXAMPLES, _build_parser, main
 from simcar.config import SimConfig, load_config
-from simcar.jsonfmt import rounded
+from simcar.output.json_format import rounded
 from simcar.logs import read_log, read_meta
 from simcar.render.hud import Hud, HudCar
 from simcar.render.replay import track_of_log

@@ -46,7 +46,7 @@ def test_gui_under_xvfb_drives_and_saves_a_non_blank_screenshot(tmp_path):
 
 def test_a_comparison_run_is_drawn_in_its_own_colour_and_name():
     from simcar.integrations.gui import TRAIL_RGB, LiveView
-    from simcar.run_styles import RUN_LABELS, RUN_RGB
+    from simcar.output.run_styles import RUN_LABELS, RUN_RGB
     view = LiveView()
     opts = view.options("baseline", RUN_LABELS["baseline"])
     assert set(opts) == {"plant_factory", "on_tick"}

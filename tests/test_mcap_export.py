@@ -92,7 +92,7 @@ def _scenes(path):
 
 
 def test_each_car_is_the_bodys_box_in_its_runs_colour_with_its_name(compared):
-    from simcar.run_styles import RUN_LABELS, RUN_RGB
+    from simcar.output.run_styles import RUN_LABELS, RUN_RGB
     wheel_radius_m = 0.33   # base_link (the rear axle's centre) above the road
     scenes = _scenes(compared / "runs.mcap")
     colours = set()

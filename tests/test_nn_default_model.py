@@ -6,7 +6,7 @@
   fingerprints in model.json match), within SCORE_TOLERANCE otherwise.
 - `slow` (`make test-slow`): the whole default collection and a retraining from nothing give the
   committed weights byte for byte where the logs' fingerprint and the machine's numerics
-  (`simcar.machine.same_numerics`) match the committed model's, and its held-out scores within
+  (`simcar.runtime.machine.same_numerics`) match the committed model's, and its held-out scores within
   SCORE_TOLERANCE elsewhere.
 """
 import json
@@ -22,7 +22,7 @@ from simcar.learn.nn.evaluate import evaluate_model
 from simcar.learn.nn.infer import load_predictor
 from simcar.learn.nn.synthetic import synth_columns
 from simcar.learn.training_logs import load_logs, log_fingerprint, logs_fingerprint
-from simcar.machine import same_numerics, signature
+from simcar.runtime.machine import same_numerics, signature
 from simcar.resources import default_model_dir
 
 MODEL = default_model_dir()

@@ -3,7 +3,7 @@ the video paints a comparison run in its own colour whatever its position."""
 from simcar.experiments.compare import PLUGINS, RUNS
 from simcar.logs import read_log, write_log
 from simcar.render.replay import _load_runs
-from simcar.run_styles import PALETTE_RGB, RUN_LABELS, RUN_RGB, run_rgb
+from simcar.output.run_styles import PALETTE_RGB, RUN_LABELS, RUN_RGB, run_rgb
 
 from test_render import synthetic_log
 

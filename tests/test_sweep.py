@@ -126,6 +126,6 @@ def test_ray_backend_without_ray_says_what_to_install(monkeypatch):
         make_backend("ray", 2)
     with pytest.raises(SimcarError, match="--address needs --backend ray"):
         make_backend("local", 2, "127.0.0.1:6379")
-    from simcar.pools import max_workers
+    from simcar.runtime.pools import max_workers
     with pytest.raises(SimcarError, match=f"--workers {max_workers() + 1} must be between 1 and {max_workers()}"):
         make_backend("local", max_workers() + 1)

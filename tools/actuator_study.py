@@ -31,16 +31,17 @@ from simcar.config import SimConfig
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
 from simcar.experiments.compare import reference_configs, run_comparison, summarise
 from simcar.experiments.tuning import MPC_KP_GRID, choose_gains, residual_gain_scores
-from simcar.figures import new_figure, save_figure
+from simcar.output.figures import new_figure, save_figure
 from simcar.learn.actuator_id import identify, mpc_values, resampled
 from simcar.experiments.refine import refine
 from simcar.learn.actuator_residual import horizon_of
 from simcar.learn.nn.artifact import load_artifact, save_artifact
 from simcar.learn.nn.train import train_model
-from simcar.logs import atomic_write_text, find_logs, read_log
+from simcar.logs import find_logs, read_log
+from simcar.output.atomic import atomic_write_text
 from simcar.metrics import change_percent
 from simcar.plant.tracks import load_track
-from simcar.pools import worker_pool
+from simcar.runtime.pools import worker_pool
 
 VARIANTS = {
     "default EPS": {},

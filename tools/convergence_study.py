@@ -21,9 +21,9 @@ from simcar.config import SimConfig, from_dict
 from simcar.experiments.compare import reference_configs
 from simcar.experiments.ride import road_ride, roll_gradient_deg_per_g
 from simcar.experiments.skidpad import constant_steer_understeer
-from simcar.jsonfmt import write_json
-from simcar.logs import atomic_write_text
-from simcar.machine import cpu_model
+from simcar.output.json_format import write_json
+from simcar.output.atomic import atomic_write_text
+from simcar.runtime.machine import cpu_model
 from simcar.plant.tracks import load_track
 from simcar.sim import simulate
 

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 
 from simcar.integrations.gym_env import OBSERVED, STATS_FILE
-from simcar.jsonfmt import write_json
+from simcar.output.json_format import write_json
 from simcar.logs import find_logs, read_log
 from simcar.resources import data_dir
 

@@ -30,10 +30,10 @@ from simcar.experiments.identify import training_logs
 from simcar.experiments.roads import MAX_ERROR_BOUND_PERCENT, OSCILLATION_BOUND_PERCENT
 from simcar.experiments.run_options import parse_seeds
 from simcar.learn.actuator_id import mpc_values, resampled
-from simcar.logs import atomic_write_text
+from simcar.output.atomic import atomic_write_text
 from simcar.metrics import change_percent
 from simcar.plant.tracks import builtin_names_by_role, load_track
-from simcar.pools import check_workers, worker_pool
+from simcar.runtime.pools import check_workers, worker_pool
 from simcar.resources import residual_model_dir
 from simcar.sim import simulate
 

@@ -21,7 +21,7 @@ from pathlib import Path
 from simcar.config import SimConfig
 from simcar.experiments.ride import parked_steer, road_ride, roll_gradient_deg_per_g, standstill_kick
 from simcar.experiments.skidpad import constant_steer_understeer
-from simcar.jsonfmt import write_json
+from simcar.output.json_format import write_json
 
 CARS = ("rigid", "raycast")
 IDEAL_ACTUATOR = SimConfig().replace("actuator", model="dead_time", ideal=True).replace("vehicle", tyre_model="fiala")

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from simcar.config import SimConfig
 from simcar.experiments.compare import reference_configs
-from simcar.jsonfmt import write_json
+from simcar.output.json_format import write_json
 from simcar.plant.tracks import load_track
 from simcar.sensing.faults import GnssOutage, ImuBiasStep, PoseJump, StaleReports, sensor_wrapper
 from simcar.sim import simulate

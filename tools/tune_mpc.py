@@ -17,7 +17,7 @@ from simcar.config import load_config
 from simcar.experiments.tuning import (MPC_FILE, MPC_GRID, MPC_KP_GRID, RESIDUAL_PAIRINGS, gain_scores, mpc_scores,
                                        plant_key, residual_gain_scores, tuning_cases)
 from simcar.learn.nn.artifact import weights_sha256
-from simcar.logs import atomic_write_text
+from simcar.output.atomic import atomic_write_text
 from simcar.resources import data_dir, mpc_model_dir, residual_model_dir
 
 

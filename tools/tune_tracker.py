@@ -15,7 +15,7 @@ from simcar.config import load_config
 from simcar.experiments.tuning import (TRACKER_GRID, TRACKERS_FILE, TUNING_SEEDS,
                                        TUNING_SPEED_SCALES, plant_key, tracker_scores, tuning_cases)
 from simcar.experiments.sweep.grid import DEFAULTS as SWEEP_DEFAULTS
-from simcar.logs import atomic_write_text
+from simcar.output.atomic import atomic_write_text
 from simcar.resources import data_dir
 
 SWEEP_DEAD_TIMES_S = tuple(SWEEP_DEFAULTS["axes"]["actuator.dead_time_s"])

@@ -36,7 +36,7 @@ from simcar.learn.nn.train import train_residual
 from simcar.logs import find_logs, read_log
 from simcar.metrics import change_percent
 from simcar.plant.tracks import builtin_names_by_role
-from simcar.pools import check_workers, worker_pool
+from simcar.runtime.pools import check_workers, worker_pool
 
 LAG_SCALES = (0.6, 0.8, 0.87, 0.93, 1.0, 1.07, 1.15, 1.3, 1.5, 2.0)
 """The told lag's scales the tracker rule chooses from (1.0: the identified lag)."""

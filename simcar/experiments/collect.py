@@ -30,11 +30,11 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from simcar.jsonfmt import write_json
+from simcar.output.json_format import write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import write_log
-from simcar.pools import check_workers, worker_pool
+from simcar.runtime.pools import check_workers, worker_pool
 from simcar.experiments.run_options import actuator_overrides, config_from_args
 from simcar.plant.tracks import load_track
 

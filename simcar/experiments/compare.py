@@ -32,15 +32,16 @@ import numpy as np
 
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
-from simcar.pools import check_workers, worker_pool
-from simcar.logs import atomic_write_text, write_log
+from simcar.runtime.pools import check_workers, worker_pool
+from simcar.logs import write_log
+from simcar.output.atomic import atomic_write_text
 from simcar.metrics import change_percent, gap_closure
-from simcar.figures import new_figure, save_figure
+from simcar.output.figures import new_figure, save_figure
 from simcar.experiments.run_options import (actuator_overrides, config_from_args, parse_seeds, scenario,
                                             scenario_line, speed_from_kmh)
-from simcar.jsonfmt import dumps
-from simcar.run_styles import RUN_LABELS, mpl_colour
-from simcar.table_cells import MISSING
+from simcar.output.json_format import dumps
+from simcar.output.run_styles import RUN_LABELS, mpl_colour
+from simcar.output.table_cells import MISSING
 from simcar.plant.tracks import Track, load_track
 
 RUNS = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned",

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from simcar import __version__
-from simcar.jsonfmt import write_json
+from simcar.output.json_format import write_json
 from simcar.experiments.collect import DEFAULT_MINUTES, DEFAULT_TRACKS, collect, runs_for_minutes
 from simcar.experiments.compare import LABELS, RUNS, markdown_table, run_seeds, write_comparison
 from simcar.config import SimConfig

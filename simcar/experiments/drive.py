@@ -9,7 +9,7 @@ from typing import Any
 
 from simcar.control.learned_model import build_learned
 from simcar.errors import SimcarError
-from simcar.jsonfmt import dumps
+from simcar.output.json_format import dumps
 from simcar.logs import write_log
 from simcar.experiments.run_options import (actuator_overrides, config_from_args, scenario, scenario_line,
                                             speed_from_kmh)

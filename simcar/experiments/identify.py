@@ -7,9 +7,10 @@ from pathlib import Path
 
 from simcar.errors import SimcarError
 from simcar.experiments.run_options import check_seed
-from simcar.jsonfmt import dumps
+from simcar.output.json_format import dumps
 from simcar.learn.actuator_id import identify, mpc_config_lines, resampled, resampled_spread, summary_lines
-from simcar.logs import atomic_write_text, find_logs, read_log
+from simcar.logs import find_logs, read_log
+from simcar.output.atomic import atomic_write_text
 
 
 MAX_RESAMPLES = 200

@@ -39,14 +39,15 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from simcar.table_cells import cell
-from simcar.jsonfmt import write_json
+from simcar.output.table_cells import cell
+from simcar.output.json_format import write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.experiments.collect import DEFAULT_TRACKS, TRAIN_SPEED_SCALES, RunSpec, plan_runs
-from simcar.figures import new_figure, save_figure
-from simcar.pools import check_workers, worker_pool
-from simcar.logs import atomic_write_text, read_log, write_log
+from simcar.output.figures import new_figure, save_figure
+from simcar.runtime.pools import check_workers, worker_pool
+from simcar.logs import read_log, write_log
+from simcar.output.atomic import atomic_write_text
 from simcar.plant.tracks import load_track
 
 MAX_ITERATIONS = 20

@@ -6,7 +6,7 @@ import html
 import re
 from pathlib import Path
 
-from simcar.logs import atomic_write_text
+from simcar.output.atomic import atomic_write_text
 
 
 def markdown_to_html(md: str, base_dir: Path, title: str) -> str:

@@ -14,12 +14,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from simcar.table_cells import cell
-from simcar.jsonfmt import dumps, write_json
+from simcar.output.table_cells import cell
+from simcar.output.json_format import dumps, write_json
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
-from simcar.pools import check_workers, worker_pool
-from simcar.logs import Log, atomic_write_text
+from simcar.runtime.pools import check_workers, worker_pool
+from simcar.logs import Log
+from simcar.output.atomic import atomic_write_text
 from simcar.metrics import change_percent
 from simcar.plant.tracks import builtin_names_by_role, load_track
 

@@ -30,7 +30,7 @@ from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.learn.nn.artifact import weights_sha256
 from simcar.plant.tracks import builtin_names_by_role, load_track
-from simcar.pools import worker_pool
+from simcar.runtime.pools import worker_pool
 from simcar.resources import data_dir
 
 TUNING_SPEED_SCALES = (0.9, 1.1)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from simcar import __version__
-from simcar.jsonfmt import dumps
+from simcar.output.json_format import dumps
 from simcar.config import ControlParams, VehicleParams
 from simcar.control.drive_by_wire import DbwSteering
 from simcar.errors import SimcarError

@@ -26,7 +26,7 @@ from simcar.errors import SimcarError
 from simcar.plant.pybullet_plant import PyBulletPlant
 from simcar.plant.road import add_reference_path
 from simcar.plant.tracks import Track
-from simcar.run_styles import run_rgb
+from simcar.output.run_styles import run_rgb
 
 CHASE_DISTANCE_M, CHASE_PITCH_DEG, CHASE_HEIGHT_M = 9.0, -18.0, 1.0
 TRAIL_EVERY_TICKS = 2
@@ -86,7 +86,7 @@ class LiveView:
 
     def options(self, run_name: str | None = None, label: str | None = None) -> dict:
         """simulate()'s plant_factory and on_tick for the next run: a comparison run (`run_name`, one of
-        `simcar compare`'s) has its trail in its colour (simcar.run_styles) and its label above the car."""
+        `simcar compare`'s) has its trail in its colour (simcar.output.run_styles) and its label above the car."""
         self._trail_rgb = TRAIL_RGB if run_name is None else tuple(c / 255 for c in run_rgb(run_name))
         self._run_label = label
         return {"plant_factory": self.plant_factory, "on_tick": self.on_tick}
@@ -158,5 +158,5 @@ class LiveView:
         except OSError as exc:
             raise SimcarError(f"--screenshot could not read the window from the X server ({exc})") from None
         path = self.screenshot.with_name(f"{self.screenshot.stem}{suffix}{self.screenshot.suffix}")
-        from simcar.logs import atomic_write
+        from simcar.output.atomic import atomic_write
         return atomic_write(path, lambda tmp: image.convert("RGB").save(tmp, format="PNG"))

@@ -10,7 +10,7 @@ Each run gets its own topics under its label (log time = the log's `t`, in ns):
 | `/<label>/scene` | foxglove.SceneUpdate: reference path, cones, the car's box on `<label>/base_link` (the body's extent in the URDF, in the run's colour) and its label above it | one, at t = 0 |
 
 `base_link` is the rear axle's centre at wheel-centre height (the URDF's, as in the logs' x, y, z); each
-run's car is drawn in its colour of simcar.run_styles and labelled with its name.
+run's car is drawn in its colour of simcar.output.run_styles and labelled with its name.
 
 Written with foxglove-sdk (its own Context, so nothing else is recorded) to a temporary
 file that is renamed; needs the 'mcap' extra.
@@ -28,11 +28,12 @@ from typing import Any, Sequence
 import numpy as np
 
 from simcar.errors import SimcarError
-from simcar.logs import Log, atomic_write, read_log
+from simcar.logs import Log, read_log
+from simcar.output.atomic import atomic_write
 from simcar.plant.road import CONE_BASE_RADIUS_M, CONE_HEIGHT_M, CONE_RGBA
 from simcar.plant.tracks import Track
 from simcar.render.replay import track_of_log
-from simcar.run_styles import RUN_LABELS, run_name, run_rgb
+from simcar.output.run_styles import RUN_LABELS, run_name, run_rgb
 
 SCHEMA_NAME = "simcar.Signals"
 

@@ -14,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from simcar.jsonfmt import dumps, rounded, write_json
+from simcar.output.json_format import dumps, rounded, write_json
 from simcar.errors import SimcarError
-from simcar.logs import Log, atomic_write_text, find_logs, read_meta
+from simcar.logs import Log, find_logs, read_meta
+from simcar.output.atomic import atomic_write_text
 from simcar.learn.training_logs import common_period_s, load_logs
 from simcar.metrics import rms
 from simcar.learn.analysis_summary import PAPER, summary_markdown
@@ -255,7 +256,7 @@ def fig6_window(logs: list[Log], window_s: tuple[float, float] = FIG6_WINDOW_S) 
 
 # ----------------------------------------------------------------- outputs
 def _plot_fig6(win: dict[str, Any], d: dict[str, Any], path: Path) -> None:
-    from simcar.figures import new_figure, save_figure
+    from simcar.output.figures import new_figure, save_figure
     fig = new_figure(9, 4)
     ax = fig.add_subplot()
     ax.plot(win["t"], win["cmd"], label="command (steering_wheel_angle_cmd)")
@@ -270,7 +271,7 @@ def _plot_fig6(win: dict[str, Any], d: dict[str, Any], path: Path) -> None:
 
 
 def _plot_fig7(d: dict[str, Any], path: Path) -> None:
-    from simcar.figures import new_figure, save_figure
+    from simcar.output.figures import new_figure, save_figure
     fig = new_figure(7, 4)
     ax = fig.add_subplot()
     ax.plot(d["shifts_s"], d["sweep_rmse"], "o-")

@@ -4,7 +4,7 @@ from __future__ import annotations
 from typing import Any
 
 
-from simcar.table_cells import cell
+from simcar.output.table_cells import cell
 from simcar.learn.nn.data import FEATURE_PRESETS, NOMINAL
 
 PAPER = {

@@ -33,7 +33,7 @@ from simcar.logs import REQUIRED_COLUMNS, Log, check_finite, read_log
 from simcar.render.replay_scene import ReplayScene, egl_status
 from simcar.plant.tracks import Track, load_track
 from simcar.render.video_writer import H264Writer
-from simcar.run_styles import run_name, run_rgb
+from simcar.output.run_styles import run_name, run_rgb
 
 LAYOUTS = ("side-by-side", "overlay")
 RENDERER_CHOICES = ("auto", "egl", "tiny")

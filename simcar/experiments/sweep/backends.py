@@ -10,7 +10,7 @@ from __future__ import annotations
 from concurrent.futures import as_completed
 from typing import Any, Callable, Iterator, Protocol
 
-from simcar.pools import check_workers, new_pool
+from simcar.runtime.pools import check_workers, new_pool
 from simcar.errors import SimcarError
 
 BACKENDS = ("local", "ray")

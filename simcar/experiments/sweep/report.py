@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from simcar.experiments.compare import METRIC_KEYS
-from simcar.figures import new_figure, save_figure
+from simcar.output.figures import new_figure, save_figure
 
 UNSTABLE_STATUSES = ("off_road", "rolled_over", "stalled", "timeout")
 

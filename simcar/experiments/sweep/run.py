@@ -29,11 +29,12 @@ from simcar.config import SimConfig, load_config
 from simcar.errors import SimcarError
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
 from simcar.experiments.compare import run_comparison, summarise
-from simcar.jsonfmt import dumps, rounded
+from simcar.output.json_format import dumps, rounded
 from simcar.experiments.sweep.backends import check_backend, make_backend
 from simcar.experiments.sweep.grid import Grid, load_grid_file, make_grid, plan, plan_text
 from simcar.experiments.sweep.report import aggregate, markdown, plot_heatmap
-from simcar.logs import atomic_write_text, find_logs, read_log
+from simcar.logs import find_logs, read_log
+from simcar.output.atomic import atomic_write_text
 from simcar.plant.tracks import load_track
 
 CELLS_FILE = "cells.jsonl"

@@ -24,7 +24,7 @@ from safetensors.numpy import save as save_safetensors
 
 from simcar import __version__
 from simcar.config import toml_value
-from simcar.jsonfmt import dumps
+from simcar.output.json_format import dumps
 from simcar.errors import SimcarError
 from simcar.learn.nn.data import FEATURE_COLUMNS, Normalisation
 from simcar.learn.nn.spec import ARCHS, NetSpec

@@ -19,11 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from simcar.table_cells import cell
-from simcar.jsonfmt import dumps, write_json
+from simcar.output.table_cells import cell
+from simcar.output.json_format import dumps, write_json
 from simcar.errors import SimcarError
-from simcar.pools import check_workers
-from simcar.logs import Log, atomic_write_text
+from simcar.runtime.pools import check_workers
+from simcar.logs import Log
+from simcar.output.atomic import atomic_write_text
 from simcar.learn.training_logs import common_period_s, load_logs, log_fingerprint
 from simcar.learn.nn.artifact import ModelArtifact, check_compatible, load_artifact
 from simcar.learn.nn.data import ERROR_COLUMNS, FEATURE_PRESETS, Windows, log_windows
@@ -85,7 +86,7 @@ def model_json(art: ModelArtifact, result: dict[str, Any]) -> dict[str, Any]:
 
 def _plot_predictions(panels: list[tuple[str, np.ndarray, np.ndarray]], path: Path, title: str) -> None:
     """Fig 8: measured and predicted e(t + tau) over the scored samples, one panel per network."""
-    from simcar.figures import new_figure, save_figure
+    from simcar.output.figures import new_figure, save_figure
     fig = new_figure(10, 2.2 * len(panels) + 0.6)
     axes = fig.subplots(len(panels), 1, squeeze=False)[:, 0]
     for ax, (label, y, y_hat) in zip(axes, panels):
@@ -100,7 +101,7 @@ def _plot_predictions(panels: list[tuple[str, np.ndarray, np.ndarray]], path: Pa
 
 def _plot_scatter(panels: list[tuple[str, np.ndarray, np.ndarray]], path: Path, title: str) -> None:
     """Fig 9: predicted against measured, one panel per network."""
-    from simcar.figures import new_figure, save_figure
+    from simcar.output.figures import new_figure, save_figure
     fig = new_figure(3.2 * len(panels), 3.6)
     axes = fig.subplots(1, len(panels), squeeze=False)[0]
     for ax, (label, y, y_hat) in zip(axes, panels):

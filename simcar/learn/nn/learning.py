@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from simcar.errors import SimcarError
-from simcar.figures import new_figure, save_figure
+from simcar.output.figures import new_figure, save_figure
 from simcar.logs import Log
 from simcar.learn.nn.artifact import ModelArtifact
 from simcar.learn.nn.data import MEASURED, run_splits, split_windows, whole_windows

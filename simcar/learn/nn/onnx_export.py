@@ -18,9 +18,10 @@ from typing import Any
 import numpy as np
 
 from simcar import __version__
-from simcar.jsonfmt import dumps
+from simcar.output.json_format import dumps
 from simcar.errors import SimcarError
-from simcar.logs import Log, atomic_write
+from simcar.logs import Log
+from simcar.output.atomic import atomic_write
 from simcar.learn.nn.artifact import ModelArtifact, check_compatible, load_artifact
 from simcar.learn.nn.data import ERROR_COLUMNS, Windows, steering_error
 from simcar.learn.nn.infer import predict_windows

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from simcar import machine
+from simcar.runtime import machine
 from simcar.errors import SimcarError
 from simcar.logs import Log
 from simcar.learn.training_logs import common_period_s, load_logs, log_fingerprint, logs_fingerprint
@@ -262,7 +262,7 @@ def train_models(logs: list[Log], jobs: list[dict[str, Any]], workers: int = 1) 
     of them), so that its last job is a short one."""
     if workers <= 1 or len(jobs) <= 1:
         return [timed_train(logs, job) for job in jobs]
-    from simcar.pools import worker_pool
+    from simcar.runtime.pools import worker_pool
     size = [job.get("max_train_samples") or math.inf for job in jobs]
     with worker_pool(min(workers, len(jobs)), "spawn", _hold_logs, (logs,)) as pool:
         futures = {i: pool.submit(_timed_train_held, jobs[i]) for i in sorted(range(len(jobs)), key=lambda i: -size[i])}

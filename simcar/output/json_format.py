@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from simcar.output.atomic import atomic_write_text
+
 SIGNIFICANT_DIGITS = 6
 
 
@@ -48,5 +50,4 @@ def dumps(obj: Any, indent: int | None = None, digits: int | None = SIGNIFICANT_
 def write_json(path: str | Path, obj: Any, digits: int | None = None, indent: int | None = 1) -> Path:
     """Write `obj` as strict JSON (a final newline) by temporary file and rename; full precision unless
     `digits` is given."""
-    from simcar.logs import atomic_write_text
     return atomic_write_text(path, dumps(obj, indent=indent, digits=digits) + "\n")

@@ -6,7 +6,7 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from simcar.logs import atomic_write
+from simcar.output.atomic import atomic_write
 
 
 def new_figure(width_in: float = 8.0, height_in: float = 4.5) -> Figure:
