@@ -224,16 +224,26 @@ class MpcParams:
     then frozen."""
     cg_to_rear_axle_m: float = 1.62
     """The model's centre of mass ahead of the rear axle (the URDF body's 1.62 m)."""
+    model_mass_kg: float = 1736.0
+    """The mass the controllers' model of the car assumes (the spec sheet's curb weight with a driver;
+    the plant's own mass is its URDF's)."""
+    model_cornering_stiffness_front_n_rad: float = 93800.0
+    model_cornering_stiffness_rear_n_rad: float = 103700.0
+    """The axle cornering stiffnesses the controllers are told (the MPC, the model-based compensator,
+    the preview tracker's understeer feedforward, the state estimator): `simcar identify data/collect`'s
+    fit on the default collection's training runs (R^2 0.95 lateral force, 0.80 yaw moment; an
+    understeer gradient of 1.84 deg/g, the skidpad measures 1.87), never `[vehicle]`'s, which are the
+    plant's and which a real car does not tell. `simcar identify` prints the lines for another plant."""
     yaw_inertia_kg_m2: float = 3000.0
     """The model's yaw moment of inertia (the URDF's body 2773 kg m^2 plus the wheels and knuckles)."""
     actuator_dead_time_s: float = 0.1
     """The actuator model the MPC is told: dead time (rounded to whole control ticks)."""
-    actuator_lag_tau_s: float = 0.106889
+    actuator_lag_tau_s: float = 0.107833
     """... first-order lag time constant (s)."""
-    actuator_gain: float = 0.978833
+    actuator_gain: float = 0.978804
     """... static gain (measured angle per commanded angle). The three defaults are `simcar identify
     data/collect`'s fit on the default collection's training runs (1.75 ticks of dead time, rounded to 2,
-    a 0.107 s lag and a gain of 0.979: RMSE 0.0197 rad against 0.0314 for the best pure delay, 3 ticks);
+    a 0.108 s lag and a gain of 0.979: RMSE 0.0197 rad against 0.0317 for the best pure delay, 3 ticks);
     the EPS's compliance and lag trade against part of the 0.15 s dead time. On the ideal actuator the
     MPC is told the ideal model."""
     actuator_residual_model: str = ""
@@ -528,7 +538,8 @@ def validate(cfg: SimConfig) -> None:
         raise SimcarError(f"config [mpc] horizon_ticks = {cfg.mpc.horizon_ticks} must be between 1 and 200")
     for key in ("q_lateral", "q_heading", "r_reference", "actuator_dead_time_s", "actuator_lag_tau_s"):
         positive("mpc", key, allow_zero=True)
-    for key in ("r_rate", "cg_to_rear_axle_m", "yaw_inertia_kg_m2", "actuator_gain"):
+    for key in ("r_rate", "cg_to_rear_axle_m", "yaw_inertia_kg_m2", "actuator_gain", "model_mass_kg",
+                "model_cornering_stiffness_front_n_rad", "model_cornering_stiffness_rear_n_rad"):
         positive("mpc", key)
     for key in ("residual_spread_full_factor", "residual_spread_zero_factor", "residual_authority_time_constant_s",
                 "residual_accuracy_time_constant_s"):

@@ -57,3 +57,39 @@ def test_resampled_fits_are_deterministic_and_spread_around_the_full_fit(tmp_pat
     assert main(["identify", *map(str, paths), "--out", str(out), "--resamples", "3"]) == 0
     data = json.loads(out.read_text())
     assert len(data["resampled"]) == 3 and data["resampled_spread"]["gain"]["std"] >= 0.0
+
+
+def test_the_controllers_car_is_the_identified_one_not_the_plants():
+    from simcar.config import SimConfig
+    from simcar.control.lateral_model import CarModel
+    cfg = SimConfig()
+    softer = cfg.replace("vehicle", cornering_stiffness_front_n_rad=0.8e5, cornering_stiffness_rear_n_rad=0.9e5)
+    assert CarModel.from_config(softer) == CarModel.from_config(cfg)   # the plant changed, the model did not
+    told = cfg.replace("mpc", model_cornering_stiffness_rear_n_rad=0.9e5)
+    assert CarModel.from_config(told).cr_n_rad == 0.9e5                 # until it is told again
+
+
+def test_the_car_fit_follows_the_plants_rear_tyres():
+    import dataclasses
+
+    from simcar.config import SimConfig
+    from simcar.learn.car_id import identify_car
+    from simcar.logs import Log
+    from simcar.plant.tracks import load_track
+    from simcar.sim import simulate
+
+    def fit(cfg):
+        logs = []
+        for seed in (0, 1):
+            run = simulate(load_track("rfs_esses"), dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, seed=seed)))
+            logs.append(Log(run.columns, run.meta))
+        m = cfg.mpc
+        return identify_car(logs, m.model_mass_kg, m.yaw_inertia_kg_m2, cfg.vehicle.wheelbase_m - m.cg_to_rear_axle_m,
+                            m.cg_to_rear_axle_m, cfg.vehicle.steering_ratio)
+
+    nominal = fit(SimConfig())
+    soft_rear = fit(SimConfig().replace("vehicle", cornering_stiffness_rear_n_rad=0.7 * 1.4e5))
+    assert nominal["lateral_force_r2"] > 0.8
+    ratio = soft_rear["cornering_stiffness_rear_n_rad"] / nominal["cornering_stiffness_rear_n_rad"]
+    assert 0.6 < ratio < 0.85
+    assert abs(soft_rear["cornering_stiffness_front_n_rad"] / nominal["cornering_stiffness_front_n_rad"] - 1) < 0.15

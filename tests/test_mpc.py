@@ -41,7 +41,8 @@ def test_understeer_gradient_is_the_single_track_formula():
     car = CarModel.from_config(SimConfig())
     k = car.mass_kg / car.wheelbase_m * (car.lr_m / car.cf_n_rad - car.lf_m / car.cr_n_rad)
     assert car.understeer_gradient_rad_s2_m == pytest.approx(k)
-    assert math.degrees(k) * 9.80665 == pytest.approx(1.6, abs=0.2)   # the config's "~1.6 deg/g"
+    # the identified car understeers as the plant does on the skidpad (1.87 deg/g at 45 km/h, docs/convergence.md)
+    assert math.degrees(k) * 9.80665 == pytest.approx(1.87, abs=0.1)
 
 
 def test_mpc_on_the_ideal_actuator_is_told_the_ideal_model():

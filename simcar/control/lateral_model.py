@@ -67,9 +67,11 @@ class CarModel:
 
     @classmethod
     def from_config(cls, cfg: SimConfig) -> "CarModel":
+        """The car the controllers were told: `[mpc]`'s identified model (mass, inertia, centre of mass,
+        axle stiffnesses) on the spec sheet's wheelbase and steering ratio; never the plant's tyres."""
         v, m = cfg.vehicle, cfg.mpc
-        return cls(v.mass_kg, m.yaw_inertia_kg_m2, v.wheelbase_m - m.cg_to_rear_axle_m, m.cg_to_rear_axle_m,
-                   v.cornering_stiffness_front_n_rad, v.cornering_stiffness_rear_n_rad, v.steering_ratio)
+        return cls(m.model_mass_kg, m.yaw_inertia_kg_m2, v.wheelbase_m - m.cg_to_rear_axle_m, m.cg_to_rear_axle_m,
+                   m.model_cornering_stiffness_front_n_rad, m.model_cornering_stiffness_rear_n_rad, v.steering_ratio)
 
     @property
     def wheelbase_m(self) -> float:

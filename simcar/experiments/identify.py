@@ -1,5 +1,6 @@
-"""`simcar identify LOGS... [--out F.json]`: fit the steering actuator (simcar.learn.actuator_id) and
-write actuator.json, with the `[mpc]` lines that tell the delay-aware MPC the fitted model."""
+"""`simcar identify LOGS... [--out F.json]`: fit the steering actuator (simcar.learn.actuator_id) and the
+car's axle cornering stiffnesses (simcar.learn.car_id) and write actuator.json, with the `[mpc]` lines
+that tell the controllers the fitted models."""
 from __future__ import annotations
 
 import sys
@@ -8,7 +9,9 @@ from pathlib import Path
 from simcar.errors import SimcarError
 from simcar.experiments.run_options import check_seed
 from simcar.output.json_format import dumps
+from simcar.config import SimConfig
 from simcar.learn.actuator_id import identify, mpc_config_lines, resampled, resampled_spread, summary_lines
+from simcar.learn.car_id import identify_car
 from simcar.logs import find_logs, read_log
 from simcar.output.atomic import atomic_write_text
 
@@ -37,6 +40,10 @@ def main(args) -> int:
             raise SimcarError(f"--max-logs {args.max_logs} must be at least 1")
         logs = logs[:args.max_logs]
     result = identify(logs)
+    told = SimConfig()   # the spec sheet's mass, inertia and geometry; the tyres are fitted
+    result["car"] = identify_car(logs, told.mpc.model_mass_kg, told.mpc.yaw_inertia_kg_m2,
+                                 told.vehicle.wheelbase_m - told.mpc.cg_to_rear_axle_m, told.mpc.cg_to_rear_axle_m,
+                                 told.vehicle.steering_ratio)
     if args.resamples:
         fits = resampled(logs, args.resamples, args.seed)
         result["resampled"] = [{k: f["fit"][k] for k in ("dead_time_ticks", "remainder_ticks", "dead_time_s",

@@ -138,7 +138,16 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
             f"{100 * f['variance_left']:.2f} % of the variance left",
             f"pure delay: {p['dead_time_ticks']} ticks ({p['dead_time_s']:.3f} s): RMSE {p['rmse_rad']:.4f} rad, "
             f"{100 * p['variance_left']:.2f} % of the variance left",
-            f"rate limit: {rate}"] + _spread_lines(result)
+            f"rate limit: {rate}"] + _car_lines(result) + _spread_lines(result)
+
+
+def _car_lines(result: dict[str, Any]) -> list[str]:
+    car = result.get("car")
+    if car is None:
+        return []
+    return [f"car: cornering stiffness front {car['cornering_stiffness_front_n_rad']:.4g} N/rad, rear "
+            f"{car['cornering_stiffness_rear_n_rad']:.4g} N/rad (R^2 {car['lateral_force_r2']:.3f} lateral force, "
+            f"{car['yaw_moment_r2']:.3f} yaw moment; {car['samples']} samples)"]
 
 
 def _spread_lines(result: dict[str, Any]) -> list[str]:
@@ -153,8 +162,12 @@ def _spread_lines(result: dict[str, Any]) -> list[str]:
 def mpc_values(result: dict[str, Any]) -> dict[str, float]:
     """The `[mpc]` keys that tell the MPC this actuator (the dead time in whole ticks, remainder rounded)."""
     f = result["fit"]
-    return {"actuator_dead_time_s": round(f["dead_time_ticks"] + f["remainder_ticks"]) * result["period_s"],
-            "actuator_lag_tau_s": f["lag_tau_s"], "actuator_gain": f["gain"]}
+    values = {"actuator_dead_time_s": round(f["dead_time_ticks"] + f["remainder_ticks"]) * result["period_s"],
+              "actuator_lag_tau_s": f["lag_tau_s"], "actuator_gain": f["gain"]}
+    if "car" in result:   # the car's fit beside the actuator's (simcar.learn.car_id)
+        values.update({f"model_{k}": result["car"][k] for k in ("cornering_stiffness_front_n_rad",
+                                                                 "cornering_stiffness_rear_n_rad")})
+    return values
 
 
 def read_identified(path: str, option: str) -> dict[str, Any]:
