@@ -48,6 +48,15 @@ EXTRA_COLUMNS: tuple[str, ...] = (
 """Also written by simcar's own runs: what replay and analysis need beyond the required set."""
 
 TRUE_PREFIX = "true_"
+TRUE_COLUMNS: tuple[str, ...] = tuple(c for c in EXTRA_COLUMNS if c.startswith(TRUE_PREFIX)) + (
+    "steering_wheel_angle_true",)
+"""The plant's truth in the log: for metrics, figures and the video; no controller, compensator or
+learner reads them (the INS's other outputs, z, vz, wx, wy, roll, pitch and the quaternion, are
+logged as the plant has them: their sensor errors are not modelled yet)."""
+AFTER_ACT_COLUMNS: tuple[str, ...] = ("steering_wheel_angle_cmd", "compensation", "predicted_error",
+                                      "predicted_error_spread", "compensation_authority")
+"""Columns written when the tick's command is sent, after the compensator ran: not features of a model
+that runs before them."""
 
 
 def true_column(columns: dict[str, np.ndarray], name: str) -> np.ndarray:

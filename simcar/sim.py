@@ -24,7 +24,7 @@ from simcar.control.mpc import MpcTracker
 from simcar.control.tracker import OBSERVATION_COLUMNS, PreviewTracker, Tracker
 from simcar.errors import SimcarError
 from simcar.control.lateral_model import CarModel
-from simcar.logs import EXTRA_COLUMNS, PREVIEW_TIME_S, REQUIRED_COLUMNS
+from simcar.logs import EXTRA_COLUMNS, PREVIEW_TIME_S, REQUIRED_COLUMNS, TRUE_COLUMNS
 from simcar.metrics import steering_oscillation, tracking_metrics
 from simcar.plant.faults import fault_records
 from simcar.plant.interface import Plant
@@ -36,6 +36,8 @@ from simcar.sensing.estimator import EstimatorModel, StateEstimator
 from simcar.sensing.sensors import Sensors, sensor_spec
 
 COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + EXTRA_COLUMNS
+MEASURED_COLUMNS: tuple[str, ...] = tuple(c for c in COLUMNS if c not in TRUE_COLUMNS)
+"""The log row as `observe()` hands it to compensators, the Gymnasium env and plug-ins: no truth."""
 STATUSES = ("completed", "off_road", "rolled_over", "stalled", "timeout")
 FINISH_MARGIN_M = 1.0
 """A run completes once the car is this close to the track's end (along the path)."""
@@ -174,7 +176,8 @@ class Simulation:
         self.plant.close()
 
     def observe(self) -> dict[str, float]:
-        """This tick's log row, with the nominal command and no compensation yet."""
+        """This tick's log row (MEASURED_COLUMNS: without the plant's truth), with the nominal command and no
+        compensation yet."""
         if self.status is not None:
             raise RuntimeError(f"the run has ended ({self.status})")
         track, cfg, period, state, k = self.track, self.cfg, self.period_s, self._state, self._k
@@ -239,7 +242,7 @@ class Simulation:
             "true_x": x_true, "true_y": y_true, "true_yaw": state.yaw_rad, "true_vx": vx_true, "true_vy": vy_true,
             "true_wz": wz_true, "true_s": s_true, "true_lateral_error": lat_true, "true_heading_error": heading_true,
         }
-        return dict(self._row)
+        return {c: self._row[c] for c in MEASURED_COLUMNS}
 
     def act(self, compensation_rad: float | None = None, predicted_error_rad: float = math.nan,
             spread_rad: float = math.nan, authority: float = math.nan) -> str | None:
@@ -307,7 +310,8 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
                     actuator_wrapper=actuator_wrapper, plant_factory=plant_factory,
                     tracker_factory=tracker_factory, sensor_wrapper=sensor_wrapper) as sim:
         if compensator is not None:
-            require_columns(f"compensator {compensator.name}", compensator.columns, COLUMNS, "the log row")
+            require_columns(f"compensator {compensator.name}", compensator.columns, MEASURED_COLUMNS,
+                            "the measured log row")
             compensator.reset()
         while sim.status is None:
             row = sim.observe()

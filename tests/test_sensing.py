@@ -152,3 +152,17 @@ def test_an_imu_bias_step_and_stale_reports_leave_the_car_on_the_road(clean_max_
         worst, status, _, _ = _drive_with([fault])
         assert status == "completed", fault
         assert worst < clean_max_error + 0.1, fault
+
+
+def test_what_observe_hands_out_holds_no_truth_and_no_model_trains_on_it():
+    from simcar.learn.nn.data import FEATURE_COLUMNS, resolve_features
+    from simcar.logs import TRUE_COLUMNS
+    from simcar.sim import Simulation
+    with Simulation(load_track("dlc"), RTK) as sim:
+        row = sim.observe()
+        sim.act()
+    assert not set(row) & set(TRUE_COLUMNS)
+    assert set(TRUE_COLUMNS) <= set(sim.rows[0])   # the log keeps them
+    assert not set(FEATURE_COLUMNS) & set(TRUE_COLUMNS)
+    with pytest.raises(Exception, match="unknown feature"):
+        resolve_features(["true_lateral_error"])

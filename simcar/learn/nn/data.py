@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from simcar.errors import SimcarError
-from simcar.logs import EXTRA_COLUMNS, REQUIRED_COLUMNS, Log
+from simcar.logs import AFTER_ACT_COLUMNS, EXTRA_COLUMNS, REQUIRED_COLUMNS, TRUE_COLUMNS, Log
 
 NOMINAL = "steering_wheel_angle_cmd_nominal"
 MEASURED = "steering_wheel_angle"
@@ -44,9 +44,10 @@ which the compensation does not feed back into (docs/design.md, Pitfalls), and t
 planner's preview of the path curvature ahead (what the paper's preview waypoints give the
 upper layer): together they tell where the nominal command is going over the delay."""
 
-FEATURE_COLUMNS: tuple[str, ...] = tuple(c for c in REQUIRED_COLUMNS + EXTRA_COLUMNS if c not in
-                                         ("t", "predicted_error_spread", "compensation_authority"))
-"""Every log column that may be a feature."""
+FEATURE_COLUMNS: tuple[str, ...] = tuple(c for c in REQUIRED_COLUMNS + EXTRA_COLUMNS
+                                         if c != "t" and c not in TRUE_COLUMNS + AFTER_ACT_COLUMNS)
+"""Every log column that may be a feature: what the car measured before the tick's command, never the
+plant's truth (simcar.logs.TRUE_COLUMNS) nor what the compensator itself wrote (AFTER_ACT_COLUMNS)."""
 
 SPLIT_FRACTIONS: tuple[float, float, float] = (0.70, 0.15, 0.15)
 """Block split of one or two logs."""
