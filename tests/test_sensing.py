@@ -117,8 +117,9 @@ def _drive_with(faults, seed=1):
     stds, errors = [], []
     with Simulation(load_track("dlc"), cfg, sensor_wrapper=sensor_wrapper(faults, PERIOD_S)) as sim:
         while sim.status is None:
-            errors.append(sim.observe()["true_lateral_error"])
+            sim.observe()
             sim.act()
+            errors.append(sim.rows[-1]["true_lateral_error"])
             stds.append(sim.estimator.position_std_m)
         return max(abs(e) for e in errors), sim.status, np.array(stds), sim.estimator.rejected_poses
 

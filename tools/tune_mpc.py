@@ -15,10 +15,10 @@ import time
 
 from simcar.config import load_config
 from simcar.experiments.tuning import (MPC_FILE, MPC_GRID, MPC_KP_GRID, RESIDUAL_PAIRINGS, gain_scores, mpc_scores,
-                                       plant_key, residual_gain_scores, tuning_cases)
+                                       plant_key, residual_gain_scores, table_path, tuning_cases)
 from simcar.learn.nn.artifact import weights_sha256
 from simcar.output.atomic import atomic_write_text
-from simcar.resources import data_dir, mpc_model_dir, residual_model_dir
+from simcar.resources import mpc_model_dir, residual_model_dir
 
 
 def main() -> None:
@@ -32,7 +32,7 @@ def main() -> None:
     args = parser.parse_args()
     cfg = load_config(args.config)
     t0 = time.perf_counter()
-    path = data_dir() / MPC_FILE
+    path = table_path(MPC_FILE, cfg)
     if args.gains_only:
         table = json.loads(path.read_text())
         table["compensator_gains"] = mpc_gains(cfg, table, args.workers)

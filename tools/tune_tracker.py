@@ -13,10 +13,9 @@ import time
 
 from simcar.config import load_config
 from simcar.experiments.tuning import (TRACKER_GRID, TRACKERS_FILE, TUNING_SEEDS,
-                                       TUNING_SPEED_SCALES, plant_key, tracker_scores, tuning_cases)
+                                       TUNING_SPEED_SCALES, plant_key, table_path, tracker_scores, tuning_cases)
 from simcar.experiments.sweep.grid import DEFAULTS as SWEEP_DEFAULTS
 from simcar.output.atomic import atomic_write_text
-from simcar.resources import data_dir
 
 SWEEP_DEAD_TIMES_S = tuple(SWEEP_DEFAULTS["axes"]["actuator.dead_time_s"])
 """The sweep's dead times; the config's own default is tuned for as well (compare uses it)."""
@@ -46,7 +45,7 @@ def main() -> None:
              "speed_scales": TUNING_SPEED_SCALES, "seeds": TUNING_SEEDS,
              "cases": [list(c) for c in tuning_cases()], "plant": plant_key(cfg), "ideal": ideal,
              "retuned": retuned, "wall_s": round(time.perf_counter() - t0, 1)}
-    path = data_dir() / TRACKERS_FILE
+    path = table_path(TRACKERS_FILE, cfg)
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, json.dumps(table, indent=1) + "\n")
     print(f"wrote {path} ({table['wall_s']} s)")

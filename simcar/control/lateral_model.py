@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from simcar.config import SimConfig
+from simcar.matrix_exp import expm_small
 
 N_STATES = 5
 E_Y, E_PSI, VY, R, DELTA = range(N_STATES)
@@ -123,23 +124,6 @@ class LateralModel:
     def step(self, z: np.ndarray, u_swa_rad: float, curvature_1_m: float) -> np.ndarray:
         """The state one period on, the command u acting (after any dead time) and the path curvature kappa."""
         return self.ad @ z + self.bd * u_swa_rad + self.ed * curvature_1_m
-
-
-def expm_small(a: np.ndarray) -> np.ndarray:
-    """exp(a) of a small dense matrix: scaling and squaring with a 12-term Taylor series (relative error
-    ~1e-15 here). Plain matrix products: scipy.linalg.expm's LAPACK path costs ~100x more per call at
-    this size (and far more when BLAS threads compete with other processes)."""
-    norm = float(np.max(np.sum(np.abs(a), axis=1)))
-    squarings = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
-    x = a / (2.0 ** squarings)
-    term = np.eye(len(a))
-    out = term.copy()
-    for k in range(1, 13):
-        term = term @ x / k
-        out += term
-    for _ in range(squarings):
-        out = out @ out
-    return out
 
 
 MEASURED_STATE_COLUMNS = ("lateral_error", "heading_error", "vy", "wz", "steering_wheel_angle")

@@ -184,9 +184,19 @@ def retuned_tracker_params(cfg: SimConfig) -> dict[str, float] | None:
     return table.get("retuned", {}).get(f"{cfg.actuator.dead_time_s:g}", {}).get("params")
 
 
+def table_path(name: str, cfg: SimConfig) -> Path:
+    """Where the tuning table `name` (TRACKERS_FILE, MPC_FILE) for cfg's sensors lives: the file itself with
+    ideal sensors, `tuning/NAME_PRESET.json` for another preset (the rules tuned in that world)."""
+    if cfg.sensors.preset == "ideal":
+        return data_dir() / name
+    stem = Path(name)
+    return data_dir() / stem.with_name(f"{stem.stem}_{cfg.sensors.preset}{stem.suffix}")
+
+
 def stored_table(name: str, cfg: SimConfig) -> dict[str, Any] | None:
-    """A tuning table of simcar/data/ (TRACKERS_FILE, MPC_FILE) when it was made for cfg's plant, else None."""
-    path = data_dir() / name
+    """A tuning table of simcar/data/ (TRACKERS_FILE, MPC_FILE) when it was made for cfg's plant and sensors,
+    else None."""
+    path = table_path(name, cfg)
     if not path.exists():
         return None
     table = json.loads(path.read_text())
@@ -199,6 +209,8 @@ def plant_key(cfg: SimConfig) -> dict[str, Any]:
     key = {"vehicle": cfg.to_dict()["vehicle"], "actuator": actuator}
     if cfg.control.understeer_feedforward:   # another tracker: what was tuned without it does not apply
         key["control"] = {"understeer_feedforward": True}
+    if cfg.sensors.preset != "ideal":   # what the controllers saw while the rule tuned them
+        key["sensors"] = cfg.to_dict()["sensors"]
     return key
 
 

@@ -12,7 +12,7 @@ again through the stored inputs and gyro readings (as Autoware's ekf_localizer c
 pose delay); a pose whose innovation lies beyond a chi-square gate (3 dof, 99.9 %) is rejected, until
 GATE_RESET_TICKS fixes in a row have been.
 
-No production car measures vy: here it is estimated from the model and the pose. Pure NumPy/SciPy.
+No production car measures vy: here it is estimated from the model and the pose. Pure NumPy.
 """
 from __future__ import annotations
 
@@ -21,8 +21,8 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
+from simcar.matrix_exp import expm_small
 from simcar.sensing.sensors import Measurement, SensorSpec
 
 X, Y, YAW, VY, R, BG = range(6)
@@ -94,7 +94,7 @@ class StateEstimator:
                       [(cr * lr - cf * lf) / (m.yaw_inertia_kg_m2 * v),
                        -(cf * lf * lf + cr * lr * lr) / (m.yaw_inertia_kg_m2 * v), cf * lf / m.yaw_inertia_kg_m2],
                       [0.0, 0.0, 0.0]])
-        ad = expm(a * t)   # the input held over the tick: [vy, r, delta] augmented
+        ad = expm_small(a * t)   # the input held over the tick: [vy, r, delta] augmented
         vy0, r0 = s[VY], s[R]
         vy1 = ad[0, 0] * vy0 + ad[0, 1] * r0 + ad[0, 2] * delta
         r1 = ad[1, 0] * vy0 + ad[1, 1] * r0 + ad[1, 2] * delta
