@@ -33,7 +33,7 @@ import numpy as np
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.runtime.pools import check_workers, worker_pool
-from simcar.logs import write_log
+from simcar.logs import true_column, write_log
 from simcar.output.atomic import atomic_write_text
 from simcar.metrics import change_percent, gap_closure
 from simcar.output.figures import new_figure, save_figure
@@ -382,9 +382,10 @@ def plot_comparison(results: dict[str, Any], track: Track, out_dir: Path) -> lis
     ax1, ax2 = fig.subplots(2, 1)
     ax1.plot(track.xyz[:, 0], track.xyz[:, 1], "k--", lw=1, label="reference")
     for name, r in results.items():
-        c = r.columns
-        ax1.plot(c["x"], c["y"], color=colours[name], label=labels[name], **style[name])
-        ax2.plot(c["s"], c["lateral_error"], color=colours[name], label=labels[name], **style[name])
+        c = r.columns   # the plant's truth: what the car did, not what it believed
+        ax1.plot(true_column(c, "x"), true_column(c, "y"), color=colours[name], label=labels[name], **style[name])
+        ax2.plot(true_column(c, "s"), true_column(c, "lateral_error"), color=colours[name], label=labels[name],
+                 **style[name])
     ax1.set(xlabel="x (m)", ylabel="y (m)", title=f"Fig 11: path tracking on {track.name}")
     ax2.set(xlabel="distance along path (m)", ylabel="lateral error (m)")
     ax1.legend(fontsize=8)

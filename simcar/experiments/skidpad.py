@@ -21,6 +21,7 @@ from simcar.control.drive_by_wire import SpeedController
 from simcar.plant.pybullet_plant import PyBulletPlant
 from simcar.plant.tracks import load_track
 from simcar.constants import GRAVITY_M_S2
+from simcar.logs import true_column
 from simcar.sim import simulate
 
 DEG_PER_G = math.degrees(1.0) * GRAVITY_M_S2
@@ -39,13 +40,13 @@ def skidpad_understeer(cfg: SimConfig, speed_kmh: float) -> dict[str, Any]:
     c = run.columns
     n = len(c["t"])
     steady = slice(int(STEADY_FRACTION[0] * n), int(STEADY_FRACTION[1] * n))
-    vx, wz = float(np.mean(c["vx"][steady])), float(np.mean(c["wz"][steady]))
+    vx, wz = float(np.mean(true_column(c, "vx")[steady])), float(np.mean(true_column(c, "wz")[steady]))
     radius = vx / wz
     delta = float(np.mean(c["steering_wheel_angle"][steady])) / cfg.vehicle.steering_ratio
     ay = vx * vx / radius
     return {"speed_kmh": speed_kmh, "status": run.status, "radius_m": radius, "ay_m_s2": ay,
             "understeer_deg_per_g": understeer_deg_per_g(delta, radius, vx, cfg.vehicle.wheelbase_m),
-            "max_lateral_error_m": float(np.max(np.abs(c["lateral_error"])))}
+            "max_lateral_error_m": float(np.max(np.abs(true_column(c, "lateral_error"))))}
 
 
 def drive_open_loop(cfg: SimConfig, delta_of_t, v_m_s: float, seconds: float, track: str = "rfs_straight"):

@@ -29,7 +29,7 @@ from tqdm import tqdm
 from simcar.render.camera import CAMERAS, Shots, rig, view_matrix
 from simcar.errors import SimcarError
 from simcar.render.hud import Hud, HudCar, StripChart, chart_height_px
-from simcar.logs import REQUIRED_COLUMNS, Log, check_finite, read_log
+from simcar.logs import REQUIRED_COLUMNS, Log, check_finite, read_log, true_column
 from simcar.render.replay_scene import ReplayScene, egl_status
 from simcar.plant.tracks import Track, load_track
 from simcar.render.video_writer import H264Writer
@@ -188,16 +188,16 @@ def _sample(run: Run, times_s: np.ndarray) -> None:
     q = _continuous_quaternions(np.column_stack([log[c] for c in ("qx", "qy", "qz", "qw")]))
     q = np.column_stack([at(q[:, i]) for i in range(4)])
     run.frames = {
-        "xyz": np.column_stack([at(log[c]) for c in ("x", "y", "z")]),
+        "xyz": np.column_stack([at(true_column(log.columns, c)) for c in ("x", "y", "z")]),
         "quat": q / np.linalg.norm(q, axis=1, keepdims=True),
-        "yaw": at(np.unwrap(log["yaw"])),
+        "yaw": at(np.unwrap(true_column(log.columns, "yaw"))),
         "steer": np.column_stack([at(log[c]) for c in ("steer_angle_fl", "steer_angle_fr")]),
         "spin": np.column_stack([at(log[c]) for c in ("wheel_angle_fl", "wheel_angle_fr",
                                                        "wheel_angle_rl", "wheel_angle_rr")]),
         "speed": at(log["speed"]),
         "swa_cmd": at(log["steering_wheel_angle_cmd"]),
         "swa": at(log["steering_wheel_angle"]),
-        "lateral_error": at(log["lateral_error"]),
+        "lateral_error": at(true_column(log.columns, "lateral_error")),
     }
 
 
@@ -274,7 +274,8 @@ def render_logs(log_paths: Sequence[str | Path], output_path: str | Path, layout
     else:
         shots = [rig(camera, *_followed(main_runs), dt)]
     chart = StripChart(frame_w, chart_h, duration,
-                       [(r.log["t"] - r.log["t"][0], r.log["lateral_error"], r.rgb, r.label, r.ghost) for r in runs])
+                       [(r.log["t"] - r.log["t"][0], true_column(r.log.columns, "lateral_error"), r.rgb, r.label,
+                         r.ghost) for r in runs])
     hud = Hud(height)
     used = _resolve_renderer(renderer)
     output.parent.mkdir(parents=True, exist_ok=True)
