@@ -456,7 +456,7 @@ def _demo_parser(sub) -> None:
     p = sub.add_parser("demo", help="the whole paper end to end: collect, analyze, train, compare, render, report",
                        description="Run every stage on built-in defaults into runs/demo/ and write report.md "
                                    "and report.html.")
-    p.add_argument("--fast", action="store_true", help="every stage, smaller (3 runs per road, 3 members, 3 seeds, 6 runs compared, 480x270 video, no Table II): 58 s on 2 cores here")
+    p.add_argument("--fast", action="store_true", help="every stage, smaller (3 runs per road, 3 members, 3 seeds, 6 runs compared, 480x270 video, no Table II)")
     _add_out_force(p, "runs/demo", "DIR", "output folder (replaced as a whole with --force)")
     p.add_argument("--no-video", action="store_true", help="skip rendering")
 

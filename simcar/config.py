@@ -45,8 +45,8 @@ class VehicleParams:
     """Torque the steering joints' position motors may use to follow the steering."""
     tyre_model: str = "fiala"
     """"fiala" (default): lateral tyre forces from slip (simcar.plant.tyres), the contact carries only
-    the longitudinal force; "contact": the first landing's car, PyBullet's Coulomb contact does it all
-    (a no-slip car: understeer ~0 deg/g)."""
+    the longitudinal force; "contact": PyBullet's Coulomb contact does it all (a no-slip car:
+    understeer ~0 deg/g; examples/first_landing_plant.toml)."""
     cornering_stiffness_front_n_rad: float = 1.2e5
     """Front axle cornering stiffness (both tyres). Mid-size sedan values are 1e5-1.6e5 N/rad per
     axle (Rajamani, Vehicle Dynamics and Control, 2nd ed., ch. 2-3); Apollo's MKZ lateral
@@ -68,8 +68,8 @@ class VehicleParams:
     """Viscous damping of the steering column in the `[actuator] model = "dead_time"` torque signal."""
     # the running gear (simcar.plant.suspension)
     suspension: str = "raycast"
-    """"rigid": the sphere wheels roll on the road and PyBullet's contacts carry the loads (the car of
-    the first rounds, kept as a preset); "raycast": one ray per wheel finds the road and a spring-damper
+    """"rigid": the sphere wheels roll on the road and PyBullet's contacts carry the loads (kept as a
+    preset beside the raycast car); "raycast": one ray per wheel finds the road and a spring-damper
     strut carries the corner, the wheels only show (simcar.plant.suspension); needs the "fiala" tyres."""
     ride_frequency_front_hz: float = 1.3
     """Raycast car: the front corners' natural frequency on their springs (passenger cars ~1.0-1.5 Hz,
@@ -115,9 +115,9 @@ class ActuatorParams:
     model: str = "eps"
     """"eps" (default): after the dead time, an electric power steering (simcar.plant.eps) moves the
     column against the front tyres' aligning moment (needs `[vehicle] tyre_model = "fiala"`); lag and
-    backlash are then unused, the rate limit caps the column speed. "dead_time": the first landing's
-    actuator, dead time -> rate limit -> lag -> backlash, no load (with dead_time_s = 0.2 and
-    `[vehicle] tyre_model = "contact"` it reproduces the first landing)."""
+    backlash are then unused, the rate limit caps the column speed. "dead_time": a transport
+    delay -> rate limit -> lag -> backlash, no load (with dead_time_s = 0.2 and `[vehicle] tyre_model =
+    "contact"`: examples/first_landing_plant.toml)."""
     dead_time_s: float = 0.15
     """Pure transport delay before the actuator (s; 3 control ticks, 12 FIFO substeps). With the EPS's
     lag and compliance it is what `simcar analyze` measures as the paper's delay (tau_hat 0.2 s);

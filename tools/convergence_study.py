@@ -28,7 +28,7 @@ from simcar.plant.tracks import load_track
 from simcar.sim import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
-RATES = ((80, 6), (120, 4), (240, 2), (80, 1), (120, 1), (240, 1), (480, 1), (960, 1))
+RATES = ((80, 6), (80, 12), (80, 24), (120, 4), (240, 2), (80, 1), (120, 1), (240, 1), (480, 1), (960, 1))
 """(physics_hz, solver_substeps) pairs; the last is the reference."""
 REFERENCE = (960, 1)
 DLC_ROWS = ("baseline", "no_delay", "dead_time", "mpc")
@@ -49,10 +49,11 @@ first-order error in the step; its causes, each removed at its root:
 - what remained is Bullet's own integration of the body with the tyre and strut forces held over a
   step: `[control] solver_substeps` integrates each physics step in equal Bullet substeps.
 
-The default is the cheapest pair within 1 % of the reference on every figure: 80 Hz plant steps
-(tyre forces, struts, the EPS) with 6 Bullet substeps (the body integrated at 480 Hz). The MPC's
-max error, a few millimetres, still moves by about 9 % (0.6 mm) between 480 and 960 Hz of Bullet
-integration; its change against the baseline moves by under 0.3 percentage points."""
+The default is the cheapest pair within 1 % of the reference on every figure but one: 80 Hz plant
+steps (tyre forces, struts, the EPS) with 6 Bullet substeps (the body integrated at 480 Hz). The
+exception is the MPC's max error, about a centimetre: it keeps moving with Bullet's own step (80x12
+and 80x24 integrate the body at 960 and 1920 Hz) by several per cent, under a millimetre, while its
+change against the baseline moves by well under 1 percentage point."""
 
 
 def rate_config(hz: int, substeps: int) -> SimConfig:

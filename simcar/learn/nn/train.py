@@ -11,9 +11,7 @@ samples; large training sets train in batches of up to 512 at up to 0.016),
 loss 1/2 mean squared error (eq. 4), early stopping on the validation split:
 each member keeps its best-validation weights. The history records the
 members' mean training and validation loss per epoch (learning curves).
-On the default collection (28 000 samples, 10 members, 60 epochs) this takes
-about 8 s on a 2-core AMD EPYC, against 39 s for the previous loop (members'
-own batch orders, float64, 120 epochs) at the same held-out CC and CE.
+How long it takes is `make bench`'s (docs/benchmarks.md).
 """
 from __future__ import annotations
 
