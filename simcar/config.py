@@ -54,6 +54,9 @@ class VehicleParams:
     track_m: float = positive(1.58)
     wheel_radius_m: float = positive(0.33)
     mass_kg: float = positive(1736.0)
+    """The plant's whole mass (the URDF's 1736 kg: a curb weight with a driver); another value scales the
+    body's mass and inertia (a payload of people and luggage, +80 to +400 kg on an MKZ). The controllers
+    are told `[mpc] model_mass_kg` instead. Wheelbase and track must be the URDF's."""
     steering_ratio: float = positive(14.8)
     max_swa_rad: float = positive(8.2)
     max_drive_torque_nm: float = positive(1800.0)

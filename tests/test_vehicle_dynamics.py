@@ -159,3 +159,18 @@ def test_skidpad_in_closed_loop_understeers_0_5_to_6_deg_per_g_and_a_softer_rear
     gradients = [default[kmh]["understeer_deg_per_g"] for kmh in (30.0, 40.0, 50.0, 60.0)]
     assert all(b > a for a, b in zip(gradients, gradients[1:])) and gradients[-1] < 2 * gradients[0]
     assert default[60.0]["status"] == "completed" and default[60.0]["ay_m_s2"] > 5.0
+
+
+def test_the_plant_takes_its_mass_from_the_config_and_refuses_a_geometry_its_urdf_lacks():
+    from simcar.errors import SimcarError
+    from simcar.plant.pybullet_plant import PyBulletPlant
+    from simcar.plant.tracks import load_track
+    track = load_track("dlc")
+    with PyBulletPlant(track, CFG, 8.0) as plant:
+        nominal = plant.vehicle.mass_kg, plant.vehicle.yaw_inertia_kg_m2
+    with PyBulletPlant(track, CFG.replace("vehicle", mass_kg=2136.0), 8.0) as plant:   # four people aboard
+        assert plant.vehicle.mass_kg == pytest.approx(2136.0)
+        assert plant.vehicle.yaw_inertia_kg_m2 > nominal[1]
+    assert nominal[0] == pytest.approx(CFG.vehicle.mass_kg)
+    with pytest.raises(SimcarError, match="wheelbase_m"):
+        PyBulletPlant(track, CFG.replace("vehicle", wheelbase_m=2.9), 8.0)

@@ -32,6 +32,7 @@ import pybullet as p
 
 from simcar.constants import GRAVITY_M_S2
 from simcar.config import SimConfig, VehicleParams
+from simcar.errors import SimcarError
 from simcar.plant.eps import EpsColumn
 from simcar.plant.interface import VehicleState
 from simcar.plant.steering_actuator import dead_time_substeps
@@ -101,6 +102,8 @@ class Vehicle:
                              spinningFriction=0.0, linearDamping=0.0, angularDamping=0.0,
                              physicsClientId=client)
         p.changeDynamics(self.body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=client)
+        self._check_geometry(joints)
+        self._apply_mass(params.mass_kg)
         # place the rear axle (not the centre of mass) at the start point
         self.reset_pose(base, orn, start_speed_m_s)
         self._steer_target_rad = (0.0, 0.0)
@@ -114,6 +117,34 @@ class Vehicle:
         self.gear = RaycastGear(self, cfg) if self.raycast else None
         """The raycast car's struts and tyres (simcar.plant.raycast_gear), None on the rigid car."""
         self.physics_step = self.gear.step if self.raycast else self._rigid_step
+
+    def _check_geometry(self, joints: dict[str, int]) -> None:
+        """SimcarError where `[vehicle]` claims a wheelbase or track the URDF does not have (the geometry is
+        the URDF's: tools/make_urdf.py writes it)."""
+        c, params = self.client, self.params
+        front = p.getJointInfo(self.body, joints["front_left_steer"], physicsClientId=c)[14]
+        rear = p.getJointInfo(self.body, joints["rear_left_wheel_spin"], physicsClientId=c)[14]
+        urdf = {"wheelbase_m": front[0] - rear[0], "track_m": 2.0 * front[1]}
+        for key, value in urdf.items():
+            if abs(getattr(params, key) - value) > 1e-6:
+                raise SimcarError(f"config [vehicle] {key} = {getattr(params, key)}, but the car's URDF has {value:.4g} m; "
+                                  "the geometry is the URDF's: change it in tools/make_urdf.py and rerun it")
+
+    def _apply_mass(self, mass_kg: float) -> None:
+        """Make the car's total mass `mass_kg` (`[vehicle] mass_kg`) by scaling the body's mass and inertia
+        (the knuckles and wheels keep theirs); nothing changes at the URDF's own mass."""
+        c = self.client
+        links = range(-1, p.getNumJoints(self.body, physicsClientId=c))
+        total = sum(p.getDynamicsInfo(self.body, j, physicsClientId=c)[0] for j in links)
+        if abs(mass_kg - total) <= 1e-9 * total:
+            return
+        base_kg, _, inertia = p.getDynamicsInfo(self.body, -1, physicsClientId=c)[:3]
+        scale = (mass_kg - (total - base_kg)) / base_kg
+        if scale <= 0.0:
+            raise SimcarError(f"config [vehicle] mass_kg = {mass_kg} is lighter than the car's wheels and knuckles "
+                              f"({total - base_kg:g} kg); give the whole car's mass")
+        p.changeDynamics(self.body, -1, mass=base_kg * scale, localInertiaDiagonal=[i * scale for i in inertia],
+                         physicsClientId=c)
 
     def _init_tyres(self, cfg: SimConfig) -> None:
         params, c = self.params, self.client
