@@ -1,4 +1,5 @@
-"""The sensor faults' DLC rows: the delayed baseline and the MPC on the `rtk_ins` sensors, with no fault
+"""The sensor faults' DLC rows: the delayed baseline, the paper's learned compensator on it (models/tdnn)
+and the MPC (at the weights the tracker rule chose under these sensors) on the `rtk_ins` sensors, with no fault
 and with each fault of simcar.sensing.faults in turn, over --seeds (medians, worst, runs that left
 the road). Faults: a 4 s GNSS outage through the first lane change (6-10 s), a 0.5 m pose jump for
 1 s (8-9 s), a 0.5 deg/s gyro bias step from 5 s, CAN reports stale for 1 s (7-8 s).
@@ -13,9 +14,11 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from simcar.config import SimConfig
+from simcar.control.learned_model import build_learned
 from simcar.experiments.compare import reference_configs
 from simcar.output.json_format import write_json
 from simcar.plant.tracks import load_track
+from simcar.resources import default_model_dir
 from simcar.sensing.faults import GnssOutage, ImuBiasStep, PoseJump, StaleReports, sensor_wrapper
 from simcar.sim import simulate
 
@@ -24,15 +27,17 @@ FAULTS = {"none": [], "GNSS outage 6-10 s": [GnssOutage(6.0, 10.0)],
           "pose jump 0.5 m, 8-9 s": [PoseJump(8.0, 9.0, dx_m=0.5, dy_m=0.5)],
           "gyro bias step 0.5 deg/s from 5 s": [ImuBiasStep(5.0, bias_rad_s=math.radians(0.5))],
           "stale CAN reports 7-8 s": [StaleReports(7.0, 8.0)]}
-CONTROLLERS = ("baseline", "mpc")
+CONTROLLERS = ("baseline", "learned", "mpc")
 
 
 def one(job: tuple[str, str, int]) -> tuple[str, str, int, float, float, str, int]:
     fault, controller, seed = job
     cfg = SimConfig().replace("sensors", preset="rtk_ins")
-    cfg = {"baseline": cfg, "mpc": reference_configs(cfg)[1]}[controller]
+    cfg = reference_configs(cfg)[1] if controller == "mpc" else cfg
     cfg = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, seed=seed))
-    run = simulate(load_track("dlc"), cfg, sensor_wrapper=sensor_wrapper(FAULTS[fault], cfg.control.control_period_s))
+    comp = build_learned(default_model_dir(), cfg) if controller == "learned" else None
+    run = simulate(load_track("dlc"), cfg, compensator=comp,
+                   sensor_wrapper=sensor_wrapper(FAULTS[fault], cfg.control.control_period_s))
     m = run.metrics
     return (fault, controller, seed, m["max_abs_lateral_error"], m["steering_oscillation"], run.status,
             m.get("estimator_rejected_poses", 0))

@@ -3,8 +3,9 @@ time the sweep studies and at the config's default dead time (the tracker retune
 settings with which the delayed car completes every tuning run at every one of those dead times
 (the baseline tracker, then frozen by hand in config.py's ControlParams: the data the learned
 model needs come from the delayed car, which must stay on the road). Writes
-simcar/data/tuning/trackers.json, which `simcar compare` and `simcar sweep` read.
-Run: `.venv/bin/python tools/tune_tracker.py [--workers 2] [--config F.toml]`.
+simcar/data/tuning/trackers.json (trackers_PRESET.json for a config's non-ideal [sensors] preset), which
+`simcar compare` and `simcar sweep` read.
+Run: `.venv/bin/python tools/tune_tracker.py [--workers 2] [--config F.toml] [--dead-times S ...]`.
 """
 import argparse
 import json
@@ -25,11 +26,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--config", default=None)
+    parser.add_argument("--dead-times", type=float, nargs="+", metavar="S",
+                        help="dead times to retune for (default: the sweep's and the config's)")
     args = parser.parse_args()
     cfg = load_config(args.config)
     t0 = time.perf_counter()
     retuned, completes = {}, None
-    for dead in sorted({*SWEEP_DEAD_TIMES_S, cfg.actuator.dead_time_s}):
+    for dead in sorted(set(args.dead_times or SWEEP_DEAD_TIMES_S) | {cfg.actuator.dead_time_s}):
         scores = tracker_scores(cfg.replace("actuator", dead_time_s=dead), args.workers)
         score, params = min(scores, key=lambda sp: (sp[0], sorted(sp[1].items())))
         retuned[f"{dead:g}"] = {"params": params, "score": score}
