@@ -32,7 +32,7 @@ from simcar.plant.pybullet_plant import PyBulletPlant
 from simcar.plant.steering_actuator import SteeringActuator, make_actuator, oscillation_floor_rad_s
 from simcar.plant.tracks import Track
 from simcar.plant.vehicle import steering_wheel_torque_nm
-from simcar.sensing.estimator import EstimatorModel, StateEstimator
+from simcar.sensing.estimator import StateEstimator
 from simcar.sensing.sensors import Sensors, sensor_spec
 
 COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + EXTRA_COLUMNS
@@ -144,10 +144,7 @@ class Simulation:
         self.estimator: StateEstimator | None = None
         """The state estimator the controllers read (None with ideal sensors: they read the truth)."""
         if not self.sensors.ideal:
-            car = CarModel.from_config(cfg)
-            model = EstimatorModel(car.mass_kg, car.yaw_inertia_kg_m2, car.lf_m, car.lr_m, car.cf_n_rad,
-                                   car.cr_n_rad, car.steering_ratio, cfg.vehicle.wheel_radius_m)
-            self.estimator = StateEstimator(model, spec, period, self.sensors.latency_ticks)
+            self.estimator = StateEstimator(CarModel.from_config(cfg), spec, period, self.sensors.latency_ticks)
         self._s_hint_true = 0.0
         self._truth: dict[str, float] = {}
         self.rows: list[dict[str, float]] = []

@@ -10,7 +10,8 @@ from simcar.config import SENSOR_PRESETS, SimConfig
 from simcar.control.tracker import OBSERVATION_COLUMNS, PreviewTracker
 from simcar.logs import EXTRA_COLUMNS, TRUE_PREFIX
 from simcar.plant.tracks import load_track
-from simcar.sensing.estimator import EstimatorModel, StateEstimator
+from simcar.control.lateral_model import CarModel
+from simcar.sensing.estimator import StateEstimator
 from simcar.sensing.sensors import PRESETS, Sensors, sensor_spec
 from simcar.sim import simulate
 
@@ -52,7 +53,7 @@ def test_per_run_biases_follow_the_seed():
 
 def test_the_estimator_rejects_a_pose_jump_and_keeps_its_track():
     spec = sensor_spec("rtk_ins")
-    model = EstimatorModel(1736.0, 3000.0, 1.23, 1.62, 1.2e5, 1.4e5, 14.8, 0.33)
+    model = CarModel.from_config(SimConfig())
     est = StateEstimator(model, spec, PERIOD_S, latency_ticks=1)
     sensors = Sensors(spec, PERIOD_S, np.random.default_rng(0), 0.33)
     v, x = 10.0, 0.0

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -38,9 +39,9 @@ PROCESS_STD = {"x": 0.003, "y": 0.003, "yaw": 2e-4, "vy": 0.03, "r": 0.01, "b_g"
 """Per-tick process noise std of each state (m, rad, m/s, rad/s): what the nominal model misses."""
 
 
-@dataclass(frozen=True)
-class EstimatorModel:
-    """The car as the estimator knows it (the controllers' identified model; SI units, axle stiffnesses)."""
+class ToldCar(Protocol):
+    """The car as the estimator is told it (the controllers' identified model,
+    simcar.control.lateral_model.CarModel; SI units, axle cornering stiffnesses)."""
 
     mass_kg: float
     yaw_inertia_kg_m2: float
@@ -49,7 +50,6 @@ class EstimatorModel:
     cf_n_rad: float
     cr_n_rad: float
     steering_ratio: float
-    wheel_radius_m: float
 
 
 @dataclass
@@ -68,7 +68,7 @@ class Estimate:
 class StateEstimator:
     """The EKF of the module docstring for sensors `spec` at control period `period_s`; `update` once per tick."""
 
-    def __init__(self, model: EstimatorModel, spec: SensorSpec, period_s: float, latency_ticks: int) -> None:
+    def __init__(self, model: ToldCar, spec: SensorSpec, period_s: float, latency_ticks: int) -> None:
         self.model, self.period_s, self.latency_ticks = model, period_s, latency_ticks
         pos = spec.pose_drift_std_m ** 2 + spec.pose_white_std_m ** 2
         head = spec.heading_drift_std_rad ** 2 + spec.heading_white_std_rad ** 2
