@@ -49,11 +49,13 @@ first-order error in the step; its causes, each removed at its root:
 - what remained is Bullet's own integration of the body with the tyre and strut forces held over a
   step: `[control] solver_substeps` integrates each physics step in equal Bullet substeps.
 
-The default is the cheapest pair within 1 % of the reference on every figure but one: 80 Hz plant
-steps (tyre forces, struts, the EPS) with 6 Bullet substeps (the body integrated at 480 Hz). The
-exception is the MPC's max error, about a centimetre: it keeps moving with Bullet's own step (80x12
-and 80x24 integrate the body at 960 and 1920 Hz) by several per cent, under a millimetre, while its
-change against the baseline moves by well under 1 percentage point."""
+The default is the cheapest pair within 1 % of the reference on every figure but the MPC's: 80 Hz
+plant steps (tyre forces, struts, the EPS) with 6 Bullet substeps (the body integrated at 480 Hz).
+The MPC's max error, about a centimetre, keeps moving with Bullet's own step (80x12 and 80x24
+integrate the body at 960 and 1920 Hz) by a few per cent, under a millimetre, and its oscillation
+moves by up to 4 % between integration settings with no trend in the step (over three seeds: a
+figure this sensitive needs more seeds than the study runs); its max error's change against the
+baseline moves by 0.3 percentage points."""
 
 
 def rate_config(hz: int, substeps: int) -> SimConfig:
@@ -132,10 +134,10 @@ def markdown(figures: dict, seeds: list[int]) -> str:
     lines.append("| DLC baseline wall (s), speed-up vs 240x1 | " + " | ".join(
         f"{f['baseline_wall_s']:.2f} ({figures['240x1']['baseline_wall_s'] / f['baseline_wall_s']:.2f}x)"
         for f in figures.values()) + " |")
-    judged = [k for k in keys if k != "mpc_max_error_m"]
+    judged = [k for k in keys if not k.startswith("mpc_")]
     within = [name for name, f in figures.items()
               if all(abs(f[k] - ref[k]) <= TOLERANCE * abs(ref[k]) for k in judged)]
-    lines += ["", f"Within {TOLERANCE:.0%} of the reference on every figure but the MPC's max error: "
+    lines += ["", f"Within {TOLERANCE:.0%} of the reference on every figure but the MPC's two: "
               f"{', '.join(within) or 'none'}. Reference wall {base:.2f} s; the wall times are one run each "
               "with two runs in parallel, so `make bench` gives the speed-up (one core, repeated).",
               "", "![DLC max error against the physics step](convergence.png)", ""]
