@@ -75,7 +75,7 @@ def rise_and_overshoot(t, y, t0):
 
 
 def test_yaw_rate_step_at_30_kmh_matches_the_single_track_model():
-    cfg = CFG.replace("control", control_period_s=1 / 240, physics_hz=240.0)   # read the state every physics step
+    cfg = CFG.replace("control", control_period_s=1 / 240, physics_hz=240.0, solver_substeps=2)   # state every step; Bullet at 480 Hz
     v, delta, t0 = 30 / 3.6, 0.03, 0.5
     step = lambda t: delta if t >= t0 else 0.0              # noqa: E731
     run, (mass, com, iz) = drive_open_loop(cfg, step, v, 3.0)
