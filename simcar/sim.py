@@ -146,7 +146,6 @@ class Simulation:
         if not self.sensors.ideal:
             self.estimator = StateEstimator(CarModel.from_config(cfg), spec, period, self.sensors.latency_ticks)
         self._s_hint_true = 0.0
-        self._truth: dict[str, float] = {}
         self.rows: list[dict[str, float]] = []
         self.status: str | None = None
         self._k = 0
@@ -200,7 +199,6 @@ class Simulation:
             heading_err = wrap_rad(yaw - path_heading)
         ax, ay, az = meas.specific_force_m_s2
         speed = math.hypot(vx, vy)
-        self._truth = {"t": t, "s": s_true, "speed": math.hypot(vx_true, vy_true), "lateral_error": lat_true}
         if self._eps is not None:
             torque = self._eps.torque_nm
         else:
@@ -262,8 +260,10 @@ class Simulation:
             cmd = nominal
         self.rows.append(row)
         self._last_cmd = cmd
-        self.status, self._slow_since = end_status(self._truth, state.roll_rad, state.pitch_rad, self.track.length_m,
-                                                   run, self._slow_since)
+        truth = {"t": row["t"], "s": row["true_s"], "speed": math.hypot(row["true_vx"], row["true_vy"]),
+                 "lateral_error": row["true_lateral_error"]}   # the run ends on what the car did
+        self.status, self._slow_since = end_status(truth, state.roll_rad, state.pitch_rad, self.track.length_m, run,
+                                                   self._slow_since)
         if self.status is not None:
             return self.status
         self._prev_swa_true = self._swa_true
