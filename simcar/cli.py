@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable
 
 from simcar import __version__
-from simcar.config import SENSOR_PRESETS, ActuatorParams
+from simcar.config import SENSOR_PRESETS, WORLD_PRESETS, ActuatorParams
 from simcar.errors import SimcarError
 from simcar.resources import tracks_dir
 
@@ -101,7 +101,7 @@ def _finish(sub: argparse._SubParsersAction) -> None:
 def _config_arg(p: argparse.ArgumentParser) -> None:
     """The one --config of every command that runs the car."""
     p.add_argument("--config", metavar="FILE.toml", help="TOML file overriding default parameters "
-                   "(tables [vehicle] [actuator] [control] [mpc] [compensator] [run] [sensors]; `simcar config "
+                   "(tables [vehicle] [actuator] [control] [mpc] [compensator] [run] [sensors] [world]; `simcar config "
                    "--show` prints them all)")
     p.add_argument("--sensors", choices=SENSOR_PRESETS, default=None,
                    help="what the controllers see: 'ideal' (the plant's exact state), 'rtk_ins' (RTK GNSS/INS, "
@@ -298,6 +298,18 @@ def _compare_parser(sub) -> None:
     p.add_argument("--workers", type=int, default=1, metavar="K",
                    help="processes that drive the seeds' runs side by side (default 1; the same logs and figures "
                         "whatever K; not with --gui)")
+    p.add_argument("--world", choices=WORLD_PRESETS, default=None,
+                   help="the cars and roads the plants are drawn from ([world] preset; default: the config's, "
+                        "nominal): everyday (payload, tyres +-20 %%, friction 0.7-1.0, wind to 8 m/s) or adverse "
+                        "(wet 0.4-0.7, wind 10-15 m/s, worn tyres); the controllers keep the nominal car")
+    p.add_argument("--plants", type=int, default=1, metavar="N",
+                   help="drive every run on plants 0..N-1 of the world preset (default 1: [world] plant); the "
+                        "table gives each run's median / p90 / worst and how often it left the road")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="where the runs go: a local process pool of --workers, or Ray (extra 'ray')")
+    p.add_argument("--runs", metavar="NAMES", default=None,
+                   help="drive only these runs, comma-separated names of compare.json (e.g. baseline,learned,mpc; "
+                        "default: every run)")
 
 
 def _refine_parser(sub) -> None:

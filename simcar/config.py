@@ -23,6 +23,7 @@ TYRE_LOADS = ("strut", "static")
 TRACKERS = ("preview", "mpc")
 ACTUATOR_MODELS = ("eps", "dead_time")
 SENSOR_PRESETS = ("ideal", "rtk_ins", "gnss_mems")
+WORLD_PRESETS = ("nominal", "everyday", "adverse")
 
 
 def within(default: Any, lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False) -> Any:
@@ -353,6 +354,25 @@ class SensorParams:
 
 
 @dataclass(frozen=True)
+class WorldParams:
+    """The car and road the plant is, drawn from a distribution (simcar.plant.world); the controllers
+    never read this table: they keep the car they were told (`[mpc]`, the identified files)."""
+
+    preset: str = one_of(WORLD_PRESETS, "nominal")
+    """"nominal": the car of `[vehicle]` on a dry, still road (one plant); "everyday": passengers and
+    luggage, tyres +-20 %, roads of friction 0.7-1.0, wind to 8 m/s with gusts; "adverse": a wet road
+    (0.4-0.7), wind of 10-15 m/s, worn tyres (simcar.plant.world.PRESETS gives each range and its source)."""
+    plant: int = within(0, 0, 1_000_000)
+    """Which draw of the preset this run's plant is (plant 0, 1, ...; `compare --plants N` drives 0..N-1)."""
+    seed: int = within(0, 0, 2147482648)
+    """The draws' seed, apart from `[run] seed` (the noise): the same plant index gives the same car."""
+    wet_from_m: float = within(-1.0, -1, 1e6)
+    """Distance along the path (m) from which the road is wet (`wet_friction`); negative: nowhere."""
+    wet_friction: float = within(0.6, 0.05, 1.5)
+    """The wet part's peak friction (the dry road's is the draw's, 1.0 on "nominal")."""
+
+
+@dataclass(frozen=True)
 class RunParams:
     """Run-level settings: start, limits that end a run early, seed."""
 
@@ -379,6 +399,7 @@ class SimConfig:
     run: RunParams = field(default_factory=RunParams)
     mpc: MpcParams = field(default_factory=MpcParams)
     sensors: SensorParams = field(default_factory=SensorParams)
+    world: WorldParams = field(default_factory=WorldParams)
 
     @property
     def physics_steps_per_tick(self) -> int:
@@ -405,7 +426,8 @@ def physics_steps_per_tick(control_period_s: float, physics_hz: float) -> int:
 
 
 _CLASSES = {"vehicle": VehicleParams, "actuator": ActuatorParams, "control": ControlParams,
-            "compensator": CompensatorParams, "run": RunParams, "mpc": MpcParams, "sensors": SensorParams}
+            "compensator": CompensatorParams, "run": RunParams, "mpc": MpcParams, "sensors": SensorParams,
+            "world": WorldParams}
 
 
 def _coerce(section: str, key: str, value: Any, default: Any) -> Any:

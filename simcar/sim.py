@@ -352,6 +352,7 @@ def simulate(track: Track, cfg: SimConfig, *, speed_override_m_s: float | None =
         "actuator_effective_delay_s": 0.0 if cfg.actuator.ideal else actuator.effective_delay_s,
         "actuator_rejected_commands": actuator.rejected_commands,
         "faults": faults, "metrics": metrics,
+        "plant": draw.to_dict() if (draw := getattr(sim.plant, "draw", None)) is not None else None,
     }
     if extra_meta:
         meta.update(extra_meta)

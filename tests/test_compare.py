@@ -75,6 +75,7 @@ def test_compare_writes_every_run_over_seeds_with_medians(tmp_path, capsys):
     # the headline is the median over seeds, with the spread beside it
     values = [per_seed[s]["learned"]["max_abs_lateral_error"] for s in per_seed]
     assert med["learned"]["max_abs_lateral_error"] == {"median": pytest.approx(float(np.median(values)), rel=1e-5),
+                                                       "p90": pytest.approx(float(np.percentile(values, 90)), rel=1e-5),
                                                        "min": pytest.approx(min(values), rel=1e-5),
                                                        "max": pytest.approx(max(values), rel=1e-5)}
     # the seeds differ (noise), so the spread is real

@@ -120,7 +120,7 @@ def test_killed_sweep_resumes_without_recomputing_finished_cells(folder, referen
 def test_ray_backend_without_ray_says_what_to_install(monkeypatch):
     import sys
 
-    from simcar.experiments.sweep.backends import make_backend
+    from simcar.runtime.backends import make_backend
     monkeypatch.setitem(sys.modules, "ray", None)   # import ray now fails as if it were not installed
     with pytest.raises(SimcarError, match=r"needs the 'ray' extra: pip install 'simcar\[ray\]'"):
         make_backend("ray", 2)

@@ -32,7 +32,7 @@ import numpy as np
 
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
-from simcar.runtime.pools import check_workers, worker_pool
+from simcar.runtime.pools import check_workers
 from simcar.logs import true_column, write_log
 from simcar.output.atomic import atomic_write_text
 from simcar.metrics import change_percent, gap_closure
@@ -61,11 +61,15 @@ PLUGINS = (PLUGIN, TRACKER_PLUGIN)
 FIGURE_RUNS = ("no_delay", "baseline", "retuned", "learned", "model_based", "mpc", "mpc_learned_actuator",
                "mpc_learned")
 """The runs Figs 11-12 draw (the others are in the table)."""
+VIDEO_RUNS = ("baseline", "learned", "mpc")
+"""The runs `--video` shows side by side: the delayed car, the paper's fix, the field's reference."""
 VIDEO_PANEL_SIZE = (854, 480)
 """One panel of `--video` (three side by side: baseline, learned compensator, MPC)."""
 METRIC_KEYS = ("max_abs_lateral_error", "rms_lateral_error", "steering_oscillation")
 REPORTED_KEYS = METRIC_KEYS + ("steering_oscillation_true", "oscillation_floor")
 PAPER = {"max_abs_lateral_error": -44.4, "steering_oscillation": -26.7}
+MAX_PLANTS = 1000
+"""`--plants` at most."""
 MAX_PLUGIN_FAULT_SHARE = 0.05
 """A plug-in run whose guard stepped in (an exception, a malformed or non-finite output) on more than this
 share of its ticks is marked `faulty`, like a run that left the road: compare exits 1."""
@@ -139,14 +143,19 @@ def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_
 
 
 def run_contenders(track: Track, contenders: list[Contender], seed: int, speed_override_m_s: float | None = None,
-                   speed_scale: float = 1.0, sim_options: dict[str, Any] | None = None, view=None) -> dict[str, Any]:
-    """Every contender at noise seed `seed`; returns {name: RunResult}. `sim_options` go to every `simulate`;
-    with a live GUI (`view`, a simcar.integrations.gui.LiveView) each run is drawn in its own colour and name."""
+                   speed_scale: float = 1.0, sim_options: dict[str, Any] | None = None, view=None,
+                   plant: int | None = None) -> dict[str, Any]:
+    """Every contender at noise seed `seed` (on `[world]` draw `plant`, None: the contenders' own); returns
+    {name: RunResult}. `sim_options` go to every `simulate`; with a live GUI (`view`, a
+    simcar.integrations.gui.LiveView) each run is drawn in its own colour and name."""
     from simcar.sim import simulate
     results = {}
     for c in contenders:
         comp = c.compensator
-        result = simulate(track, c.cfg.replace("run", seed=seed), speed_override_m_s=speed_override_m_s,
+        run_cfg = c.cfg.replace("run", seed=seed)
+        if plant is not None:
+            run_cfg = run_cfg.replace("world", plant=plant)
+        result = simulate(track, run_cfg, speed_override_m_s=speed_override_m_s,
                           speed_scale=speed_scale, compensator=comp, label=c.label,
                           extra_meta={"compare_run": c.name}, tracker_factory=c.tracker_factory,
                           **(view.options(c.name, c.label) if view is not None else (sim_options or {})))
@@ -244,36 +253,68 @@ def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[i
               sim_options: dict[str, Any] | None = None, check_model: bool = True,
               tracker: str | None = None, mpc_model_dir: str | Path | None = None,
               residual_model_dir: str | Path | None = None, workers: int = 1) -> dict[int, dict[str, Any]]:
-    """The comparison at each noise seed; {seed: {name: RunResult}}. The contenders are built (and models
-    loaded) once per process: here with one worker; with more, once in each worker process, which then
-    drives single runs (seed, contender), so that no core waits on the last seed (the same results: a
-    run depends on nothing else)."""
+    """The comparison at each noise seed on cfg's plant (`[world] plant`); {seed: {name: RunResult}}
+    (run_plants with that one plant)."""
+    plant = cfg.world.plant
+    return run_plants(track, cfg, model_dir, [plant], seeds, speed_override_m_s, runs, strict, plugin, sim_options,
+                      check_model, tracker, mpc_model_dir, residual_model_dir, workers)[plant]
+
+
+def run_plants(track: Track, cfg: SimConfig, model_dir: str | Path, plants: list[int], seeds: list[int],
+               speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS,
+               strict: bool = False, plugin: str | None = None,
+               sim_options: dict[str, Any] | None = None, check_model: bool = True,
+               tracker: str | None = None, mpc_model_dir: str | Path | None = None,
+               residual_model_dir: str | Path | None = None, workers: int = 1, backend: str = "local",
+               progress: bool = False) -> dict[int, dict[int, dict[str, Any]]]:
+    """Every contender on each plant of cfg's `[world]` preset (its draw `plant`) at each noise seed;
+    {plant: {seed: {name: RunResult}}}. Each (plant, seed, contender) is one task of the backend ("local":
+    a process pool of `workers`, in this process with 1; "ray"); the contenders are built (models loaded)
+    once per process. The same results whatever the backend, worker count or order: a run depends on its
+    config, plant and seed only."""
+    from tqdm import tqdm
+    from simcar.runtime.backends import make_backend
     build = dict(speed_override_m_s=speed_override_m_s, runs=runs, strict=strict, check_model=check_model,
                  plugin=plugin, tracker=tracker, mpc_model_dir=mpc_model_dir, residual_model_dir=residual_model_dir)
     contenders = build_contenders(track, cfg, model_dir, **build)   # here too: a bad model fails before any work
-    if workers > 1 and len(seeds) * len(contenders) > 1:
-        tasks = [(seed, c.name) for seed in seeds for c in contenders]
-        with worker_pool(min(workers, len(tasks)), initializer=_hold_contenders,
-                         initargs=(track, cfg, model_dir, dict(build, check_model=False))) as pool:   # warned here
-            futures = {task: pool.submit(_one_run, *task, speed_override_m_s, sim_options) for task in tasks}
-            return {seed: {c.name: futures[seed, c.name].result() for c in contenders} for seed in seeds}
-    return {seed: run_contenders(track, contenders, seed, speed_override_m_s, sim_options=sim_options)
-            for seed in seeds}
+    spec = (track, cfg, str(model_dir), tuple(sorted(dict(build, check_model=False).items())))
+    _worker_contenders[_spec_key(spec)] = {c.name: c for c in contenders}
+    names = [c.name for c in contenders]
+    items = [(spec, plant, seed, name, speed_override_m_s, sim_options)
+             for plant in plants for seed in seeds for name in names]
+    out: dict[int, dict[int, dict[str, Any]]] = {plant: {seed: {} for seed in seeds} for plant in plants}
+    pool = make_backend(backend, min(workers, len(items)))
+    try:
+        with tqdm(total=len(items), desc="compare", unit="run", disable=not progress, file=sys.stderr) as bar:
+            for i, result in pool.run(_one_run, items):
+                if isinstance(result, BaseException):
+                    raise SimcarError(f"a comparison run could not finish ({type(result).__name__}: {result})")
+                _, plant, seed, name, _, _ = items[i]
+                out[plant][seed][name] = result
+                bar.update()
+    finally:
+        pool.close()
+    return {plant: {seed: {name: out[plant][seed][name] for name in names} for seed in seeds} for plant in plants}
 
 
-_worker_contenders: tuple[Track, dict[str, Contender]] | None = None
-"""A `run_seeds` worker's track and contenders by name, built once when the worker starts."""
+_worker_contenders: dict[tuple, dict[str, Contender]] = {}
+"""A process's contenders by name, per comparison (its track, config, model and options), built once."""
 
 
-def _hold_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, build: dict[str, Any]) -> None:
-    global _worker_contenders
-    _worker_contenders = track, {c.name: c for c in build_contenders(track, cfg, model_dir, **build)}
+def _spec_key(spec: tuple) -> tuple:
+    track, cfg, model_dir, build = spec
+    return track.fingerprint, cfg, model_dir, build
 
 
-def _one_run(seed: int, name: str, speed_override_m_s: float | None, sim_options: dict[str, Any] | None):
-    """One contender at one seed in a `run_seeds` worker: its RunResult."""
-    track, contenders = _worker_contenders
-    return run_contenders(track, [contenders[name]], seed, speed_override_m_s, sim_options=sim_options)[name]
+def _one_run(item: tuple):
+    """One contender on one plant at one seed (a backend task): its RunResult."""
+    spec, plant, seed, name, speed_override_m_s, sim_options = item
+    key = _spec_key(spec)
+    if key not in _worker_contenders:
+        track, cfg, model_dir, build = spec
+        _worker_contenders[key] = {c.name: c for c in build_contenders(track, cfg, model_dir, **dict(build))}
+    c = _worker_contenders[key][name]
+    return run_contenders(spec[0], [c], seed, speed_override_m_s, sim_options=sim_options, plant=plant)[name]
 
 
 def summarise(results: dict[str, Any]) -> dict[str, Any]:
@@ -302,10 +343,12 @@ def summarise(results: dict[str, Any]) -> dict[str, Any]:
 
 
 def _stats(values: list[float]) -> dict[str, float]:
+    """Median, 90th percentile (linear interpolation), min and max of the finite values."""
     v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
     if not v.size:
-        return {"median": math.nan, "min": math.nan, "max": math.nan}
-    return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
+        return {"median": math.nan, "p90": math.nan, "min": math.nan, "max": math.nan}
+    return {"median": float(np.median(v)), "p90": float(np.percentile(v, 90)), "min": float(v.min()),
+            "max": float(v.max())}
 
 
 def aggregate(per_seed: dict[int, dict[str, Any]]) -> dict[str, Any]:
@@ -319,6 +362,7 @@ def aggregate(per_seed: dict[int, dict[str, Any]]) -> dict[str, Any]:
             if group in rows[0]:
                 agg[group] = {k: _stats([r[group][k] for r in rows]) for k in METRIC_KEYS}
         agg["completed"] = sum(r["status"] == "completed" for r in rows)
+        agg["off_road"] = sum(r["status"] == "off_road" for r in rows)
         if "faulty" in rows[0]:
             agg["faulty"] = sum(bool(r["faulty"]) for r in rows)
         agg["runs"] = len(rows)
@@ -433,16 +477,133 @@ def write_comparison(per_seed: dict[int, dict[str, Any]], track: Track, out_dir:
     return data
 
 
+def world_table(medians: dict[str, Any], title: str, plants: list[int], seeds: list[int],
+                labels: dict[str, str] | None = None) -> str:
+    """compare.md over many plants: per run the median, 90th percentile and worst of each figure over every
+    plant x seed, its median change against the baseline and how often it left the road."""
+    labels = labels or LABELS
+    cases = len(plants) * len(seeds)
+    lines = [f"### {title} ({len(plants)} plants x seeds {seeds[0]}-{seeds[-1]}: median / p90 / worst over "
+             f"{cases} runs each)", "",
+             "| run | max \\|lateral error\\| (m) | steering oscillation (rad/s) | max error vs baseline | "
+             "oscillation vs baseline | left the road | completed |", "|---|---|---|---|---|---|---|"]
+
+    def three(stat: dict[str, float]) -> str:
+        return MISSING if not math.isfinite(stat["median"]) else \
+            f"{stat['median']:.3f} / {stat['p90']:.3f} / {stat['max']:.3f}"
+
+    for name in list(RUNS) + [*PLUGINS]:
+        if name not in medians:
+            continue
+        m = medians[name]
+        ch = m.get("change_percent", {})
+        change = {k: (MISSING if not ch or not math.isfinite(ch[k]["median"]) else f"{ch[k]['median']:+.1f} %")
+                  for k in ("max_abs_lateral_error", "steering_oscillation")}
+        lines.append(f"| {labels[name]} | {three(m['max_abs_lateral_error'])} | {three(m['steering_oscillation'])} | "
+                     f"{change['max_abs_lateral_error'] if ch else ''} | {change['steering_oscillation'] if ch else ''} | "
+                     f"{m['off_road']} | {m['completed']}/{m['runs']} |")
+    lines += ["", "Changes are the median over the runs of each run's change against the baseline on the same plant "
+              "and seed. Each plant is one draw of the world preset (compare.json keeps each draw and its figures); "
+              "the controllers are told the nominal car on every plant.", ""]
+    return "\n".join(lines)
+
+
+def plot_world(per_case: dict[str, dict[str, Any]], out_dir: Path, title: str) -> Path:
+    """compare_world.png: each run's distribution over every plant x seed of max error and oscillation (a box
+    of the quartiles, whiskers to the 5th-95th percentile, every run a dot), one colour per run."""
+    names = [n for n in list(RUNS) + list(PLUGINS) if n in next(iter(per_case.values()))]
+    fig = new_figure(10, 6)
+    axes = fig.subplots(1, 2, sharey=True)
+    rng = np.random.default_rng(0)   # the dots' jitter only
+    for ax, key, xlabel in ((axes[0], "max_abs_lateral_error", "max |lateral error| (m)"),
+                            (axes[1], "steering_oscillation", "steering oscillation (rad/s)")):
+        for row, name in enumerate(names):
+            values = np.array([c[name][key] for c in per_case.values() if math.isfinite(c[name][key])])
+            if not values.size:
+                continue
+            colour = mpl_colour(name, row)
+            ax.boxplot(values, positions=[row], orientation="horizontal", widths=0.6, whis=(5, 95), showfliers=False,
+                       patch_artist=True, boxprops={"facecolor": (*colour, 0.25), "edgecolor": colour},
+                       medianprops={"color": colour, "lw": 2}, whiskerprops={"color": colour},
+                       capprops={"color": colour})
+            ax.plot(values, row + rng.uniform(-0.2, 0.2, values.size), ".", color=colour, ms=3, alpha=0.7)
+        ax.set(xlabel=xlabel)
+        ax.grid(alpha=0.3, which="both")
+    axes[0].set_xscale("log")   # from the MPC's millimetres to the baseline's decimetres
+    axes[0].set_yticks(range(len(names)), [LABELS.get(n, n) for n in names], fontsize=8)
+    axes[0].invert_yaxis()
+    fig.suptitle(title, fontsize=10)
+    return save_figure(fig, out_dir / "compare_world.png")
+
+
+def write_world_comparison(per_plant: dict[int, dict[int, dict[str, Any]]], track: Track, out_dir: Path,
+                           title: str, scenario: dict[str, Any] | None = None) -> dict[str, Any]:
+    """A comparison over many plants: every run's log (plants/<plant>/seeds/<seed>/<run>.parquet, and the first
+    plant's first seed at the top for the video and Figs 11-12), compare.json (each plant's draw and figures,
+    the median / p90 / worst over every run), compare.md and compare_world.png; returns compare.json's content."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SimcarError(f"cannot create {out_dir} ({exc.strerror}); choose a writable --out") from None
+    plants = list(per_plant)
+    seeds = list(per_plant[plants[0]])
+    per_case, per_plant_out = {}, {}
+    for plant, per_seed in per_plant.items():
+        for seed, results in per_seed.items():
+            for name, r in results.items():
+                write_log(out_dir / "plants" / str(plant) / "seeds" / str(seed) / f"{name}.parquet", r.columns, r.meta)
+                if plant == plants[0] and seed == seeds[0]:
+                    write_log(out_dir / f"{name}.parquet", r.columns, r.meta)
+        summaries = {seed: summarise(results) for seed, results in per_seed.items()}
+        per_case.update({f"{plant}/{seed}": v for seed, v in summaries.items()})
+        draw = next(iter(per_seed[seeds[0]].values())).meta.get("plant")
+        per_plant_out[str(plant)] = {"draw": draw, "per_seed": {str(s): v for s, v in summaries.items()}}
+    medians = aggregate(per_case)
+    data = {"scenario": dict(scenario or {}, title=title, plants=plants, seeds=seeds), "median": medians,
+            "per_plant": per_plant_out}
+    atomic_write_text(out_dir / "compare.json", dumps(data, indent=1))
+    first = per_plant[plants[0]][seeds[0]]
+    atomic_write_text(out_dir / "compare.md", world_table(medians, title, plants, seeds, run_labels(first)))
+    plot_world(per_case, out_dir, title)
+    plot_comparison({name: first[name] for name in FIGURE_RUNS + PLUGINS if name in first}, track, out_dir)
+    return data
+
+
+def parse_runs(text: str | None) -> tuple[str, ...]:
+    """--runs NAMES: the named runs of RUNS in RUNS' order (None: all)."""
+    if text is None:
+        return RUNS
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    unknown = [n for n in names if n not in RUNS]
+    if unknown or not names:
+        raise SimcarError(f"--runs {text!r}: {'unknown run ' + ', '.join(unknown) if unknown else 'no run named'}; "
+                          f"choose from {', '.join(RUNS)}")
+    return tuple(n for n in RUNS if n in names)
+
+
 def main_compare(args) -> int:
     from simcar.experiments.drive import DEFAULT_MODEL, check_output, live_view
 
     seeds = parse_seeds(args.seeds)
     check_workers(args.workers)
     cfg = config_from_args(args.config, seeds[0], actuator=actuator_overrides(args), sensors=args.sensors)
+    if args.world is not None:
+        cfg = cfg.replace("world", preset=args.world)
+    if not 1 <= args.plants <= MAX_PLANTS:
+        raise SimcarError(f"--plants {args.plants} must be 1 to {MAX_PLANTS}")
+    if args.plants > 1 and cfg.world.preset == "nominal":
+        raise SimcarError('--plants draws cars of a world preset; the "nominal" world is one car: add --world everyday '
+                          "or --world adverse")
+    plants = list(range(args.plants)) if args.plants > 1 else [cfg.world.plant]
+    runs = parse_runs(args.runs)
+    from simcar.runtime.backends import check_backend
+    check_backend(args.backend, args.workers)
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)
     video = check_output(args.video, args.force, ".mp4")
     mcap = check_output(args.mcap, args.force, ".mcap")
+    if video is not None and not {"no_delay", *VIDEO_RUNS} <= set(runs):
+        raise SimcarError(f"--video shows {', '.join(VIDEO_RUNS)} over no_delay; add them to --runs or drop --video")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SimcarError(f"--out {out} is a file; give a folder")
@@ -451,7 +612,7 @@ def main_compare(args) -> int:
     model = Path(args.model or DEFAULT_MODEL)
     scene = scenario(track, cfg, args.speed, model.resolve())
     # a bad model or plug-in fails here, in one line, before anything runs; each is loaded this once
-    contenders = build_contenders(track, cfg, model, speed, strict=args.strict, plugin=args.compensator,
+    contenders = build_contenders(track, cfg, model, speed, runs=runs, strict=args.strict, plugin=args.compensator,
                                   tracker=args.tracker, mpc_model_dir=args.mpc_model,
                                   residual_model_dir=args.residual_model)
     for c in contenders:
@@ -460,13 +621,16 @@ def main_compare(args) -> int:
     view = live_view(args, "compare")
     if view is not None and args.workers > 1:
         raise SimcarError("--gui shows the runs of one process; leave out --workers")
-    print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}", file=sys.stderr)
-    if args.workers > 1:
-        per_seed = run_seeds(track, cfg, model, seeds, speed, strict=args.strict, plugin=args.compensator,
-                             tracker=args.tracker, mpc_model_dir=args.mpc_model,
-                             residual_model_dir=args.residual_model, workers=args.workers)
+    world = f"; world {cfg.world.preset}, plants {plants[0]}-{plants[-1]}" if cfg.world.preset != "nominal" else ""
+    print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}{world}", file=sys.stderr)
+    if view is None:
+        per_plant = run_plants(track, cfg, model, plants, seeds, speed, runs, strict=args.strict, plugin=args.compensator,
+                               tracker=args.tracker, mpc_model_dir=args.mpc_model,
+                               residual_model_dir=args.residual_model, workers=args.workers, backend=args.backend,
+                               progress=sys.stderr.isatty())
     else:
-        per_seed = {seed: run_contenders(track, contenders, seed, speed, view=view) for seed in seeds}
+        per_plant = {plants[0]: {seed: run_contenders(track, contenders, seed, speed, view=view) for seed in seeds}}
+    per_seed = per_plant[plants[0]]
     if PLUGIN in per_seed[seeds[0]]:
         from simcar.experiments.drive import warn_plugin_faults
         for results in per_seed.values():
@@ -476,12 +640,16 @@ def main_compare(args) -> int:
         for results in per_seed.values():
             warn_plugin_faults(results[TRACKER_PLUGIN].meta["tracker_fault"], "compare")
     title = comparison_title(track, args.speed, cfg)
-    data = write_comparison(per_seed, track, out, title, scene)
+    if len(plants) > 1:
+        data = write_world_comparison(per_plant, track, out, title, scene)
+        cases = {f"{p}/{s}": v for p, d in data["per_plant"].items() for s, v in d["per_seed"].items()}
+    else:
+        data = write_comparison(per_seed, track, out, title, scene)
+        cases = data["per_seed"]
     if video is not None:
         from simcar.render.replay import render_logs
-        shown = ("baseline", "learned", "mpc")   # the delayed car, the paper's fix, the field's reference
-        render_logs([out / f"{name}.parquet" for name in shown], video, size=VIDEO_PANEL_SIZE,
-                    labels=[LABELS[name] for name in shown], ghost_paths=[out / "no_delay.parquet"],
+        render_logs([out / f"{name}.parquet" for name in VIDEO_RUNS], video, size=VIDEO_PANEL_SIZE,
+                    labels=[LABELS[name] for name in VIDEO_RUNS], ghost_paths=[out / "no_delay.parquet"],
                     force=args.force)
     if mcap is not None:
         from simcar.integrations.mcap_export import export_mcap
@@ -489,15 +657,21 @@ def main_compare(args) -> int:
         export_mcap([out / f"{name}.parquet" for name in first], mcap, labels=list(first), force=args.force)
     if args.json:
         print(dumps(data))
+    elif len(plants) > 1:
+        print(world_table(data["median"], title, plants, seeds, run_labels(per_seed[seeds[0]])))
+        print(f"wrote {out}/plants/<plant>/seeds/<seed>/<run>.parquet, compare.md, compare.json, compare_world.png, "
+              "fig11_path.png, fig12_steering.png", file=sys.stderr)
     else:
         print(markdown_table(data["median"], title, seeds, run_labels(per_seed[seeds[0]])))
         print(f"wrote {out}/{{{','.join(RUNS)}}}.parquet (seed {seeds[0]}), seeds/<seed>/, compare.md, "
               "compare.json, fig11_path.png, fig12_steering.png", file=sys.stderr)
-    failed = [f"{name} (seed {seed}): {m['status']}" for seed, s in data["per_seed"].items()
+    failed = [f"{name} (seed {seed}): {m['status']}" for seed, s in cases.items()
               for name, m in s.items() if m["status"] != "completed"]
     failed += [f"{name} (seed {seed}): the plug-in faulted on {100 * m['fault_share']:.0f} % of its ticks (more than "
-               f"{100 * MAX_PLUGIN_FAULT_SHARE:.0f} %)" for seed, s in data["per_seed"].items()
+               f"{100 * MAX_PLUGIN_FAULT_SHARE:.0f} %)" for seed, s in cases.items()
                for name, m in s.items() if m.get("faulty")]
+    if len(plants) > 1:   # on varied plants leaving the road is a result (the table counts it), not a failure
+        failed = [f for f in failed if "off_road" not in f]
     if failed:
         print(f"simcar compare: {len(failed)} runs did not complete or faulted ({', '.join(failed)})", file=sys.stderr)
     return 1 if failed else 0

@@ -7,9 +7,11 @@ import pybullet as p
 
 from simcar.constants import GRAVITY_M_S2
 from simcar.config import SimConfig
+from simcar.errors import SimcarError
 from simcar.plant.road import build_world
 from simcar.plant.tracks import Track
 from simcar.plant.vehicle import Vehicle
+from simcar.plant.world import PRESSURE_CENTRE_AHEAD_OF_COM_M, Wind, draw_plant
 
 
 class PyBulletPlant:
@@ -21,11 +23,21 @@ class PyBulletPlant:
     equal substeps (480 Hz by default) with the forces of that step held. `eps` is the EPS column (None without one). Use as a context
     manager, or call `close`. `visual` adds the road's pictures (visual-only bodies: the physics
     is the same), for a GUI window; `options` go to `pybullet.connect`.
+
+    The car is `[world]`'s draw (`draw`, a simcar.plant.world.PlantDraw; the controllers never see it):
+    its tyres and EPS scaled, its payload a real mass fixed to the body, each wheel's friction the road's
+    where that wheel is (read once per control period), the wind's side force at its centre of pressure
+    (its gusts advanced once per control period, the force held over the physics steps).
     """
 
     def __init__(self, track: Track, cfg: SimConfig, start_speed_m_s: float, *, mode: int = p.DIRECT,
                  visual: bool = False, options: str = "") -> None:
         # with options, pybullet prints 'argv[0]=' on stdout: pass them only when there are some
+        self.draw = draw = draw_plant(cfg.world)
+        if not draw.is_nominal and cfg.vehicle.suspension != "raycast":
+            raise SimcarError(f'[world] preset "{cfg.world.preset}" (or a wet road) varies the raycast car; set '
+                              '[vehicle] suspension = "raycast" or [world] preset = "nominal"')
+        cfg = draw.plant_config(cfg)
         self.client = p.connect(mode, options=options) if options else p.connect(mode)
         try:
             c = self.client
@@ -39,6 +51,8 @@ class PyBulletPlant:
             start_pitch_rad = math.atan(float(track.grade[0]))
             self.vehicle = Vehicle(c, cfg, track.xyz[0], float(track.heading_rad[0]), start_pitch_rad,
                                    start_speed_m_s)
+            if draw.payload_kg > 0.0:
+                self.vehicle.add_payload(draw.payload_kg, draw.payload_ahead_of_com_m)
             if mode == p.GUI:
                 p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=c)
         except BaseException:
@@ -51,18 +65,59 @@ class PyBulletPlant:
         self.apply_steering = car.apply_steering
         self.apply_drive = car.apply_drive
         self.eps = car.eps
+        self._track = track
+        self._tyre_friction = cfg.vehicle.tyre_friction
+        self._s_hint_m = 0.0
+        self._wind = Wind(draw, cfg.world.seed, cfg.run.seed, cfg.control.control_period_s)
+        self._varied = not draw.is_nominal
         self._open = True
 
     def step(self) -> None:
         """One control period of physics."""
         if self.vehicle.tyres:
             physics_step = self.vehicle.physics_step
+            if self._varied:
+                wind = self._world_forces()
+                for _ in range(self._steps_per_tick):
+                    if wind is not None:
+                        p.applyExternalForce(self.vehicle.body, -1, *wind, p.WORLD_FRAME, physicsClientId=self.client)
+                    physics_step()
+                return
             for _ in range(self._steps_per_tick):
                 physics_step()
             return
         step, c = p.stepSimulation, self.client
         for _ in range(self._steps_per_tick):
             step(physicsClientId=c)
+
+    def _world_forces(self):
+        """The draw's friction under each wheel for the period to come, and the wind's (force, point), world
+        frame, or None in still air."""
+        car, draw = self.vehicle, self.draw
+        c = self.client
+        xyz, q = p.getBasePositionAndOrientation(car.body, physicsClientId=c)
+        yaw = p.getEulerFromQuaternion(q)[2]
+        front = (draw.grip_scale_front,) * 2
+        rear = (draw.grip_scale_rear,) * 2
+        road_front = road_rear = draw.road_friction
+        if draw.wet_from_m >= 0.0:
+            back = car.com_offset_m[0]   # the base frame's origin (centre of mass) ahead of the rear axle
+            axle = (xyz[0] - back * math.cos(yaw), xyz[1] - back * math.sin(yaw))
+            s_rear, _ = self._track.project(axle[0], axle[1], self._s_hint_m)[:2]
+            self._s_hint_m = s_rear
+            road_rear = draw.road_friction_at(s_rear)
+            road_front = draw.road_friction_at(s_rear + car.params.wheelbase_m)
+        mu = self._tyre_friction
+        car.gear.friction = [mu * front[0] * road_front, mu * front[1] * road_front,
+                             mu * rear[0] * road_rear, mu * rear[1] * road_rear]
+        if not self._wind.active:
+            return None
+        self._wind.advance()
+        lin, _ = p.getBaseVelocity(car.body, physicsClientId=c)
+        f = self._wind.side_force_n((lin[0], lin[1]), yaw)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        point = (xyz[0] + PRESSURE_CENTRE_AHEAD_OF_COM_M * cy, xyz[1] + PRESSURE_CENTRE_AHEAD_OF_COM_M * sy, xyz[2])
+        return (-sy * f, cy * f, 0.0), point
 
     def close(self) -> None:
         if self._open:

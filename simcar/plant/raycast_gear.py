@@ -71,6 +71,9 @@ class RaycastGear:
         """Each strut's compression from the static height now (m): fl, fr, rl, rr."""
         self.lateral_force_n = [0.0] * 4
         """Each tyre's lateral force magnitude now (N, + pushing the wheel to its right)."""
+        self.friction = [params.tyre_friction] * 4
+        """Each tyre's peak friction coefficient on the road under it: fl, fr, rl, rr (the plant sets it
+        where the road or the tyres vary, simcar.plant.world)."""
         self._started = False
         self.state_links = list(vehicle.wheel_joints) + [vehicle.steer_joints[0]]
         """The links whose states one getLinkStates call reads each step: the four wheels and a knuckle
@@ -115,7 +118,7 @@ class RaycastGear:
     def step(self) -> None:
         """One physics step: rays, struts, tyre forces at the hits, the EPS column, stepSimulation."""
         c, body, params, vehicle = self.client, self.body, self.params, self.vehicle
-        r, dt, sigma, mu = params.wheel_radius_m, self._dt, params.relaxation_length_m, params.tyre_friction
+        r, dt, sigma, friction = params.wheel_radius_m, self._dt, params.relaxation_length_m, self.friction
         links = p.getLinkStates(body, self.state_links, 1, 1, physicsClientId=c)
         qx, qy, qz, qw = links[4][5]
         ux, uy, uz = 2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
@@ -169,7 +172,7 @@ class RaycastGear:
             vx, vy, vz = st[6]
             v_lat = vx * lx + vy * ly + vz * lz
             v_lon = vx * ex + vy * ey + vz * ez
-            fz = tyre_loads[i]
+            fz, mu = tyre_loads[i], friction[i]
             total = mu * fz
             brake = w[6] * v_lon
             cap = self._brake_n[i]

@@ -146,6 +146,26 @@ class Vehicle:
         p.changeDynamics(self.body, -1, mass=base_kg * scale, localInertiaDiagonal=[i * scale for i in inertia],
                          physicsClientId=c)
 
+    def add_payload(self, mass_kg: float, ahead_of_com_m: float) -> None:
+        """A payload of `mass_kg` (people, luggage) as a real body fixed to the car `ahead_of_com_m` ahead of
+        its centre of mass (negative: behind), at the centre of mass's height: the car's mass, centre of
+        mass and inertias change together, and its springs (set for the car without it) sag under it."""
+        c = self.client
+        half = (0.4, 0.6, 0.2)   # a box of seats and luggage; its own inertia about its centre
+        inertia = [mass_kg / 3.0 * (half[(k + 1) % 3] ** 2 + half[(k + 2) % 3] ** 2) for k in range(3)]
+        xyz, q = p.getBasePositionAndOrientation(self.body, physicsClientId=c)
+        rot = np.array(p.getMatrixFromQuaternion(q)).reshape(3, 3)
+        at = np.asarray(xyz) + rot[:, 0] * ahead_of_com_m
+        lin, ang = p.getBaseVelocity(self.body, physicsClientId=c)
+        self.payload = p.createMultiBody(baseMass=mass_kg, baseCollisionShapeIndex=-1, basePosition=at.tolist(),
+                                         baseOrientation=q, physicsClientId=c)
+        p.changeDynamics(self.payload, -1, localInertiaDiagonal=inertia, linearDamping=0.0, angularDamping=0.0,
+                         physicsClientId=c)
+        p.resetBaseVelocity(self.payload, lin, ang, physicsClientId=c)
+        joint = p.createConstraint(self.body, -1, self.payload, -1, p.JOINT_FIXED, [0, 0, 0],
+                                   [ahead_of_com_m, 0.0, 0.0], [0, 0, 0], physicsClientId=c)
+        p.changeConstraint(joint, maxForce=1e7, physicsClientId=c)
+
     def _init_tyres(self, cfg: SimConfig) -> None:
         params, c = self.params, self.client
         for j in self.wheel_joints:

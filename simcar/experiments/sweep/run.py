@@ -5,7 +5,7 @@ collect the RFS set with that plant, train the default TDNN ensemble on it (hori
 from the delay analysis of that data), choose kp for it by the gain rule of
 `simcar/experiments/tuning.py` (on the RFS tracks), then run the comparison's SWEEP_RUNS
 in every cell. The grid comes from simcar.experiments.sweep.grid; every collection,
-training, gain search and cell is one task of the backend (simcar.experiments.sweep.backends:
+training, gain search and cell is one task of the backend (simcar.runtime.backends:
 a local process pool, or Ray). Each finished cell is appended to `DIR/cells.jsonl`
 (flushed and fsynced) as it completes, so `--resume` recomputes nothing that finished;
 a failed cell is recorded with its error and the others go on. Writes `sweep.json`
@@ -30,7 +30,7 @@ from simcar.errors import SimcarError
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
 from simcar.experiments.compare import run_comparison, summarise
 from simcar.output.json_format import dumps, rounded
-from simcar.experiments.sweep.backends import check_backend, make_backend
+from simcar.runtime.backends import check_backend, make_backend
 from simcar.experiments.sweep.grid import Grid, load_grid_file, make_grid, plan, plan_text
 from simcar.experiments.sweep.report import aggregate, markdown, plot_heatmap
 from simcar.logs import find_logs, read_log

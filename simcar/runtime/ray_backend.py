@@ -1,4 +1,4 @@
-"""Sweep tasks as Ray tasks: on a local Ray instance or on an existing cluster.
+"""Sweep and comparison tasks as Ray tasks: on a local Ray instance or on an existing cluster.
 
 Without an address Ray starts here with `workers` CPUs and no dashboard; with one
 (`ray start --head` printed it) the driver joins that cluster. A Ray instance already
@@ -19,14 +19,14 @@ def _call(fn: Callable[[Any], Any], item: Any) -> Any:
 
 
 class RayBackend:
-    """simcar.experiments.sweep.backends.Backend on Ray."""
+    """simcar.runtime.backends.Backend on Ray."""
 
     def __init__(self, workers: int, address: str | None = None, cpus_per_task: float = 1.0):
         self.workers = workers
         try:
             import ray
         except ImportError:
-            raise SimcarError("simcar sweep --backend ray needs the 'ray' extra: pip install 'simcar[ray]'") from None
+            raise SimcarError("--backend ray needs the 'ray' extra: pip install 'simcar[ray]'") from None
         self._ray = ray
         self._owned = not ray.is_initialized()
         if self._owned:

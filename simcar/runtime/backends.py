@@ -1,4 +1,4 @@
-"""Where sweep tasks run: a local process pool (the default) or Ray, behind one interface.
+"""Where many runs go (a sweep's or a comparison's tasks): a local process pool (the default) or Ray, behind one interface.
 
 `backend.run(fn, items)` yields `(index, result)` as each task finishes, in completion
 order; a task that could not run (its worker died for good) yields the exception instead
@@ -72,5 +72,5 @@ def make_backend(name: str, workers: int, address: str | None = None, cpus_per_t
     check_backend(name, workers, address, cpus_per_task)
     if name == "local":
         return LocalBackend(workers)
-    from simcar.experiments.sweep.ray_backend import RayBackend   # imports ray itself, only now
+    from simcar.runtime.ray_backend import RayBackend   # imports ray itself, only now
     return RayBackend(workers, address, cpus_per_task)
