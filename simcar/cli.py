@@ -227,7 +227,9 @@ def _train_parser(sub) -> None:
                        description="Train an ensemble that predicts the future steering error "
                                    "e(t+tau) = swa_cmd_nominal - swa from tapped delay lines of features.")
     p.add_argument("logs", nargs="+", metavar="LOGS", help="log files or folders of them")
-    p.add_argument("--arch", default="tdnn", help="tdnn | bp | narx | lstm (default tdnn)")
+    p.add_argument("--arch", default="tdnn", help="tdnn | bp | narx | lstm, or the linear models: linear (ridge on "
+                   "the TDNN's inputs) | arx (ridge on the NARX's: feature taps and past errors); the linear models are "
+                   "fitted in closed form, one member, the ridge penalty chosen on the validation runs (default tdnn)")
     p.add_argument("--ensemble", type=int, default=10, metavar="N", help="members, averaged (default 10)")
     p.add_argument("--horizon", type=float, default=None, metavar="SECONDS",
                    help="prediction horizon tau, a whole number of ticks (default: the delay analyze finds)")

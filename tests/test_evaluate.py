@@ -56,8 +56,10 @@ def test_table2_runs_every_cell_and_writes_figures(tmp_path, capsys):
                  "--out", str(out), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     row = {(r["case"], r["samples"], r["network"], r["features"]): r for r in d["rows"]}
-    assert len(d["rows"]) == len(row) == 20        # 2 cases x 2 sizes x (4 paper networks + default TDNN)
+    # 2 cases x 2 sizes x (4 paper networks + the 2 linear models, and the TDNN and the linear model on default)
+    assert len(d["rows"]) == len(row) == 32
     assert ("curve", 425, "tdnn", "default") in row and ("straight", 5989, "lstm", "paper") in row
+    assert ("curve", 425, "arx", "paper") in row and ("curve", 425, "linear", "default") in row
     tdnn = row[("curve", 5989, "tdnn", "paper")]
     assert tdnn["paper_cc"] == 0.981 and tdnn["n_train"] < 5989
     assert row[("curve", 5989, "tdnn", "default")]["paper_cc"] is None

@@ -16,7 +16,7 @@ from simcar.learn.nn.train import train_model
 LOGS = synth_logs(n_logs=2, n_rows=400)   # > 256 + taps rows: the predictor's row buffer moves to its front
 
 
-@pytest.fixture(scope="module", params=["tdnn", "bp", "narx", "lstm"])
+@pytest.fixture(scope="module", params=["tdnn", "bp", "narx", "lstm", "linear", "arx"])
 def art(request):
     return train_model(LOGS, request.param, ensemble=3, max_epochs=1, horizon=4)
 

@@ -80,3 +80,26 @@ def test_packed_ensemble_predicts_as_its_members_and_its_hand_gradient_is_autogr
         torch.testing.assert_close(unpacked[k], leaves[k].grad, rtol=1e-10, atol=1e-12)
     w2 = packed._views(grad)[2]
     assert float((w2 * (1 - packed.masks["w2"])).abs().max()) == 0.0   # nothing flows into the off-block zeros
+
+
+def test_the_linear_models_are_ridge_fits_whose_penalty_the_validation_runs_choose():
+    from simcar.learn.nn.train import RIDGE_LAMBDAS
+    linear = train_model(LOGS, "linear", ensemble=5, horizon=4)
+    arx = train_model(LOGS, "arx", ensemble=5, horizon=4)
+    assert linear.ensemble_size == arx.ensemble_size == 1   # closed form: more members would be copies
+    assert arx.spec.error_taps == arx.spec.taps and linear.spec.error_taps == 0
+    for art in (linear, arx):
+        t = art.training
+        assert t["optimizer"] == "ridge" and t["ridge_lambda"] in RIDGE_LAMBDAS
+        assert t["best_val_loss"][0] == min(t["ridge_val_loss"].values())
+        assert art.metrics["test"]["all"]["cc"] > 0.5
+    assert "test_free_run" in arx.metrics and "test_free_run" not in linear.metrics
+    # the normal equations hold at the chosen penalty (standardised rows, unpenalised intercept)
+    spec = linear.spec
+    blocks, norm = _blocks(spec)
+    x, e = norm.inputs(blocks["train"])
+    rows, y = x.reshape(len(x), -1), norm.target(blocks["train"].y)
+    w, b = linear.params["w"][0, :, 0], linear.params["b"][0, 0]
+    residual = rows @ w + b - y
+    lam = linear.training["ridge_lambda"]
+    np.testing.assert_allclose((rows - rows.mean(0)).T @ residual + lam * len(y) * w, 0.0, atol=1e-6 * len(y))

@@ -29,7 +29,7 @@ from simcar.plant.tracks import load_track
 
 DEMO_TITLE = f"dlc, 30 km/h, dead time {SimConfig().actuator.dead_time_s:g} s + EPS"
 """The demo's comparison: the built-in DLC at its own 30 km/h with the default plant."""
-DEMO_TABLE2_ARCHS = ("tdnn", "narx")
+DEMO_TABLE2_ARCHS = ("tdnn", "narx", "linear", "arx")
 """Table II networks in the demo, the paper's own (with our TDNN on the default features beside them);
 the BP and LSTM rows of Figs 8-9 run with `simcar evaluate --table2`."""
 

@@ -28,13 +28,15 @@ from simcar.output.atomic import atomic_write_text
 from simcar.learn.training_logs import common_period_s, load_logs, log_fingerprint
 from simcar.learn.nn.artifact import ModelArtifact, check_compatible, load_artifact
 from simcar.learn.nn.data import ERROR_COLUMNS, FEATURE_PRESETS, Windows, log_windows
+from simcar.learn.nn.spec import LINEAR_ARCHS
 from simcar.learn.nn.scoring import case_score_lines, free_run_scores, strip_arrays, test_spans, window_scores
 
 TABLE2_CASES: tuple[str, ...] = ("straight", "curve")
 TABLE2_SIZES: tuple[int, ...] = (5989, 425)
-TABLE2_ARCHS: tuple[str, ...] = ("tdnn", "narx", "bp", "lstm")
-TABLE2_EPOCHS: dict[str, int] = {"tdnn": 100, "narx": 100, "bp": 100, "lstm": 3}
-"""Table II trains 16 ensembles; the LSTM gets few epochs to keep the whole table to minutes."""
+TABLE2_ARCHS: tuple[str, ...] = ("tdnn", "narx", "bp", "lstm", "linear", "arx")
+TABLE2_EPOCHS: dict[str, int] = {"tdnn": 100, "narx": 100, "bp": 100, "lstm": 3, "linear": 0, "arx": 0}
+"""Table II trains 16 ensembles and 8 ridge regressions; the LSTM gets few epochs to keep the whole table to
+minutes (the linear models have none: closed form)."""
 PAPER_TABLE2: dict[tuple[str, int, str], tuple[float, float]] = {
     ("straight", 5989, "tdnn"): (0.895, 0.874), ("straight", 5989, "narx"): (0.924, 0.901),
     ("straight", 425, "tdnn"): (0.791, 0.836), ("straight", 425, "narx"): (0.889, 0.921),
@@ -66,7 +68,7 @@ def evaluate_model(art: ModelArtifact, logs: list[Log]) -> dict[str, Any]:
         raise SimcarError("the logs leave fewer than 2 samples to score (the model's training and validation "
                           "runs are not scored); pass held-out or new logs")
     result = {"one_step": window_scores(art, windows)}
-    if art.spec.arch == "narx":
+    if art.spec.error_taps:
         result["free_run"] = free_run_scores(art, logs, spans)
     result["logs"] = [{"name": lg.path.name if lg.path else "", "seen_in_training": p != "unseen", "part": p,
                        "scored_rows": [a, b]} for lg, p, (a, b) in zip(logs, parts, spans)]
@@ -119,7 +121,7 @@ def _table2_networks(logs: list[Log], archs: tuple[str, ...] = TABLE2_ARCHS) -> 
     plus our TDNN on the `default` preset when the logs hold those columns."""
     nets = [(arch, "paper") for arch in archs]
     if all(f in lg.columns for lg in logs for f in FEATURE_PRESETS["default"]):
-        nets.append(("tdnn", "default"))
+        nets += [(arch, "default") for arch in ("tdnn", "linear") if arch in archs or arch == "tdnn"]
     return nets
 
 
@@ -148,7 +150,7 @@ def table2(logs: list[Log], ensemble: int = 10, seed: int = 0, epochs: int | Non
                "epochs_run": art.training["epochs_run"],
                "paper_cc": paper[0] if paper else None, "paper_ce": paper[1] if paper else None,
                "seconds": round(seconds, 2)}
-        if arch == "narx":
+        if "test_free_run" in art.metrics:
             free = art.metrics["test_free_run"][case]
             row.update(free_run_cc=free["cc"], free_run_ce=free["ce"])
         rows.append(row)
@@ -188,8 +190,10 @@ def table2_markdown(result: dict[str, Any]) -> str:
              f"Horizon {result['horizon_ticks']} ticks; {result['ensemble']}-member ensembles averaged; "
              f"split by whole run ({result.get('split_note', '')}); scored on the case's samples of the "
              "held-out test runs. `samples` is the paper's training-set size, `n_train` what the training "
-             "runs held for it. Maximum epochs " + ", ".join(f"{a.upper()} {n}" for a, n in result["epochs"].items()) +
-             " (the LSTM's few epochs keep the table to minutes). "
+             "runs held for it. Maximum epochs " + ", ".join(f"{a.upper()} {n}" for a, n in result["epochs"].items()
+                                              if a not in LINEAR_ARCHS) +
+             " (the LSTM's few epochs keep the table to minutes); LINEAR and ARX are ridge regressions on the "
+             "TDNN's and the NARX's inputs, in closed form, their penalty chosen on the validation runs. "
              f"`paper` features: {', '.join(presets['paper'])}; `default`: {', '.join(presets['default'])}. "
              f"Total {result['seconds']} s.", "",
              "| case | samples | n_train | n_test | network | features | CC | CE | RMSE (rad) | paper CC | paper CE |",

@@ -60,6 +60,8 @@ def forward_standardised(art: ModelArtifact, x_norm: np.ndarray, e_norm: np.ndar
     inp = x_norm.reshape(len(x_norm), -1)
     if e_norm.shape[1]:
         inp = np.concatenate([inp, e_norm], axis=1)
+    if art.spec.linear:
+        return (np.matmul(inp, p["w"]) + p["b"][:, None, :])[..., 0]
     h = np.tanh(np.matmul(inp, p["w1"]) + p["b1"][:, None, :])
     h = np.tanh(np.matmul(h, p["w2"]) + p["b2"][:, None, :])
     return (np.matmul(h, p["w3"]) + p["b3"][:, None, :])[..., 0]
@@ -78,7 +80,7 @@ def predict_windows(art: ModelArtifact, windows: Windows) -> np.ndarray:
 
 
 def narx_free_run(art: ModelArtifact, log: Log, start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
-    """NARX in closed loop over rows [start, stop): past errors are the model's own predictions.
+    """NARX (or ARX) in closed loop over rows [start, stop): past errors are the model's own predictions.
 
     Each member feeds back its own predictions; errors at rows with no prediction yet (the first
     span + horizon rows) are the measured ones. Returns (current rows k, ensemble mean of e(k + h)).
@@ -90,14 +92,18 @@ def narx_free_run(art: ModelArtifact, log: Log, start: int, stop: int) -> tuple[
     data = (np.stack([log.columns[f] for f in art.features], axis=1) - norm.feature_mean) / norm.feature_std
     x_flat = np.stack([data[rows - spec.taps + 1 + j] for j in range(spec.taps)], axis=1).reshape(len(rows), -1)
     n_x, q = x_flat.shape[1], spec.error_taps
-    x_part = np.matmul(x_flat, p["w1"][:, :n_x]) + p["b1"][:, None, :]      # (E, S, h1)
-    w1e = p["w1"][:, n_x:]
+    first, bias = ("w", "b") if spec.linear else ("w1", "b1")
+    x_part = np.matmul(x_flat, p[first][:, :n_x]) + p[bias][:, None, :]      # (E, S, h1), or (E, S, 1)
+    w1e = p[first][:, n_x:]
     fed = np.tile((target_error(log, h) - norm.target_mean) / norm.target_std, (art.ensemble_size, 1))
     out = np.empty(len(rows))
     for n, k in enumerate(rows):
-        hid = np.tanh(x_part[:, n] + np.einsum("eq,eqh->eh", fed[:, k - q + 1:k + 1], w1e))
-        hid = np.tanh(np.einsum("eh,ehg->eg", hid, p["w2"]) + p["b2"])
-        members = np.einsum("eg,eg->e", hid, p["w3"][:, :, 0]) + p["b3"][:, 0]
+        hid = x_part[:, n] + np.einsum("eq,eqh->eh", fed[:, k - q + 1:k + 1], w1e)
+        if spec.linear:   # an ARX: the output itself
+            members = hid[:, 0]
+        else:
+            hid = np.tanh(np.einsum("eh,ehg->eg", np.tanh(hid), p["w2"]) + p["b2"])
+            members = np.einsum("eg,eg->e", hid, p["w3"][:, :, 0]) + p["b3"][:, 0]
         fed[:, k + h] = members
         out[n] = members.mean() * norm.target_std + norm.target_mean
     return rows, out
@@ -115,6 +121,7 @@ class OnlinePredictor:
         self.sample_period_s: float = float(art.sample_period_s)
         spec, norm, p = art.spec, art.normalisation, art.params
         self._arch, self._taps, self._q = spec.arch, spec.taps, spec.error_taps
+        self._linear = spec.linear
         self._span = spec.span
         n_members, n_feat = art.ensemble_size, spec.n_features
         self._scale = 1.0 / norm.feature_std
@@ -145,6 +152,8 @@ class OnlinePredictor:
             self._gates = np.zeros((n_members, 1, 4 * LSTM_HIDDEN))
             self._sig = np.zeros((n_members, 4 * LSTM_HIDDEN))
             self._members = np.zeros(n_members)
+        elif spec.linear:
+            self._init_linear(p, n_members, n_feat)
         else:
             # the MLP as three dense products over the stacked members, each bias folded into its
             # matrix as the row of a constant 1 at the end of the input vector
@@ -183,6 +192,25 @@ class OnlinePredictor:
         lo, hi = norm.feature_min, norm.feature_max
         self._range = None if lo is None or hi is None else (np.asarray(lo), np.asarray(hi), norm.feature_std)
         self.reset()
+
+    def _init_linear(self, p: dict[str, np.ndarray], n_members: int, n_feat: int) -> None:
+        """A linear model as one product over the feature window (its standardisation, the intercept and the
+        output scale folded in, the intercept spread over the taps' constant 1s) plus one over the past errors;
+        the members' outputs in rad and, in one more column, their mean."""
+        w = np.moveaxis(p["w"][..., 0], 0, 1)   # (D, E)
+        n_x = self._taps * n_feat
+        x_scale, x_offset = np.tile(self._scale, self._taps), np.tile(self._offset, self._taps)
+        bias = (p["b"][:, 0] - x_offset @ w[:n_x]) * self._t_std + self._t_mean - self._t_mean * w[n_x:].sum(axis=0)
+        wx = np.empty((self._taps, n_feat + 1, n_members))
+        wx[:, :n_feat] = (w[:n_x] * x_scale[:, None] * self._t_std).reshape(self._taps, n_feat, -1)
+        wx[:, n_feat] = bias / self._taps
+        wx = wx.reshape(self._taps * (n_feat + 1), n_members)
+        we = w[n_x:]
+        self._lin_x = np.concatenate([wx, wx.mean(axis=1, keepdims=True)], axis=1)
+        self._lin_e = np.concatenate([we, we.mean(axis=1, keepdims=True)], axis=1)
+        self._out = np.zeros(n_members + 1)
+        self._out_e = np.zeros(n_members + 1)
+        self._members = self._out[:n_members]
 
     def reset(self) -> None:
         """Forget the history: the next `span - 1` steps return NaN."""
@@ -239,6 +267,14 @@ class OnlinePredictor:
             return math.nan
         if self._arch == "lstm":
             return self._step_lstm(self._xwin[pos])
+        if self._linear:
+            out = np.dot(self._xflat[pos], self._lin_x, self._out)
+            if self._q:
+                out += np.dot(self._ewin[self._epos], self._lin_e, self._out_e)
+            mean = float(out[-1])
+            if self._with_spread:
+                self._set_spread(mean)
+            return mean
         # positional `out` arguments: keyword parsing costs as much as the arithmetic at these sizes
         dot, tanh = np.dot, np.tanh
         h1 = dot(self._xflat[pos], self._w1x, self._h1_act)

@@ -22,7 +22,7 @@ from simcar.learn.nn.torch_import import import_torch
 torch = import_torch()
 
 DTYPES: dict[str, torch.dtype] = {"tdnn": torch.float32, "bp": torch.float32, "narx": torch.float32,
-                                   "lstm": torch.float32}
+                                   "lstm": torch.float32, "linear": torch.float64, "arx": torch.float64}
 """Training precision. float32: the MLPs' ensemble step costs 0.6x float64's here (2-core AMD EPYC) at
 the same held-out CC / CE to 1e-4; weights are stored and run as float64."""
 
@@ -55,11 +55,13 @@ def prepare(spec: NetSpec, x: torch.Tensor, e_past: torch.Tensor) -> torch.Tenso
 
 def forward(spec: NetSpec, params: dict[str, torch.Tensor], inp: torch.Tensor) -> torch.Tensor:
     """Standardised predictions (E, B) from prepared inputs, per member (E, B, ...) or shared (B, ...)."""
-    n_members = params["b_out" if spec.arch == "lstm" else "b3"].shape[0]
+    n_members = params["b_out" if spec.arch == "lstm" else "b" if spec.linear else "b3"].shape[0]
     if inp.dim() == (3 if spec.arch == "lstm" else 2):
         inp = inp.expand(n_members, *inp.shape)
     if spec.arch == "lstm":
         return _lstm(params, inp)
+    if spec.linear:   # fitted in closed form (train.fit_ridge); here for parity checks
+        return torch.baddbmm(params["b"].unsqueeze(1), inp, params["w"]).squeeze(-1)
     h = torch.tanh(torch.baddbmm(params["b1"].unsqueeze(1), inp, params["w1"]))
     h = torch.tanh(torch.baddbmm(params["b2"].unsqueeze(1), h, params["w2"]))
     return torch.baddbmm(params["b3"].unsqueeze(1), h, params["w3"]).squeeze(-1)

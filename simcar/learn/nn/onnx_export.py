@@ -42,9 +42,9 @@ def _onnx():
 
 def build_model(art: ModelArtifact):
     """The ONNX ModelProto of `art` (SimcarError for the LSTM, which this exporter does not cover)."""
-    if art.spec.arch == "lstm":
-        raise SimcarError("export-model covers the MLP ensembles (tdnn, bp, narx); an lstm model cannot be "
-                          "exported yet, train --arch tdnn instead")
+    if art.spec.arch == "lstm" or art.spec.linear:
+        raise SimcarError(f"export-model covers the MLP ensembles (tdnn, bp, narx); an {art.spec.arch} model cannot "
+                          "be exported yet, train --arch tdnn instead")
     onnx, helper, numpy_helper = _onnx()
     spec, norm, p = art.spec, art.normalisation, art.params
     f64 = onnx.TensorProto.DOUBLE

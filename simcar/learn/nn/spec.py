@@ -13,12 +13,17 @@ from dataclasses import dataclass
 
 from simcar.errors import SimcarError
 
-ARCHS: tuple[str, ...] = ("tdnn", "bp", "narx", "lstm")
+ARCHS: tuple[str, ...] = ("tdnn", "bp", "narx", "lstm", "linear", "arx")
+LINEAR_ARCHS: tuple[str, ...] = ("linear", "arx")
+"""Ridge regressions on the flat rows: "linear" the TDNN's inputs (feature taps), "arx" the NARX's (feature
+taps and past errors: an ARX model)."""
+ERROR_FEEDBACK_ARCHS: tuple[str, ...] = ("narx", "arx")
+"""Architectures fed back as many past errors as feature taps."""
 MLP_HIDDEN: tuple[int, int] = (8, 6)
 """Two tanh hidden layers of 8 and 6 units (paper, section II.B)."""
 LSTM_HIDDEN = 150
 """One LSTM layer of 150 units (paper, section IV.A)."""
-DEFAULT_TAPS: dict[str, int] = {"tdnn": 10, "bp": 1, "narx": 10, "lstm": 10}
+DEFAULT_TAPS: dict[str, int] = {"tdnn": 10, "bp": 1, "narx": 10, "lstm": 10, "linear": 10, "arx": 10}
 """Tapped delay length in ticks (0.5 s at 20 Hz; BP sees the current inputs only)."""
 
 
@@ -43,7 +48,12 @@ class NetSpec:
             raise SimcarError("bp uses the current inputs only; leave out --taps or use --arch tdnn")
         if n_features < 1:
             raise SimcarError("no features selected; pass --features NAME... or a preset (paper, default)")
-        return NetSpec(arch, n_features, taps, taps if arch == "narx" else 0)
+        return NetSpec(arch, n_features, taps, taps if arch in ERROR_FEEDBACK_ARCHS else 0)
+
+    @property
+    def linear(self) -> bool:
+        """A ridge regression (no hidden layer, fitted in closed form, one member)."""
+        return self.arch in LINEAR_ARCHS
 
     @property
     def span(self) -> int:
@@ -60,6 +70,8 @@ class NetSpec:
             h = LSTM_HIDDEN
             return {"w_ih": (self.n_features, 4 * h), "w_hh": (h, 4 * h), "b": (4 * h,),
                     "w_out": (h, 1), "b_out": (1,)}
+        if self.linear:
+            return {"w": (self.mlp_inputs, 1), "b": (1,)}
         h1, h2 = MLP_HIDDEN
         return {"w1": (self.mlp_inputs, h1), "b1": (h1,), "w2": (h1, h2), "b2": (h2,), "w3": (h2, 1), "b3": (1,)}
 

@@ -44,8 +44,12 @@ LARGE_BATCH_LR = 0.016
 (0.004 to 0.024 at 60 epochs: validation RMSE lowest at 0.016); batches in between interpolate."""
 MIN_BATCHES_PER_EPOCH = 50
 """Smaller training sets get smaller batches (down to 8) so that an epoch still takes ~50 Adam steps."""
-MAX_EPOCHS: dict[str, int] = {"tdnn": 60, "bp": 60, "narx": 60, "lstm": 10}
-PATIENCE: dict[str, int] = {"tdnn": 15, "bp": 15, "narx": 15, "lstm": 4}
+MAX_EPOCHS: dict[str, int] = {"tdnn": 60, "bp": 60, "narx": 60, "lstm": 10, "linear": 0, "arx": 0}
+"""0: fitted in closed form (the linear models)."""
+PATIENCE: dict[str, int] = {"tdnn": 15, "bp": 15, "narx": 15, "lstm": 4, "linear": 0, "arx": 0}
+RIDGE_LAMBDAS: tuple[float, ...] = tuple(10.0 ** k for k in range(-4, 5))
+"""The ridge penalties a linear model tries (on standardised inputs, per training sample); the one with the
+lowest validation MSE is kept."""
 TORCH_THREADS = 1
 """Threads `fit_ensemble` sets for torch: the networks are tiny, so more threads only add overhead."""
 
@@ -174,6 +178,31 @@ def fit_ensemble(spec: NetSpec, norm: Normalisation, train: Windows, val: Window
     return {k: v.numpy().astype(np.float64) for k, v in best.items()}, history
 
 
+def fit_ridge(spec: NetSpec, norm: Normalisation, train: Windows,
+              val: Windows) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """A linear model's weights (one member) by ridge regression on the standardised flat rows, its penalty
+    the RIDGE_LAMBDAS one with the lowest validation MSE (the intercept is not penalised); and a history."""
+    def rows(w: Windows) -> tuple[np.ndarray, np.ndarray]:
+        x, e = norm.inputs(w)
+        return np.concatenate([x.reshape(len(x), -1), e], axis=1), norm.target(w.y)
+    xt, yt = rows(train)
+    xv, yv = rows(val)
+    mean_x, mean_y = xt.mean(axis=0), yt.mean()
+    xc, yc = xt - mean_x, yt - mean_y
+    gram, cross = xc.T @ xc, xc.T @ yc
+    scores = []
+    for lam in RIDGE_LAMBDAS:
+        w = np.linalg.solve(gram + lam * len(yt) * np.eye(len(gram)), cross)
+        b = mean_y - mean_x @ w
+        scores.append((0.5 * float(np.mean((xv @ w + b - yv) ** 2)), lam, w, b))
+    val_loss, lam, w, b = min(scores, key=lambda s: s[0])
+    history = {"ridge_lambda": lam, "ridge_val_loss": {f"{s[1]:g}": s[0] for s in scores},
+               "epochs_run": 0, "best_epoch": [0], "best_val_loss": [val_loss],
+               "initial_val_loss": [0.5 * float(np.mean((yv - mean_y) ** 2))],
+               "train_loss_per_epoch": [], "val_loss_per_epoch": []}
+    return {"w": w[None, :, None].astype(np.float64), "b": np.array([[b]], dtype=np.float64)}, history
+
+
 def fit_members_one_by_one(spec: NetSpec, norm: Normalisation, train: Windows, val: Windows, seeds: list[int],
                            settings: FitSettings) -> dict[str, np.ndarray]:
     """The same ensemble trained as a Python loop over members (the reference and the benchmark's baseline)."""
@@ -208,8 +237,12 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
         if len(w) < 2:
             raise SimcarError(f"only {len(w)} {case} sample(s) in the {name} block; use more or longer logs")
     norm = Normalisation.fit(blocks["train"])
-    seeds = [seed + i for i in range(ensemble)]
-    params, history = fit_ensemble(spec, norm, blocks["train"], blocks["val"], seeds, settings, progress)
+    if spec.linear:   # closed form: one member, whatever --ensemble (more would be copies)
+        seeds = [seed]
+        params, history = fit_ridge(spec, norm, blocks["train"], blocks["val"])
+    else:
+        seeds = [seed + i for i in range(ensemble)]
+        params, history = fit_ensemble(spec, norm, blocks["train"], blocks["val"], seeds, settings, progress)
     extra = (COMPENSATION,) if all(COMPENSATION in lg.columns for lg in logs) else ()
     used = tuple(dict.fromkeys(("t",) + feats + ERROR_COLUMNS + extra))
     prints = [log_fingerprint(lg, used) for lg in logs]
@@ -221,13 +254,13 @@ def train_model(logs: list[Log], arch: str = "tdnn", features: list[str] | tuple
                 "target": "nominal - measured + compensation(t - horizon)",
                 "n_train": len(blocks["train"]), "n_val": len(blocks["val"]), "n_test": len(blocks["test"]),
                 "machine": machine.signature(),
-                "optimizer": "adam",
+                "optimizer": "ridge" if spec.linear else "adam",
                 "max_epochs": settings.max_epochs, "patience": settings.patience, **history}
     art = ModelArtifact(spec, feats, int(horizon), period, norm, params, seeds, training, {},
                         trained_on_from_configs([lg.meta.get("config") for lg in logs]))
     art.metrics = {"test": strip_arrays(window_scores(art, blocks["test"])),   # validation: best_val_loss
                    "val_spread_rad": spread_quantiles(art, blocks["val"])}
-    if spec.arch == "narx":
+    if spec.error_taps:   # fed back its own errors: also scored in free run
         spans = test_spans(logs, splits, case)
         art.metrics["test_free_run"] = strip_arrays(free_run_scores(art, logs, spans))
     return art
