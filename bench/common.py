@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BENCH_DIR = ROOT / "bench"
 RESULTS = BENCH_DIR / "results.json"
 DEMO_TIMINGS = ROOT / "runs" / "demo" / "timings.json"
-SECTIONS = ("simulation", "plant", "collect", "training", "predictor", "mpc", "rendering", "sweep", "demo")
+SECTIONS = ("simulation", "plant", "collect", "training", "predictor", "mpc", "rendering", "sweep", "world", "demo")
 
 SIM_TRACK = "dlc"
 RATIO_TARGET = 1.25

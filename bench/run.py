@@ -14,7 +14,9 @@ Sections (each figure the median of several repetitions):
    (bench/predictor_bench.py; target <= 10 us with the spread); mpc: the delay-aware MPC's time per
    tick on the DLC (bench/mpc_bench.py; target <= 2 ms);
 5. rendering: EGL and TinyRenderer frames per second (bench/render_bench.py);
-6. demo: wall time per stage, from runs/demo/timings.json.
+6. sweep and world: the sweep's and `compare --world --plants`' throughput on 1 and 2 workers and on Ray
+   (bench/sweep_bench.py, bench/world_bench.py; targets >= 1.8x on 2 workers, Ray <= 1.2x the local pool);
+7. demo: wall time per stage, from runs/demo/timings.json.
 
 A section whose helper is missing or fails is recorded with a note and the rest still runs.
 
@@ -47,6 +49,7 @@ BENCHES: dict[str, Callable[[bool], dict[str, Any]]] = {
     "predictor": bench_predictor, "rendering": bench_rendering, "demo": bench_demo,
     "mpc": lambda quick: _optional("mpc_bench")[0].measure_mpc(),   # bench/mpc_bench.py
     "sweep": lambda quick: _optional("sweep_bench")[0].measure_sweep(),   # bench/sweep_bench.py
+    "world": lambda quick: _optional("world_bench")[0].measure_world(),   # bench/world_bench.py
 }
 
 

@@ -88,9 +88,10 @@ def table(results: dict[str, Any]) -> str:
                  ("", "TinyRenderer fps, 1280x720", _fmt(r.get("tiny_fps_1280x720")))]
         if "dlc_compare_seconds" in r:
             rows.append(("", "DLC comparison video (2 panels, 24 s)", _fmt(r["dlc_compare_seconds"], " s")))
-    sw = results.get("sweep", {})
-    rows += [("sweep" if i == 0 else "", k, _fmt(v)) for i, (k, v) in enumerate(
-        (k, v) for k, v in sw.items() if k.endswith(("_s", "_per_s")) or k.startswith("ray_over"))]
+    for section in ("sweep", "world"):
+        sw = results.get(section, {})
+        rows += [(section if i == 0 else "", k, _fmt(v)) for i, (k, v) in enumerate(
+            (k, v) for k, v in sw.items() if k.endswith(("_s", "_per_s", "speedup")) or k.startswith("ray_over"))]
     d = results.get("demo", {})
     if "stages_s" in d:
         for i, (stage, sec) in enumerate(d["stages_s"].items()):

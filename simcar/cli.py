@@ -193,6 +193,10 @@ def _drive_parser(sub) -> None:
                                    "to an ideal actuator.")
     p.add_argument("--track", required=True, help=f"built-in name ({', '.join(sorted(p.stem for p in tracks_dir().glob('*.toml')))}) "
                    "or a .toml / .csv file")
+    p.add_argument("--world", choices=WORLD_PRESETS, default=None,
+                   help="the world preset the plant is drawn from ([world] preset; default: the config's, nominal)")
+    p.add_argument("--plant", type=int, default=None, metavar="N",
+                   help="which draw of the world preset the car is ([world] plant, 0 to 1000000; default 0)")
     p.add_argument("--no-delay", action="store_true", help="ideal actuator: no dead time, lag or noise")
     p.add_argument("--speed", type=float, metavar="KMH", help="constant target speed instead of the track's")
     p.add_argument("--compensate", action="store_true", help="learned feedforward compensator in the loop")

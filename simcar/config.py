@@ -344,7 +344,7 @@ class CompensatorParams:
 class SensorParams:
     """What the controllers see of the car (simcar.sensing): the sensor set and the state estimator."""
 
-    preset: str = one_of(SENSOR_PRESETS, "ideal")
+    preset: str = one_of(SENSOR_PRESETS, "rtk_ins")
     """"ideal": the plant's exact state, no latency (the oracle); "rtk_ins": RTK GNSS/INS pose, MEMS IMU,
     wheel speeds and steering sensor, through the state estimator; "gnss_mems": a cheaper GNSS
     receiver and automotive IMU (simcar.sensing.sensors.PRESETS gives each figure and its source)."""

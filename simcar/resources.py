@@ -66,6 +66,11 @@ def mpc_model_dir() -> Path:
     return models_dir() / "tdnn_mpc"
 
 
+def arx_model_dir() -> Path:
+    """The committed linear ARX predictor (`simcar train --arch arx`), the simplest learner the networks must beat."""
+    return models_dir() / "arx"
+
+
 def residual_model_dir() -> Path:
     """The committed learned residual of the identified actuator model (for `[mpc] actuator_residual_model`)."""
     return models_dir() / "actuator_residual"

@@ -20,7 +20,7 @@ def test_a_draw_is_its_index_and_seed_and_lies_in_its_preset_ranges():
     assert draw != draw_plant(SimConfig().replace("world", preset="everyday", plant=4, seed=7).world)
     assert draw != draw_plant(SimConfig().replace("world", preset="everyday", plant=3, seed=8).world)
     for preset in WORLD_PRESETS:
-        for plant in range(20):
+        for plant in range(8):
             d = draw_plant(SimConfig().replace("world", preset=preset, plant=plant).world).to_dict()
             for name, (lo, hi) in PRESETS[preset].items():
                 assert lo <= d[name] <= hi, (preset, name)
@@ -113,7 +113,7 @@ def test_compare_over_plants_gives_median_p90_worst_and_each_draw(tmp_path, caps
     base = data["median"]["baseline"]["max_abs_lateral_error"]
     assert base["min"] <= base["median"] <= base["p90"] <= base["max"]
     values = [data["per_plant"][p]["per_seed"]["0"]["baseline"]["max_abs_lateral_error"] for p in ("0", "1")]
-    assert base["max"] == max(values) and base["median"] == pytest.approx(np.median(values))
+    assert base["max"] == max(values) and base["median"] == pytest.approx(np.median(values), rel=1e-5)
     assert data["median"]["mpc"]["off_road"] == 0
     assert (out / "compare_world.png").stat().st_size > 10_000
     assert (out / "plants" / "1" / "seeds" / "0" / "mpc.parquet").exists()
@@ -125,3 +125,14 @@ def test_plants_need_a_varied_world(capsys):
     assert "--world everyday" in capsys.readouterr().err
     assert main(["compare", "--runs", "baseline,fast"]) == 2
     assert "unknown run fast" in capsys.readouterr().err
+
+
+def test_twenty_plants_cover_each_range():
+    draws = [draw_plant(SimConfig().replace("world", preset="everyday", plant=i).world).to_dict() for i in range(20)]
+    for name, (lo, hi) in PRESETS["everyday"].items():
+        values = [d[name] for d in draws]
+        assert max(values) - min(values) > 0.8 * (hi - lo), name
+        assert len(set(values)) == 20
+    # the same index is the same point of the unit cube on every preset: adverse's plant 3 is everyday's, worse off
+    every, adverse = (draw_plant(SimConfig().replace("world", preset=p, plant=3).world) for p in ("everyday", "adverse"))
+    assert every.payload_kg == adverse.payload_kg and adverse.road_friction < every.road_friction

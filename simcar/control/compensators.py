@@ -72,12 +72,17 @@ class LearnedCompensator:
     `spread_zero_authority_rad`) or this tick's features leave their training range (by up to
     `range_margin_std` training standard deviations); the factor follows that target through a
     first-order lag (`authority_time_constant_s`), so it never steps the command.
+
+    Adaptation (`correction`, a simcar.control.adaptation.PredictionCorrection, or None): the monitor's
+    pairs (ê(t - h), outcome) also fit a linear correction of the prediction online, applied before the
+    filter while its own guards trust it.
     """
 
     name = "learned"
 
-    def __init__(self, predictor, cfg: SimConfig) -> None:
+    def __init__(self, predictor, cfg: SimConfig, correction=None) -> None:
         self.predictor = predictor
+        self.correction = correction
         self.columns = tuple(dict.fromkeys((*predictor.features, "steering_wheel_angle_cmd_nominal",
                                             "steering_wheel_angle", "yaw_rate_des")))
         self.stage = FeedforwardCompensator(cfg.compensator, cfg.control.control_period_s)
@@ -105,6 +110,8 @@ class LearnedCompensator:
         self.tripped = False
         self._authority.reset()
         self._e_filtered = math.nan
+        if self.correction is not None:
+            self.correction.reset()
 
     @property
     def authority(self) -> float:
@@ -120,7 +127,10 @@ class LearnedCompensator:
         """Fold in the residual of the prediction made `horizon` ticks ago; True while tripped."""
         if len(self._sent) == self.horizon_ticks:
             e_old, u_old = self._sent[0]
-            residual = e_old - (row["steering_wheel_angle_cmd_nominal"] - row["steering_wheel_angle"] + u_old)
+            outcome = row["steering_wheel_angle_cmd_nominal"] - row["steering_wheel_angle"] + u_old
+            residual = e_old - outcome
+            if self.correction is not None:
+                self.correction.update(e_old, outcome)
             if math.isfinite(residual):
                 keep = self._residual_keep
                 self.residual_rms_rad = math.sqrt(keep * self.residual_rms_rad ** 2 + (1 - keep) * residual ** 2)
@@ -151,7 +161,8 @@ class LearnedCompensator:
             self._e_filtered = math.nan
             u = 0.0
         else:
-            u = self.stage.step(self._filtered(e_hat), row["yaw_rate_des"])
+            e_used = e_hat if self.correction is None else self.correction.apply(e_hat)
+            u = self.stage.step(self._filtered(e_used), row["yaw_rate_des"])
         u *= self._authority.update(self.predictor)
         self._sent.append((e_hat if abs(e_hat) <= self._max_prediction_rad else math.nan, u))   # only sane ones
         return u, e_hat

@@ -58,6 +58,12 @@ def load_compensator_predictor(model_dir: str | Path, cfg: SimConfig, strict: bo
     return predictor
 
 
-def build_learned(model_dir: str | Path, cfg: SimConfig, strict: bool = False, check: bool = True) -> LearnedCompensator:
-    """The paper's compensator (TDNN prediction + eq. (5)) on the model in `model_dir`."""
-    return LearnedCompensator(load_compensator_predictor(model_dir, cfg, strict, check), cfg)
+def build_learned(model_dir: str | Path, cfg: SimConfig, strict: bool = False, check: bool = True,
+                  adaptive: bool = False) -> LearnedCompensator:
+    """The paper's compensator (TDNN prediction + eq. (5)) on the model in `model_dir`; `adaptive` adds the
+    online correction of its prediction (simcar.control.adaptation)."""
+    correction = None
+    if adaptive:
+        from simcar.control.adaptation import PredictionCorrection
+        correction = PredictionCorrection(cfg.control.control_period_s)
+    return LearnedCompensator(load_compensator_predictor(model_dir, cfg, strict, check), cfg, correction)

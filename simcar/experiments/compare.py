@@ -6,6 +6,10 @@
 - retuned / retuned_no_delay: the tracker retuned for the delay by the same rule (the cheap fix a
   practitioner tries first), on the delayed and on the ideal actuator;
 - learned: baseline tracker + the paper's TDNN + eq. (5) compensator;
+- learned_adaptive: the learned compensator whose prediction a linear correction adapts online
+  (simcar.control.adaptation); mpc_learned_adaptive: the same on the MPC's learned compensator;
+- learned_arx: the same compensator on the linear ARX predictor (the committed models/arx, at the same gains):
+  what the network wins over the simplest learner;
 - model_based_dead_time / model_based: baseline tracker + the model-based compensator (a dynamic
   bicycle rolled through the pipeline), told the true dead time only / the identified actuator;
 - model_based_learned_actuator: the same, its rollout corrected by the learned actuator residual (at
@@ -44,10 +48,12 @@ from simcar.output.run_styles import RUN_LABELS, mpl_colour
 from simcar.output.table_cells import MISSING
 from simcar.plant.tracks import Track, load_track
 
-RUNS = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned",
-        "model_based_dead_time", "model_based", "model_based_learned_actuator", "mpc_no_delay", "mpc", "mpc_learned_actuator", "mpc_learned")
+RUNS = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned", "learned_adaptive",
+        "learned_arx", "model_based_dead_time", "model_based", "model_based_learned_actuator", "mpc_no_delay", "mpc",
+        "mpc_learned_actuator", "mpc_learned", "mpc_learned_adaptive")
 LABELS = RUN_LABELS
-NO_DELAY_OF = {"eps_no_dead_time": "no_delay", "baseline": "no_delay", "learned": "no_delay",
+NO_DELAY_OF = {"eps_no_dead_time": "no_delay", "baseline": "no_delay", "learned": "no_delay", "learned_arx": "no_delay",
+               "learned_adaptive": "no_delay", "mpc_learned_adaptive": "mpc_no_delay",
                "model_based_dead_time": "no_delay", "model_based": "no_delay", "learned_paper": "no_delay",
                "model_based_learned_actuator": "no_delay",
                "retuned": "retuned_no_delay", "mpc": "mpc_no_delay", "mpc_learned": "mpc_no_delay",
@@ -104,10 +110,12 @@ def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_
                      retuned_params: dict[str, float] | None = None, strict: bool = False,
                      check_model: bool = True, plugin: str | None = None, tracker: str | None = None,
                      mpc_model_dir: str | Path | None = None, residual_model_dir: str | Path | None = None,
-                     mpc_gains: dict[str, float] | None = None) -> list[Contender]:
+                     mpc_gains: dict[str, float] | None = None,
+                     arx_model_dir: str | Path | None = None) -> list[Contender]:
     """The comparison's runs, each model and plug-in loaded once. `mpc_model_dir` is the learned
     compensator of `mpc_learned` (None: the committed models/tdnn_mpc, else `model_dir`), `residual_model_dir`
     the actuator residual of the `*_learned_actuator` runs (None: the committed models/actuator_residual;
+    `arx_model_dir` the linear ARX of `learned_arx` (None: the committed models/arx; without one that run is left out);
     without one those runs are left out), `mpc_gains` eq. (5)'s gains on the MPC (None: the gain rule's stored
     choice where it was made for that compensator, else `[compensator]`'s). `check_model` compares the
     model's training actuator with cfg's (a warning, or an error with `strict`). `plugin` (`module:Class` or `file.py:Class`) adds a delayed run with
@@ -117,11 +125,20 @@ def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_
     from simcar.experiments.tuning import mpc_compensator_gains
 
     learned = build_learned(model_dir, cfg, strict, check_model) if "learned" in runs else None   # fail first
+    from simcar.resources import arx_model_dir as committed_arx
+    arx_model_dir = Path(arx_model_dir) if arx_model_dir is not None else committed_arx()
+    if "learned_arx" in runs and not (arx_model_dir / "model.json").exists():
+        runs = tuple(r for r in runs if r != "learned_arx")
+    learned_arx = build_learned(arx_model_dir, cfg, strict, check_model) if "learned_arx" in runs else None
     mpc_model_dir, residual_model_dir = mpc_models(model_dir, mpc_model_dir, residual_model_dir)
     mpc_cfg = cfg.replace("control", tracker="mpc")
     mpc_gains = {k: v for k, v in (mpc_gains or mpc_compensator_gains(mpc_cfg, mpc_model_dir) or {}).items() if k in ("kp", "ki", "kd")}
     mpc_cfg = mpc_cfg.replace("compensator", **mpc_gains)
     mpc_learned = build_learned(mpc_model_dir, mpc_cfg, strict, check_model) if "mpc_learned" in runs else None
+    adaptive = {"learned_adaptive": build_learned(model_dir, cfg, strict, check_model, adaptive=True)
+                if "learned_adaptive" in runs else None,
+                "mpc_learned_adaptive": build_learned(mpc_model_dir, mpc_cfg, strict, check_model, adaptive=True)
+                if "mpc_learned_adaptive" in runs else None}
     if residual_model_dir is None:
         runs = tuple(r for r in runs if r not in ("mpc_learned_actuator", "model_based_learned_actuator"))
     if ("retuned" in runs or "retuned_no_delay" in runs) and retuned_params is None:
@@ -129,7 +146,8 @@ def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_
     out, references = [], reference_configs(cfg)
     for name in runs:
         run_cfg, comp, factory = contender(name, track, cfg, retuned_params, speed_override_m_s, speed_scale,
-                                           learned, mpc_learned, residual_model_dir, mpc_gains, references)
+                                           learned, mpc_learned, residual_model_dir, mpc_gains, references,
+                                           learned_arx, adaptive)
         out.append(Contender(name, run_cfg, comp, factory, LABELS[name]))
     if plugin is not None:
         from simcar.integrations.plugins import build_compensator
@@ -208,7 +226,8 @@ def reference_configs(cfg: SimConfig) -> tuple[SimConfig, SimConfig, SimConfig]:
 def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str, float] | None,
               speed_override_m_s: float | None, speed_scale: float, learned: Any, mpc_learned: Any = None,
               residual_model_dir: Path | None = None, mpc_gains: dict[str, float] | None = None,
-              references: tuple[SimConfig, SimConfig, SimConfig] | None = None) -> tuple[SimConfig, Any, Any]:
+              references: tuple[SimConfig, SimConfig, SimConfig] | None = None,
+              learned_arx: Any = None, adaptive: dict[str, Any] | None = None) -> tuple[SimConfig, Any, Any]:
     """(run config, compensator or None, tracker factory or None) of the named run of RUNS; `references`:
     reference_configs(cfg), computed here when not given."""
     from simcar.control.compensators import ModelBasedCompensator
@@ -233,9 +252,9 @@ def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str,
     if name == "mpc_learned_actuator":
         configs[name] = mpc.replace("mpc", actuator_residual_model=str(residual_model_dir),
                                     actuator_residual_gain=_residual_gain(mpc, "mpc", residual_model_dir))
-    if name == "mpc_learned":   # eq. (5)'s gains on the MPC: the gain rule's own choice for that pairing
+    if name in ("mpc_learned", "mpc_learned_adaptive"):   # eq. (5)'s gains on the MPC: the gain rule's own choice
         configs[name] = mpc.replace("compensator", **(mpc_gains or {}))
-    comp = {"learned": learned, "mpc_learned": mpc_learned}.get(name)
+    comp = {"learned": learned, "learned_arx": learned_arx, "mpc_learned": mpc_learned, **(adaptive or {})}.get(name)
     return configs.get(name, cfg), comp, None
 
 
@@ -252,12 +271,14 @@ def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[i
               strict: bool = False, plugin: str | None = None,
               sim_options: dict[str, Any] | None = None, check_model: bool = True,
               tracker: str | None = None, mpc_model_dir: str | Path | None = None,
-              residual_model_dir: str | Path | None = None, workers: int = 1) -> dict[int, dict[str, Any]]:
+              residual_model_dir: str | Path | None = None, workers: int = 1,
+              arx_model_dir: str | Path | None = None) -> dict[int, dict[str, Any]]:
     """The comparison at each noise seed on cfg's plant (`[world] plant`); {seed: {name: RunResult}}
     (run_plants with that one plant)."""
     plant = cfg.world.plant
     return run_plants(track, cfg, model_dir, [plant], seeds, speed_override_m_s, runs, strict, plugin, sim_options,
-                      check_model, tracker, mpc_model_dir, residual_model_dir, workers)[plant]
+                      check_model, tracker, mpc_model_dir, residual_model_dir, workers,
+                      arx_model_dir=arx_model_dir)[plant]
 
 
 def run_plants(track: Track, cfg: SimConfig, model_dir: str | Path, plants: list[int], seeds: list[int],
@@ -266,7 +287,7 @@ def run_plants(track: Track, cfg: SimConfig, model_dir: str | Path, plants: list
                sim_options: dict[str, Any] | None = None, check_model: bool = True,
                tracker: str | None = None, mpc_model_dir: str | Path | None = None,
                residual_model_dir: str | Path | None = None, workers: int = 1, backend: str = "local",
-               progress: bool = False) -> dict[int, dict[int, dict[str, Any]]]:
+               progress: bool = False, arx_model_dir: str | Path | None = None) -> dict[int, dict[int, dict[str, Any]]]:
     """Every contender on each plant of cfg's `[world]` preset (its draw `plant`) at each noise seed;
     {plant: {seed: {name: RunResult}}}. Each (plant, seed, contender) is one task of the backend ("local":
     a process pool of `workers`, in this process with 1; "ray"); the contenders are built (models loaded)
@@ -275,7 +296,8 @@ def run_plants(track: Track, cfg: SimConfig, model_dir: str | Path, plants: list
     from tqdm import tqdm
     from simcar.runtime.backends import make_backend
     build = dict(speed_override_m_s=speed_override_m_s, runs=runs, strict=strict, check_model=check_model,
-                 plugin=plugin, tracker=tracker, mpc_model_dir=mpc_model_dir, residual_model_dir=residual_model_dir)
+                 plugin=plugin, tracker=tracker, mpc_model_dir=mpc_model_dir, residual_model_dir=residual_model_dir,
+                 arx_model_dir=None if arx_model_dir is None else str(arx_model_dir))
     contenders = build_contenders(track, cfg, model_dir, **build)   # here too: a bad model fails before any work
     spec = (track, cfg, str(model_dir), tuple(sorted(dict(build, check_model=False).items())))
     _worker_contenders[_spec_key(spec)] = {c.name: c for c in contenders}

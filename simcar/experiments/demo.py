@@ -53,7 +53,7 @@ FULL = DemoPlan(None, 2, 10, None, (250, 1000, 4000, 16000), True, (0, 1, 2, 3, 
 """The full demo. Its video's panels are 854x480 (the rendering is most of the demo's time on a CPU;
 `simcar render LOGS --size 1280x720` redraws it larger)."""
 FAST = DemoPlan(3, 1, 3, 30, (250, 1000), False, (0, 1, 2),
-                ("no_delay", "baseline", "retuned", "learned", "model_based", "mpc"), (480, 270))
+                ("no_delay", "baseline", "retuned", "learned", "learned_arx", "model_based", "mpc"), (480, 270))
 """`--fast`: every stage, smaller (a smoke test of the whole story, not its figures)."""
 
 
@@ -73,15 +73,16 @@ class Stages:
 
 
 def _train_both(logs, ensemble, epochs, work: Path):
-    """The default TDNN (into work/model) and the paper-faithful one (work/model_paper), side by side
-    on two processes; returns the default one."""
+    """The default TDNN (into work/model), the paper-faithful one (work/model_paper), side by side on two
+    processes, and the linear ARX (work/model_arx, closed form); returns the default one."""
     from simcar.learn.nn.artifact import save_artifact
-    from simcar.learn.nn.train import train_models
+    from simcar.learn.nn.train import train_model, train_models
     jobs = [dict(arch="tdnn", features=features, ensemble=ensemble, max_epochs=epochs)
             for features in (None, ("paper",))]
     (art, _), (paper, _) = train_models(logs, jobs, workers=2)
     save_artifact(art, work / "model", force=True)
     save_artifact(paper, work / "model_paper", force=True)
+    save_artifact(train_model(logs, "arx"), work / "model_arx", force=True)
     return art
 
 
@@ -138,7 +139,8 @@ def _build_demo(work: Path, fast: bool, video: bool, seed: int) -> tuple[dict[st
                                              archs=DEMO_TABLE2_ARCHS, workers=2)
     track = load_track("dlc")
     seeds = list(plan.seeds)
-    per_seed = st.run("compare", run_seeds, track, cfg, work / "model", seeds, runs=plan.compare_runs, workers=2)
+    per_seed = st.run("compare", run_seeds, track, cfg, work / "model", seeds, runs=plan.compare_runs, workers=2,
+                      arx_model_dir=work / "model_arx")
     roads = st.run("roads", check_roads, work / "model", cfg, workers=2)
     write_roads(roads, work / "roads")
     paper = st.run("compare_paper", run_seeds, track, cfg, work / "model_paper", seeds, runs=("learned",),

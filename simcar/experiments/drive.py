@@ -74,6 +74,10 @@ def main(args) -> int:
     if args.model and args.paper:
         raise SimcarError("--paper picks the paper-faithful model itself; give either --paper or --model")
     cfg = config_from_args(args.config, args.seed, args.no_delay, actuator_overrides(args), sensors=args.sensors)
+    if args.world is not None:
+        cfg = cfg.replace("world", preset=args.world)
+    if args.plant is not None:
+        cfg = cfg.replace("world", plant=args.plant)
     track = load_track(args.track)
     speed = speed_from_kmh(args.speed)
     out = check_output(args.out, args.force, ".parquet")

@@ -19,7 +19,7 @@ import numpy as np
 from simcar.config import WORLD_PRESETS, SimConfig, WorldParams
 
 WORLD_STREAM = 2
-"""The draws' generator is seeded [world seed, plant index, WORLD_STREAM] (the noise's is the run seed)."""
+"""The draws' scrambled Halton sequence is seeded [world seed, WORLD_STREAM] (the noise's is the run seed)."""
 WIND_STREAM = 3
 """The gusts' generator: [world seed, plant index, run seed, WIND_STREAM] (each run its own gusts)."""
 
@@ -134,10 +134,19 @@ class PlantDraw:
 
 
 def draw_plant(world: WorldParams) -> PlantDraw:
-    """Plant `world.plant` of `world.preset` (the same for the same `world.seed`), with `world`'s wet part."""
+    """Plant `world.plant` of `world.preset` (the same for the same `world.seed`), with `world`'s wet part.
+
+    Plant i is point i of a scrambled Halton sequence over the preset's ranges (scipy.stats.qmc): the first N
+    plants cover the ranges evenly where N independent draws would leave holes, and the same index is the same
+    point of the unit cube on every preset (everyday's plant 3 and adverse's are the same car, worse off)."""
     ranges = PRESETS[world.preset]
-    rng = np.random.default_rng([world.seed, world.plant, WORLD_STREAM])
-    values = {name: float(rng.uniform(lo, hi)) for name, (lo, hi) in ranges.items()}
+    values = {}
+    if ranges:
+        from scipy.stats import qmc
+        sequence = qmc.Halton(d=len(ranges), scramble=True, seed=np.random.default_rng([world.seed, WORLD_STREAM]))
+        sequence.fast_forward(world.plant)
+        point = sequence.random(1)[0]
+        values = {name: float(lo + u * (hi - lo)) for (name, (lo, hi)), u in zip(ranges.items(), point)}
     return PlantDraw(preset=world.preset, index=world.plant, wet_from_m=world.wet_from_m,
                      wet_friction=world.wet_friction, **values)
 

@@ -1,0 +1,53 @@
+"""World-comparison benchmark: `simcar compare --world everyday --plants N` throughput on 1 and 2 local
+workers and on Ray (2 CPUs), the same plants, seeds and runs, in one process run.
+
+4 everyday plants x seeds 0-1 x the runs baseline, learned and mpc on the DLC (24 runs). Each timing is a
+whole `run_plants` call (for Ray it includes starting and stopping the local instance); the two backends at
+2 workers run back to back. `measure_world()` returns a dict; `python bench/world_bench.py` prints it as JSON.
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+import time
+
+RUNS = ("baseline", "learned", "mpc")
+PLANTS = [0, 1, 2, 3]
+SEEDS = [0, 1]
+
+
+def _timed(backend: str, workers: int) -> tuple[float, dict]:
+    from simcar.config import SimConfig
+    from simcar.experiments.compare import run_plants
+    from simcar.plant.tracks import load_track
+    from simcar.resources import default_model_dir
+    cfg = SimConfig().replace("world", preset="everyday")
+    t0 = time.perf_counter()
+    out = run_plants(load_track("dlc"), cfg, default_model_dir(), PLANTS, SEEDS, runs=RUNS, workers=workers,
+                     backend=backend)
+    return time.perf_counter() - t0, out
+
+
+def measure_world() -> dict:
+    n = len(PLANTS) * len(SEEDS) * len(RUNS)
+    result: dict = {"task": f"DLC, everyday plants {PLANTS}, seeds {SEEDS}, runs {list(RUNS)}", "runs": n}
+    walls, outs = {}, {}
+    for backend, workers in (("local", 1), ("local", 2), ("ray", 2)):
+        if backend == "ray" and not importlib.util.find_spec("ray"):
+            result["ray"] = "skipped: ray is not installed (pip install 'simcar[ray]')"
+            continue
+        walls[backend, workers], outs[backend, workers] = _timed(backend, workers)
+        result[f"{backend}_{workers}_workers_s"] = round(walls[backend, workers], 2)
+        result[f"{backend}_{workers}_workers_runs_per_s"] = round(n / walls[backend, workers], 3)
+    result["local_2_over_1_workers_speedup"] = round(walls["local", 1] / walls["local", 2], 3)
+    if ("ray", 2) in walls:
+        result["ray_over_local_2_workers"] = round(walls["ray", 2] / walls["local", 2], 3)
+    ref = outs["local", 1]
+    result["same_results_every_backend"] = all(
+        float(o[p][s][r].metrics["max_abs_lateral_error"]) == float(ref[p][s][r].metrics["max_abs_lateral_error"])
+        for o in outs.values() for p in PLANTS for s in SEEDS for r in RUNS)
+    return result
+
+
+if __name__ == "__main__":
+    print(json.dumps(measure_world(), indent=1))
