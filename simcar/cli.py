@@ -104,8 +104,9 @@ def _config_arg(p: argparse.ArgumentParser) -> None:
                    "(tables [vehicle] [actuator] [control] [mpc] [compensator] [run] [sensors] [world]; `simcar config "
                    "--show` prints them all)")
     p.add_argument("--sensors", choices=SENSOR_PRESETS, default=None,
-                   help="what the controllers see: 'ideal' (the plant's exact state), 'rtk_ins' (RTK GNSS/INS, "
-                        "MEMS IMU, through the state estimator) or 'gnss_mems'; overrides [sensors] preset")
+                   help="what the controllers see: 'rtk_ins' (the default: RTK GNSS/INS, MEMS IMU, through the state "
+                        "estimator), 'gnss_mems' (a cheaper set), or 'ideal' (the plant's exact state: the oracle); "
+                        "overrides [sensors] preset")
 
 
 def _common_run_args(p: argparse.ArgumentParser) -> None:

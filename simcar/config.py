@@ -236,17 +236,18 @@ class MpcParams:
     """Prediction horizon after the dead time, in control ticks (25: 1.25 s)."""
     q_lateral: float = non_negative(1.0)
     """Weight of the squared lateral error (per m^2), each predicted tick."""
-    q_heading: float = non_negative(0.3)
+    q_heading: float = non_negative(10.0)
     """Weight of the squared heading error (per rad^2), each predicted tick."""
-    r_rate: float = positive(0.003)
+    r_rate: float = positive(0.03)
     """Weight of the squared change of the steering-wheel command per tick (per rad^2)."""
-    r_reference: float = non_negative(0.0001)
+    r_reference: float = non_negative(0.001)
     """Weight of the squared distance of the command from the steady-state steering for the path's
     curvature (per rad^2 of steering-wheel angle). The three weights are the tracker rule's choice over
     simcar.experiments.tuning.MPC_GRID on the training roads with the identified actuator at the default
-    dead time (tools/tune_mpc.py on the raycast car, score 1.864; on the ideal actuator it chose
-    q_heading 3.0, r_rate 0.003, r_reference 0.0001, which `simcar compare`'s no-delay MPC row uses),
-    then frozen."""
+    dead time under the default rtk_ins sensors (tools/tune_mpc.py --config examples/rtk_ins.toml
+    --weights-only, score 1.611: simcar/data/tuning/mpc_rtk_ins.json; on the ideal actuator the same), then
+    frozen. With ideal sensors `simcar compare` reads that world's own choice (mpc.json: q_heading 0.3,
+    r_rate 0.003, r_reference 0.0001)."""
     cg_to_rear_axle_m: float = positive(1.62)
     """The model's centre of mass ahead of the rear axle (the URDF body's 1.62 m)."""
     model_mass_kg: float = positive(1736.0)

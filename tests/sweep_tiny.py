@@ -8,6 +8,11 @@ from simcar.experiments.sweep.grid import make_grid
 from tiny import SHORT_TRACK_TOML, write_track
 
 
+SWEEP_CFG = SimConfig().replace("sensors", preset="ideal")
+"""The sweep tests' base config: ideal sensors, whose stored retuned trackers cover the sweep's dead times (under
+the default rtk_ins only 0.15 s is stored, and another dead time runs the tracker rule: minutes)."""
+
+
 def tiny_grid_values(folder: Path, seeds: int = 3) -> dict:
     track = write_track(folder, SHORT_TRACK_TOML, "short.toml")
     return {"tracks": [str(track)], "speeds_kmh": [25.0], "seeds": seeds, "kp": [0.5],
@@ -16,7 +21,7 @@ def tiny_grid_values(folder: Path, seeds: int = 3) -> dict:
 
 
 def tiny_grid(folder: Path, seeds: int = 3):
-    return make_grid(tiny_grid_values(folder, seeds), SimConfig())
+    return make_grid(tiny_grid_values(folder, seeds), SWEEP_CFG)
 
 
 def grid_toml(folder: Path, seeds: int = 3) -> Path:

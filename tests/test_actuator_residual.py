@@ -187,7 +187,7 @@ def test_the_gain_rules_stored_residual_gain_applies_to_the_committed_residual_o
     from simcar.experiments.tuning import stored_residual_gain
     from tiny import copy_and_altered
     from simcar.resources import residual_model_dir
-    cfg = SimConfig().replace("mpc", actuator_residual_gain=0.3)
+    cfg = SimConfig().replace("mpc", actuator_residual_gain=0.3).replace("sensors", preset="ideal")   # the rule's world
     stored = stored_residual_gain(reference_configs(cfg)[1], "mpc", residual_model_dir())
     assert stored is not None and stored != 0.3
     track = load_track("dlc")

@@ -155,7 +155,7 @@ def test_drive_that_leaves_the_road_keeps_its_log(work, capsys):
     log = read_log(work / "off.parquet")
     assert log.meta["status"] == "off_road"
     assert log.meta["metrics"]["status"] == "off_road"
-    assert abs(log["lateral_error"][-1]) > 3.0
+    assert abs(log["true_lateral_error"][-1]) > 3.0   # the end condition reads the truth
 
 
 def test_drive_force_overwrites(work, capsys):

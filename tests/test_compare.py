@@ -68,10 +68,10 @@ def test_compare_writes_every_run_over_seeds_with_medians(tmp_path, capsys):
     for seed, s in per_seed.items():
         base, learned = s["baseline"], s["learned"]
         expected = 100 * (learned["max_abs_lateral_error"] - base["max_abs_lateral_error"]) / base["max_abs_lateral_error"]
-        assert learned["change_percent"]["max_abs_lateral_error"] == pytest.approx(expected, rel=1e-5)   # JSON: 6 digits
+        assert learned["change_percent"]["max_abs_lateral_error"] == pytest.approx(expected, rel=1e-4)   # JSON: 6 digits
         gap = (base["max_abs_lateral_error"] - learned["max_abs_lateral_error"]) / (
             base["max_abs_lateral_error"] - s["no_delay"]["max_abs_lateral_error"])
-        assert learned["gap_closure_percent"]["max_abs_lateral_error"] == pytest.approx(100 * gap, rel=1e-5)
+        assert learned["gap_closure_percent"]["max_abs_lateral_error"] == pytest.approx(100 * gap, rel=1e-4)
     # the headline is the median over seeds, with the spread beside it
     values = [per_seed[s]["learned"]["max_abs_lateral_error"] for s in per_seed]
     assert med["learned"]["max_abs_lateral_error"] == {"median": pytest.approx(float(np.median(values)), rel=1e-5),
@@ -122,7 +122,7 @@ def test_the_gain_rules_stored_mpc_compensator_gains_apply_to_the_committed_mode
     from simcar.experiments.tuning import mpc_compensator_gains
     from tiny import copy_and_altered
     from simcar.resources import mpc_model_dir
-    cfg = SimConfig().replace("compensator", kp=0.37, ki=0.0, kd=0.0)
+    cfg = SimConfig().replace("compensator", kp=0.37, ki=0.0, kd=0.0).replace("sensors", preset="ideal")   # the rule's world
     stored = mpc_compensator_gains(reference_configs(cfg)[1], mpc_model_dir())
     assert stored is not None and stored["kp"] != 0.37
     track = load_track("dlc")

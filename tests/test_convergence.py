@@ -11,7 +11,9 @@ from simcar.plant.steering_actuator import make_actuator
 from simcar.plant.tracks import load_track
 from simcar.sim import simulate
 
-DEFAULT = SimConfig()
+DEFAULT = SimConfig().replace("sensors", preset="ideal")
+"""The plant's own convergence: exact sensors (noise would be the same per tick, but the estimator's
+linearisation would amplify the plant's differences into its own)."""
 FINER = DEFAULT.replace("control", physics_hz=4 * DEFAULT.control.physics_hz)
 """The same plant with a 4x shorter physics step (the Bullet substeps per step kept)."""
 TOLERANCE = 0.015

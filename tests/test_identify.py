@@ -12,7 +12,8 @@ from simcar.sim import simulate
 
 
 def _logs(tmp_path, **actuator):
-    cfg = SimConfig().replace("actuator", model="dead_time", disturbance_std_rad=0.0, **actuator)
+    cfg = SimConfig().replace("actuator", model="dead_time", disturbance_std_rad=0.0, **actuator).replace(
+        "sensors", preset="ideal")   # exact steering sensor: the fit's own resolution, no centre offset
     paths = []
     for i, track in enumerate(("rfs_esses", "dlc")):
         r = simulate(load_track(track), cfg.replace("run", seed=i))

@@ -128,7 +128,7 @@ def test_sweep_interrupted_keeps_only_finished_files(tmp_path):
     if importlib.util.find_spec("simcar.experiments.sweep.run") is None:
         pytest.skip("simcar sweep is not available yet (the lead is writing it)")
     proc = start_simcar("sweep", "--dead-times", "0.1", "0.2", "--speeds", "20", "--seeds", "1", "--tracks", "dlc",
-                        "--workers", "1", "--out", "sw", cwd=tmp_path)
+                        "--workers", "1", "--sensors", "ideal", "--out", "sw", cwd=tmp_path)
     _wait_for(lambda: (tmp_path / "sw").exists() and any((tmp_path / "sw").rglob("*.parquet")), proc, 300)
     rc, _, err = interrupt(proc)
     assert rc == 130, err

@@ -15,7 +15,8 @@ from simcar.plant.vehicle import ackermann_angles
 
 CFG = SimConfig().replace("actuator", model="dead_time").replace("vehicle", tyre_model="contact", suspension="rigid")
 L = CFG.vehicle.wheelbase_m
-IDEAL = CFG.replace("actuator", ideal=True)
+IDEAL = CFG.replace("actuator", ideal=True).replace("sensors", preset="ideal")
+"""The ideal actuator read by exact sensors: the command reaches the measured angle exactly."""
 
 
 def drive_open_loop(delta_rad, v_target_m_s, seconds, v0_m_s, track_name="rfs_straight"):

@@ -12,7 +12,7 @@ from simcar.experiments.sweep import run as sweep_mod
 from simcar.experiments.sweep.run import CELLS_FILE, sweep
 from simcar.experiments.sweep.grid import load_grid_file, make_grid, plan
 from subproc import child_env, run_simcar, simcar_cmd
-from sweep_tiny import grid_toml, reuse_plants, tiny_grid
+from sweep_tiny import grid_toml, reuse_plants, tiny_grid, SWEEP_CFG
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +24,7 @@ def folder(tmp_path_factory):
 def reference(folder):
     """The tiny grid, run in this process (1 worker): the numbers every other run must give."""
     out = folder / "ref"
-    result = sweep(out, tiny_grid(folder), SimConfig(), workers=1, progress=False)
+    result = sweep(out, tiny_grid(folder), SWEEP_CFG, workers=1, progress=False)
     return out, result
 
 
@@ -38,21 +38,21 @@ def test_grid_file_keys_are_checked(tmp_path):
         with pytest.raises(SimcarError, match=words.replace("[", r"\[").replace("]", r"\]")):
             load_grid_file(bad)
     with pytest.raises(SimcarError, match="must be a number"):
-        make_grid({"axes": {"vehicle.mass_kg": ["heavy"]}}, SimConfig())
+        make_grid({"axes": {"vehicle.mass_kg": ["heavy"]}}, SWEEP_CFG)
     with pytest.raises(SimcarError, match="dead time 2"):
-        make_grid({"axes": {"actuator.dead_time_s": [2]}}, SimConfig())
+        make_grid({"axes": {"actuator.dead_time_s": [2]}}, SWEEP_CFG)
     with pytest.raises(SimcarError, match="seeds"):
-        make_grid({"seeds": 0}, SimConfig())
+        make_grid({"seeds": 0}, SWEEP_CFG)
 
 
 def test_cells_that_share_a_plant_share_its_collection_and_model():
     grid = make_grid({"tracks": ["dlc"], "speeds_kmh": [20.0, 30.0], "seeds": 2,
                       "axes": {"actuator.dead_time_s": [0.1, 0.2], "compensator.ki": [0.3, 0.5],
-                               "vehicle.cornering_stiffness_front_n_rad": [1.0e5]}}, SimConfig())
-    p = plan(grid, SimConfig())
+                               "vehicle.cornering_stiffness_front_n_rad": [1.0e5]}}, SWEEP_CFG)
+    p = plan(grid, SWEEP_CFG)
     assert (len(p.cells), len(p.collections), len(p.gain_searches)) == (16, 2, 4)
     assert len({c["key"] for c in p.cells}) == 16
-    assert [c["key"] for c in plan(grid, SimConfig()).cells] == [c["key"] for c in p.cells]
+    assert [c["key"] for c in plan(grid, SWEEP_CFG).cells] == [c["key"] for c in p.cells]
 
 
 def test_two_workers_give_the_same_sweep_json_and_a_table_per_parameter(folder, reference):
@@ -61,12 +61,12 @@ def test_two_workers_give_the_same_sweep_json_and_a_table_per_parameter(folder, 
     assert len((ref_out / CELLS_FILE).read_text().splitlines()) == 3
     out = folder / "two"
     reuse_plants(ref_out, out)
-    sweep(out, tiny_grid(folder), SimConfig(), workers=2, progress=False)
+    sweep(out, tiny_grid(folder), SWEEP_CFG, workers=2, progress=False)
     assert (out / "sweep.json").read_text() == (ref_out / "sweep.json").read_text()
     md = (out / "sweep.md").read_text()
     assert "**actuator.dead_time_s**" in md and "| 0.2 | 3 |" in md
     with pytest.raises(SimcarError, match="--resume"):
-        sweep(out, tiny_grid(folder), SimConfig(), workers=1, progress=False)
+        sweep(out, tiny_grid(folder), SWEEP_CFG, workers=1, progress=False)
 
 
 def test_a_failed_cell_is_recorded_and_the_others_finish(folder, reference, monkeypatch):
@@ -81,13 +81,13 @@ def test_a_failed_cell_is_recorded_and_the_others_finish(folder, reference, monk
     monkeypatch.setattr(sweep_mod, "run_comparison", flaky)
     out = folder / "flaky"
     reuse_plants(ref_out, out)
-    result = sweep(out, tiny_grid(folder), SimConfig(), workers=1, progress=False)
+    result = sweep(out, tiny_grid(folder), SWEEP_CFG, workers=1, progress=False)
     assert result["failed_cells"] == 1
     failed = [c for c in result["cells"] if "error" in c]
     assert failed[0]["seed"] == 1 and "injected failure" in failed[0]["error"]
     assert [c for c in result["cells"] if "error" not in c] == [c for c in ref["cells"] if c["seed"] != 1]
     monkeypatch.setattr(sweep_mod, "run_comparison", real)
-    resumed = sweep(out, tiny_grid(folder), SimConfig(), workers=1, resume=True, progress=False)
+    resumed = sweep(out, tiny_grid(folder), SWEEP_CFG, workers=1, resume=True, progress=False)
     assert resumed["cells"] == ref["cells"]   # --resume retries the failed cell only
 
 
@@ -96,7 +96,7 @@ def test_killed_sweep_resumes_without_recomputing_finished_cells(folder, referen
     out = folder / "killed"
     reuse_plants(ref_out, out)
     grid = grid_toml(folder)
-    proc = subprocess.Popen(simcar_cmd("sweep", "--grid", grid, "--workers", "1", "--out", out), env=child_env(),
+    proc = subprocess.Popen(simcar_cmd("sweep", "--grid", grid, "--workers", "1", "--sensors", "ideal", "--out", out), env=child_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     jsonl = out / CELLS_FILE
     deadline = time.monotonic() + 90
@@ -109,7 +109,7 @@ def test_killed_sweep_resumes_without_recomputing_finished_cells(folder, referen
     assert proc.returncode == -signal.SIGKILL, "the sweep finished before it could be killed"
     before = jsonl.read_text().splitlines()
     assert 1 <= len(before) < 3
-    res = run_simcar("sweep", "--grid", grid, "--workers", "1", "--out", out, "--resume", cwd=folder)
+    res = run_simcar("sweep", "--grid", grid, "--workers", "1", "--sensors", "ideal", "--out", out, "--resume", cwd=folder)
     assert res.returncode == 0, res.stderr
     assert f"({len(before)} already finished)" in res.stderr
     after = jsonl.read_text().splitlines()

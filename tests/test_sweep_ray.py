@@ -12,7 +12,7 @@ ray = pytest.importorskip("ray", reason="the Ray backend needs the 'ray' extra: 
 from simcar.config import SimConfig  # noqa: E402
 from simcar.experiments.sweep.run import CELLS_FILE, CRASH_ENV, sweep  # noqa: E402
 from subproc import child_env, run_simcar, simcar_cmd  # noqa: E402
-from sweep_tiny import grid_toml, reuse_plants, tiny_grid  # noqa: E402
+from sweep_tiny import SWEEP_CFG, grid_toml, reuse_plants, tiny_grid  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -34,13 +34,13 @@ def folder(tmp_path_factory):
 @pytest.fixture(scope="module")
 def reference(folder):
     out = folder / "local"
-    sweep(out, tiny_grid(folder), SimConfig(), workers=2, progress=False)
+    sweep(out, tiny_grid(folder), SWEEP_CFG, workers=2, progress=False)
     return out
 
 
 def test_ray_gives_the_same_sweep_json_as_the_local_pool(cluster, folder, reference):
     out = folder / "ray"
-    sweep(out, tiny_grid(folder), SimConfig(), backend="ray", workers=2, progress=False)
+    sweep(out, tiny_grid(folder), SWEEP_CFG, backend="ray", workers=2, progress=False)
     assert (out / "sweep.json").read_text() == (reference / "sweep.json").read_text()
 
 
@@ -49,7 +49,7 @@ def test_a_killed_ray_worker_loses_no_cell(cluster, folder, reference, monkeypat
     reuse_plants(reference, out)
     marker = folder / "crashed_once"
     monkeypatch.setenv(CRASH_ENV, str(marker))
-    result = sweep(out, tiny_grid(folder), SimConfig(), backend="ray", workers=2, progress=False)
+    result = sweep(out, tiny_grid(folder), SWEEP_CFG, backend="ray", workers=2, progress=False)
     assert marker.exists(), "no worker was killed"
     assert result["failed_cells"] == 0
     assert (out / "sweep.json").read_text() == (reference / "sweep.json").read_text()
@@ -59,7 +59,7 @@ def test_a_killed_ray_driver_resumes_without_recomputing(cluster, folder, refere
     out = folder / "ray_killed"
     reuse_plants(reference, out)
     grid = grid_toml(folder)
-    args = ("sweep", "--grid", grid, "--backend", "ray", "--address", cluster, "--out", out)
+    args = ("sweep", "--grid", grid, "--backend", "ray", "--address", cluster, "--sensors", "ideal", "--out", out)
     proc = subprocess.Popen(simcar_cmd(*args), env=child_env(), stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
     jsonl = out / CELLS_FILE

@@ -87,7 +87,7 @@ def resolve_retuned(cfg: SimConfig, workers: int = 2) -> dict[str, float]:
     params = retuned_tracker_params(cfg)
     if params is None:
         print(f"simcar: no stored retuned tracker for dead time {cfg.actuator.dead_time_s:g} s on this plant; "
-              "running the tracker rule on the RFS tracks now (about a minute)", file=sys.stderr, flush=True)
+              "running the tracker rule on the RFS tracks now (about 12 minutes on 2 cores; tools/tune_tracker.py stores it)", file=sys.stderr, flush=True)
         params = choose_tracker(cfg, workers)["params"]
     return params
 
