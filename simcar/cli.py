@@ -277,11 +277,14 @@ def _compare_parser(sub) -> None:
     p = sub.add_parser("compare", help="no delay vs delayed vs retuned tracker vs compensators vs delay-aware MPC",
                        description="The same scenario every way (no delay; EPS without dead time; delayed baseline; "
                                    "the tracker retuned for the delay, delayed and ideal; delayed + learned "
-                                   "compensator; delayed + model-based compensator told the dead time, or the "
-                                   "identified actuator; the delay-aware MPC told the identified actuator, ideal "
-                                   "and delayed; MPC + learned compensator) over several noise seeds; writes every log, "
-                                   "compare.md and compare.json (medians over the seeds with min-max) and the "
-                                   "paper's Figs 11-12.")
+                                   "compensator, also adapting online and on a linear ARX predictor; delayed + "
+                                   "model-based compensator told the dead time, the identified actuator, or that with "
+                                   "a learned actuator residual; the delay-aware MPC told the identified actuator, "
+                                   "ideal and delayed, with a learned actuator residual, with the learned compensator "
+                                   "and that adapting online) over several noise seeds, on one car or on many drawn "
+                                   "from a world preset; writes every log, compare.md and compare.json (medians over "
+                                   "the seeds with min-max; over plants also p90 and the worst) and the paper's "
+                                   "Figs 11-12.")
     p.add_argument("--track", default="dlc", help="track (default dlc)")
     p.add_argument("--speed", type=float, metavar="KMH", help="constant target speed instead of the track's")
     p.add_argument("--model", metavar="DIR", help="model directory (default: the committed one)")

@@ -136,3 +136,30 @@ def test_twenty_plants_cover_each_range():
     # the same index is the same point of the unit cube on every preset: adverse's plant 3 is everyday's, worse off
     every, adverse = (draw_plant(SimConfig().replace("world", preset=p, plant=3).world) for p in ("everyday", "adverse"))
     assert every.payload_kg == adverse.payload_kg and adverse.road_friction < every.road_friction
+
+
+def test_the_reidentified_mpc_is_told_what_identify_finds_on_each_plant(monkeypatch):
+    """compare's mpc_reidentified row: the MPC told the identification made on the run's own plant (here a
+    stand-in identification that names the plant), once per plant and process."""
+    import simcar.experiments.compare as compare
+    import simcar.experiments.identify as identify
+    calls = []
+
+    def fake(cfg):
+        calls.append(cfg.world.plant)
+        return {"model_cornering_stiffness_front_n_rad": 50000.0 + cfg.world.plant}
+
+    monkeypatch.setattr(identify, "reidentified_mpc", fake)
+    monkeypatch.setattr(compare, "_reidentified_by_plant", {})
+    told = []
+    monkeypatch.setattr("simcar.sim.simulate", lambda track, cfg, **kw: told.append(cfg.mpc) or _Result())
+    cfg = SimConfig().replace("world", preset="everyday")
+    c = compare.Contender("mpc_reidentified", cfg.replace("control", tracker="mpc"), None, None, "x")
+    for plant in (0, 1, 1):
+        compare.run_contenders(load_track("rfs_straight"), [c], 0, plant=plant)
+    assert calls == [0, 1]
+    assert [m.model_cornering_stiffness_front_n_rad for m in told] == [50000.0, 50001.0, 50001.0]
+
+
+class _Result:
+    metrics, meta = {}, {}

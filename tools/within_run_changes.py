@@ -3,7 +3,8 @@ middle of the manoeuvre), each run against itself on the dry road. Per run: the 
 how long after the road turns wet its lateral error stays outside 1.2x its dry-road envelope (plus 5 mm, the
 sensors' floor), medians over seeds 0-4. Writes docs/studies/2026-12-21-wet-road.md and its figure (lateral
 error against distance, seed 0).
-Run: `.venv/bin/python tools/within_run_changes.py [--seeds 0-4] [--workers 2]`.
+Run: `.venv/bin/python tools/within_run_changes.py [--seeds 0-4] [--workers 2] [--friction 0.6 0.3]` (one table
+per wet friction).
 """
 import argparse
 from pathlib import Path
@@ -22,7 +23,7 @@ from simcar.resources import default_model_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "studies" / "2026-12-21-wet-road.md"
-WET_FROM_M, WET_FRICTION = 54.0, 0.6
+WET_FROM_M = 54.0
 RUNS = ("baseline", "learned", "learned_adaptive", "learned_arx", "mpc", "mpc_learned_adaptive")
 ENVELOPE_WINDOW_S, ENVELOPE_FACTOR, FLOOR_M = 1.0, 1.2, 0.005
 
@@ -44,13 +45,32 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", default="0-4")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--friction", type=float, nargs="+", default=[0.6, 0.3])
     args = parser.parse_args()
     seeds = parse_seeds(args.seeds)
     track, cfg = load_track("dlc"), SimConfig()
     dry = run_seeds(track, cfg, default_model_dir(), seeds, runs=RUNS, workers=args.workers)
-    wet = run_seeds(track, cfg.replace("world", wet_from_m=WET_FROM_M, wet_friction=WET_FRICTION),
-                    default_model_dir(), seeds, runs=RUNS, workers=args.workers)
-    period = cfg.control.control_period_s
+    tables, figures = [], []
+    for friction in args.friction:
+        wet = run_seeds(track, cfg.replace("world", wet_from_m=WET_FROM_M, wet_friction=friction),
+                        default_model_dir(), seeds, runs=RUNS, workers=args.workers)
+        tables += [f"### Wet friction {friction:g}", "", *table(dry, wet, seeds, cfg.control.control_period_s), ""]
+        figures.append(plot(dry, wet, seeds[0], track, friction))
+    text = "\n".join([
+        "# A road that turns wet half-way (2026-12-21)", "",
+        f"The DLC at its speed profile, the road's peak friction 1.0 until s = {WET_FROM_M:g} m (the middle of the "
+        "manoeuvre) and lower after (`[world] wet_from_m`, `wet_friction`), default world otherwise; medians over "
+        f"seeds {seeds[0]}-{seeds[-1]} [min, max]. Made by `.venv/bin/python tools/within_run_changes.py`.", "",
+        *tables,
+        f"Recovery: the time after the road turns wet until the run's |lateral error| stays within "
+        f"{ENVELOPE_FACTOR:g}x its own dry-road envelope (running max over +-{ENVELOPE_WINDOW_S:g} s) plus "
+        f"{1000 * FLOOR_M:g} mm. No controller is told the road changed.", "",
+        *[f"![lateral error, wet against dry]({f.name})" for f in figures], ""])
+    atomic_write_text(OUT, text)
+    print(text)
+
+
+def table(dry, wet, seeds, period) -> list[str]:
     rows = ["| run | max error, dry (m) | max error on the wet part (m) | back within 1.2x the dry envelope after (s) |",
             "|---|---|---|---|"]
     for name in RUNS:
@@ -60,32 +80,24 @@ def main() -> None:
         rec = [recovery_s(wet[s][name].columns, dry[s][name].columns, period) for s in seeds]
         rows.append(f"| {LABELS[name]} | {np.median(dry_max):.3f} | {np.median(wet_max):.3f} "
                     f"[{min(wet_max):.3f}, {max(wet_max):.3f}] | {np.median(rec):.2f} [{min(rec):.2f}, {max(rec):.2f}] |")
+    return rows
+
+
+def plot(dry, wet, seed, track, friction):
     fig = new_figure(9, 4.5)
     ax = fig.subplots()
     for k, name in enumerate(RUNS):
-        c = wet[seeds[0]][name].columns
+        c = wet[seed][name].columns
         ax.plot(true_column(c, "s"), true_column(c, "lateral_error"), color=mpl_colour(name, k), lw=1.2,
                 label=LABELS[name])
-        d = dry[seeds[0]][name].columns
+        d = dry[seed][name].columns
         ax.plot(true_column(d, "s"), true_column(d, "lateral_error"), color=mpl_colour(name, k), lw=0.7, ls=":")
     ax.axvspan(WET_FROM_M, track.length_m, color="tab:blue", alpha=0.06)
     ax.set(xlabel="distance along path (m)", ylabel="lateral error (m)",
-           title=f"DLC, the road wet from s = {WET_FROM_M:g} m (friction {WET_FRICTION:g}; dotted: dry), seed {seeds[0]}")
+           title=f"DLC, the road wet from s = {WET_FROM_M:g} m (friction {friction:g}; dotted: dry), seed {seed}")
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
-    figure = save_figure(fig, OUT.with_suffix(".png"))
-    text = "\n".join([
-        "# A road that turns wet half-way (2026-12-21)", "",
-        f"The DLC at its speed profile, the road's peak friction 1.0 until s = {WET_FROM_M:g} m (the middle of the "
-        f"manoeuvre) and {WET_FRICTION:g} after (`[world] wet_from_m`, `wet_friction`), default world otherwise; "
-        f"medians over seeds {seeds[0]}-{seeds[-1]} [min, max]. Made by `.venv/bin/python tools/within_run_changes.py`.",
-        "", *rows, "",
-        f"Recovery: the time after the road turns wet until the run's |lateral error| stays within "
-        f"{ENVELOPE_FACTOR:g}x its own dry-road envelope (running max over +-{ENVELOPE_WINDOW_S:g} s) plus "
-        f"{1000 * FLOOR_M:g} mm. No controller is told the road changed.", "",
-        f"![lateral error, wet against dry]({figure.name})", ""])
-    atomic_write_text(OUT, text)
-    print(text)
+    return save_figure(fig, OUT.with_name(f"{OUT.stem}-{friction:g}.png"))
 
 
 if __name__ == "__main__":

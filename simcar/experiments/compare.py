@@ -15,6 +15,8 @@
 - model_based_learned_actuator: the same, its rollout corrected by the learned actuator residual (at
   the gain rule's residual gain);
 - mpc / mpc_no_delay: the delay-aware MPC told the identified actuator / on the ideal actuator;
+- mpc_reidentified: the MPC told what `simcar identify` finds on a short drive of the run's own plant
+  (simcar.experiments.identify.reidentified_mpc: each training road twice), as a practitioner recalibrates;
 - mpc_learned_actuator: the MPC with a learned residual of its actuator model (`[mpc]
   actuator_residual_model`; the committed models/actuator_residual), at the gain rule's residual gain;
 - mpc_learned: the MPC + the learned compensator, trained on the MPC's own closed-loop runs (the
@@ -50,10 +52,10 @@ from simcar.plant.tracks import Track, load_track
 
 RUNS = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned", "learned_adaptive",
         "learned_arx", "model_based_dead_time", "model_based", "model_based_learned_actuator", "mpc_no_delay", "mpc",
-        "mpc_learned_actuator", "mpc_learned", "mpc_learned_adaptive")
+        "mpc_reidentified", "mpc_learned_actuator", "mpc_learned", "mpc_learned_adaptive")
 LABELS = RUN_LABELS
 NO_DELAY_OF = {"eps_no_dead_time": "no_delay", "baseline": "no_delay", "learned": "no_delay", "learned_arx": "no_delay",
-               "learned_adaptive": "no_delay", "mpc_learned_adaptive": "mpc_no_delay",
+               "learned_adaptive": "no_delay", "mpc_learned_adaptive": "mpc_no_delay", "mpc_reidentified": "mpc_no_delay",
                "model_based_dead_time": "no_delay", "model_based": "no_delay", "learned_paper": "no_delay",
                "model_based_learned_actuator": "no_delay",
                "retuned": "retuned_no_delay", "mpc": "mpc_no_delay", "mpc_learned": "mpc_no_delay",
@@ -173,6 +175,8 @@ def run_contenders(track: Track, contenders: list[Contender], seed: int, speed_o
         run_cfg = c.cfg.replace("run", seed=seed)
         if plant is not None:
             run_cfg = run_cfg.replace("world", plant=plant)
+        if c.name == "mpc_reidentified":
+            run_cfg = run_cfg.replace("mpc", **_reidentified(run_cfg))
         result = simulate(track, run_cfg, speed_override_m_s=speed_override_m_s,
                           speed_scale=speed_scale, compensator=comp, label=c.label,
                           extra_meta={"compare_run": c.name}, tracker_factory=c.tracker_factory,
@@ -219,8 +223,20 @@ def reference_configs(cfg: SimConfig) -> tuple[SimConfig, SimConfig, SimConfig]:
     ideal = cfg.replace("actuator", ideal=True)
     mpc = cfg.replace("control", tracker="mpc")
     mpc_ideal = mpc.replace("actuator", ideal=True)
-    return (ideal, mpc.replace("mpc", **(mpc_weights(mpc) or {})),
-            mpc_ideal.replace("mpc", **(mpc_weights(mpc_ideal) or {})))
+    weights, weights_ideal = mpc_weights(mpc), mpc_weights(mpc_ideal)
+    if weights is None:
+        _warn_once(f"simcar: the tracker rule has no stored MPC weights for this car, actuator and sensors "
+                   f"(tools/tune_mpc.py stores them); the MPC runs at [mpc]'s own weights")
+    return (ideal, mpc.replace("mpc", **(weights or {})), mpc_ideal.replace("mpc", **(weights_ideal or {})))
+
+
+_WARNED: set[str] = set()
+
+
+def _warn_once(text: str) -> None:
+    if text not in _WARNED:
+        _WARNED.add(text)
+        print(text, file=sys.stderr)
 
 
 def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str, float] | None,
@@ -248,7 +264,7 @@ def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str,
         return run_cfg, model_based_with_residual(track, run_cfg, residual_model_dir, speed_override_m_s,
                                                   speed_scale), None
     configs = {"no_delay": ideal, "eps_no_dead_time": cfg.replace("actuator", dead_time_s=0.0),
-               "mpc_no_delay": mpc_ideal, "mpc": mpc, "mpc_learned": mpc}
+               "mpc_no_delay": mpc_ideal, "mpc": mpc, "mpc_learned": mpc, "mpc_reidentified": mpc}
     if name == "mpc_learned_actuator":
         configs[name] = mpc.replace("mpc", actuator_residual_model=str(residual_model_dir),
                                     actuator_residual_gain=_residual_gain(mpc, "mpc", residual_model_dir))
@@ -317,6 +333,18 @@ def run_plants(track: Track, cfg: SimConfig, model_dir: str | Path, plants: list
     finally:
         pool.close()
     return {plant: {seed: {name: out[plant][seed][name] for name in names} for seed in seeds} for plant in plants}
+
+
+_reidentified_by_plant: dict[tuple, dict[str, float]] = {}
+"""A process's re-identified `[mpc]` values per plant (its world, draw, sensors and actuator), made once."""
+
+
+def _reidentified(cfg: SimConfig) -> dict[str, float]:
+    from simcar.experiments.identify import reidentified_mpc
+    key = (cfg.world, cfg.sensors, cfg.actuator, cfg.vehicle)
+    if key not in _reidentified_by_plant:
+        _reidentified_by_plant[key] = reidentified_mpc(cfg)
+    return _reidentified_by_plant[key]
 
 
 _worker_contenders: dict[tuple, dict[str, Contender]] = {}
@@ -552,6 +580,10 @@ def plot_world(per_case: dict[str, dict[str, Any]], out_dir: Path, title: str) -
         ax.set(xlabel=xlabel)
         ax.grid(alpha=0.3, which="both")
     axes[0].set_xscale("log")   # from the MPC's millimetres to the baseline's decimetres
+    from matplotlib.ticker import FixedLocator, NullFormatter, StrMethodFormatter
+    axes[0].xaxis.set_major_locator(FixedLocator([0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0]))
+    axes[0].xaxis.set_major_formatter(StrMethodFormatter("{x:g}"))
+    axes[0].xaxis.set_minor_formatter(NullFormatter())
     axes[0].set_yticks(range(len(names)), [LABELS.get(n, n) for n in names], fontsize=8)
     axes[0].invert_yaxis()
     fig.suptitle(title, fontsize=10)
@@ -586,7 +618,8 @@ def write_world_comparison(per_plant: dict[int, dict[int, dict[str, Any]]], trac
     atomic_write_text(out_dir / "compare.json", dumps(data, indent=1))
     first = per_plant[plants[0]][seeds[0]]
     atomic_write_text(out_dir / "compare.md", world_table(medians, title, plants, seeds, run_labels(first)))
-    plot_world(per_case, out_dir, title)
+    world = (scenario or {}).get("world") or next(iter(per_plant[plants[0]][seeds[0]].values())).meta["plant"]["preset"]
+    plot_world(per_case, out_dir, f"{title}; {len(plants)} {world} plants x {len(seeds)} seeds")
     plot_comparison({name: first[name] for name in FIGURE_RUNS + PLUGINS if name in first}, track, out_dir)
     return data
 

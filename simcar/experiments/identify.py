@@ -27,6 +27,41 @@ def training_logs(paths: list[str]) -> list:
     return train or logs
 
 
+REIDENTIFY_SPEED_SCALES = (0.85, 1.15)
+"""Speed scales of the recalibration drive: each training road twice (seeds 2000 and 2001, which no
+collection or tuning run uses)."""
+REIDENTIFY_SEEDS = (2000, 2001)
+
+
+def identify_car_and_actuator(logs: list) -> dict:
+    """The actuator fit with the car's beside it (`result["car"]`), told the spec sheet's mass, inertia and
+    geometry (the tyres are fitted)."""
+    result = identify(logs)
+    told = SimConfig()
+    result["car"] = identify_car(logs, told.mpc.model_mass_kg, told.mpc.yaw_inertia_kg_m2,
+                                 told.vehicle.wheelbase_m - told.mpc.cg_to_rear_axle_m, told.mpc.cg_to_rear_axle_m,
+                                 told.vehicle.steering_ratio)
+    return result
+
+
+def reidentified_mpc(cfg: SimConfig) -> dict[str, float]:
+    """The `[mpc]` model values `simcar identify` gives on a short drive of cfg's own plant (its `[world]` draw):
+    the baseline tracker on each training road at REIDENTIFY_SPEED_SCALES, as a practitioner recalibrates a car;
+    what the MPC is told when it is re-identified on that plant."""
+    from simcar.logs import Log
+    from simcar.plant.tracks import builtin_names_by_role, load_track
+    from simcar.sim import simulate
+    from simcar.learn.actuator_id import mpc_values
+    drive = cfg.replace("control", tracker="preview")
+    logs = []
+    for name in builtin_names_by_role("training"):
+        track = load_track(name)
+        for scale, seed in zip(REIDENTIFY_SPEED_SCALES, REIDENTIFY_SEEDS):
+            r = simulate(track, drive.replace("run", seed=seed), speed_scale=scale, label="recalibrate")
+            logs.append(Log(r.columns, r.meta))
+    return mpc_values(identify_car_and_actuator(logs))
+
+
 def main(args) -> int:
     if not 0 <= args.resamples <= MAX_RESAMPLES:
         raise SimcarError(f"--resamples {args.resamples} must be 0 (none) to {MAX_RESAMPLES}")
@@ -39,11 +74,7 @@ def main(args) -> int:
         if args.max_logs < 1:
             raise SimcarError(f"--max-logs {args.max_logs} must be at least 1")
         logs = logs[:args.max_logs]
-    result = identify(logs)
-    told = SimConfig()   # the spec sheet's mass, inertia and geometry; the tyres are fitted
-    result["car"] = identify_car(logs, told.mpc.model_mass_kg, told.mpc.yaw_inertia_kg_m2,
-                                 told.vehicle.wheelbase_m - told.mpc.cg_to_rear_axle_m, told.mpc.cg_to_rear_axle_m,
-                                 told.vehicle.steering_ratio)
+    result = identify_car_and_actuator(logs)
     if args.resamples:
         fits = resampled(logs, args.resamples, args.seed)
         result["resampled"] = [{k: f["fit"][k] for k in ("dead_time_ticks", "remainder_ticks", "dead_time_s",

@@ -19,8 +19,9 @@ RUN_LABELS = {"no_delay": "no delay (baseline tracker, ideal actuator)",
               "model_based": "delayed + model-based compensator told the identified actuator",
               "model_based_learned_actuator": "delayed + model-based compensator with a learned actuator residual",
               "mpc_no_delay": "MPC, ideal actuator", "mpc": "delayed, MPC told the identified actuator",
+              "mpc_reidentified": "delayed, MPC re-identified on this plant",
               "mpc_learned_actuator": "delayed, MPC with a learned actuator residual",
-              "mpc_learned": "delayed, MPC + learned compensator (the gain rule's kp)",
+              "mpc_learned": "delayed, MPC + learned compensator",
               "learned_paper": "delayed + learned, paper-faithful (swa, torque, vx)"}
 """What each run is, in words (table rows, legends, video labels)."""
 
@@ -31,7 +32,7 @@ RUN_RGB: dict[str, tuple[int, int, int]] = {
     "learned": (31, 119, 180), "learned_paper": (174, 199, 232), "learned_arx": (23, 76, 120),
     "model_based_dead_time": (152, 223, 138), "model_based": (44, 160, 44),
     "model_based_learned_actuator": (0, 100, 0),
-    "mpc_no_delay": (197, 176, 213), "mpc": (148, 103, 189),
+    "mpc_no_delay": (197, 176, 213), "mpc": (148, 103, 189), "mpc_reidentified": (99, 58, 138),
     "mpc_learned_actuator": (188, 189, 34), "mpc_learned": (23, 190, 207),
     "learned_adaptive": (57, 59, 121), "mpc_learned_adaptive": (107, 174, 214),
     "plugin": (227, 119, 194), "tracker_plugin": (140, 86, 75),

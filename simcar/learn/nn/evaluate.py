@@ -184,6 +184,10 @@ def _case_predictions(art: ModelArtifact, logs: list[Log], case: str) -> tuple[n
     return scored["y"], scored["y_hat"]
 
 
+DIVERGED_CE = 1e3
+"""A free run whose CE is below minus this has diverged (its fed-back predictions grew without bound)."""
+
+
 def table2_markdown(result: dict[str, Any]) -> str:
     presets = result["presets"]
     lines = ["# Table II: predicting e(t + tau) on the straight and curve cases", "",
@@ -204,9 +208,11 @@ def table2_markdown(result: dict[str, Any]) -> str:
                      f"{cell(r['paper_ce'])} |")
     free = [r for r in result["rows"] if "free_run_cc" in r]
     if free:
-        lines += ["", "NARX in free run (its own predictions fed back instead of measured errors):", "",
-                  "| case | samples | CC | CE |", "|---|---|---|---|"]
-        lines += [f"| {r['case']} | {r['samples']} | {cell(r['free_run_cc'])} | {cell(r['free_run_ce'])} |" for r in free]
+        lines += ["", "NARX and ARX in free run (their own predictions fed back instead of measured errors; "
+                  f"'diverges': CE below {-DIVERGED_CE:g}):", "",
+                  "| case | samples | network | CC | CE |", "|---|---|---|---|---|"]
+        lines += [f"| {r['case']} | {r['samples']} | {r['network'].upper()} | {cell(r['free_run_cc'])} | "
+                  f"{'diverges' if r['free_run_ce'] < -DIVERGED_CE else cell(r['free_run_ce'])} |" for r in free]
     lines += ["", "Figures: fig8_predictions.png (time), fig9_scatter.png (scatter), curve case.", ""]
     return "\n".join(lines)
 
