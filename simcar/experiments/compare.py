@@ -618,7 +618,7 @@ def write_world_comparison(per_plant: dict[int, dict[int, dict[str, Any]]], trac
     atomic_write_text(out_dir / "compare.json", dumps(data, indent=1))
     first = per_plant[plants[0]][seeds[0]]
     atomic_write_text(out_dir / "compare.md", world_table(medians, title, plants, seeds, run_labels(first)))
-    world = (scenario or {}).get("world") or next(iter(per_plant[plants[0]][seeds[0]].values())).meta["plant"]["preset"]
+    world = next(iter(first.values())).meta["plant"]["preset"]   # every run's draw names its preset
     plot_world(per_case, out_dir, f"{title}; {len(plants)} {world} plants x {len(seeds)} seeds")
     plot_comparison({name: first[name] for name in FIGURE_RUNS + PLUGINS if name in first}, track, out_dir)
     return data

@@ -70,6 +70,8 @@ class PyBulletPlant:
         self._s_hint_m = 0.0
         self._wind = Wind(draw, cfg.world.seed, cfg.run.seed, cfg.control.control_period_s)
         self._varied = not draw.is_nominal
+        if self._varied:
+            self._set_friction(draw.road_friction, draw.road_friction)
         self._open = True
 
     def step(self) -> None:
@@ -97,19 +99,12 @@ class PyBulletPlant:
         c = self.client
         xyz, q = p.getBasePositionAndOrientation(car.body, physicsClientId=c)
         yaw = p.getEulerFromQuaternion(q)[2]
-        front = (draw.grip_scale_front,) * 2
-        rear = (draw.grip_scale_rear,) * 2
-        road_front = road_rear = draw.road_friction
-        if draw.wet_from_m >= 0.0:
+        if draw.wet_from_m >= 0.0:   # else the friction under each wheel is the road's everywhere (set once)
             back = car.com_offset_m[0]   # the base frame's origin (centre of mass) ahead of the rear axle
             axle = (xyz[0] - back * math.cos(yaw), xyz[1] - back * math.sin(yaw))
             s_rear, _ = self._track.project(axle[0], axle[1], self._s_hint_m)[:2]
             self._s_hint_m = s_rear
-            road_rear = draw.road_friction_at(s_rear)
-            road_front = draw.road_friction_at(s_rear + car.params.wheelbase_m)
-        mu = self._tyre_friction
-        car.gear.friction = [mu * front[0] * road_front, mu * front[1] * road_front,
-                             mu * rear[0] * road_rear, mu * rear[1] * road_rear]
+            self._set_friction(draw.road_friction_at(s_rear + car.params.wheelbase_m), draw.road_friction_at(s_rear))
         if not self._wind.active:
             return None
         self._wind.advance()
@@ -118,6 +113,12 @@ class PyBulletPlant:
         cy, sy = math.cos(yaw), math.sin(yaw)
         point = (xyz[0] + PRESSURE_CENTRE_AHEAD_OF_COM_M * cy, xyz[1] + PRESSURE_CENTRE_AHEAD_OF_COM_M * sy, xyz[2])
         return (-sy * f, cy * f, 0.0), point
+
+    def _set_friction(self, road_front: float, road_rear: float) -> None:
+        """Each wheel's peak friction: the tyre's, its axle's grip scale and the road's under it."""
+        mu, draw = self._tyre_friction, self.draw
+        front, rear = mu * draw.grip_scale_front * road_front, mu * draw.grip_scale_rear * road_rear
+        self.vehicle.gear.friction = [front, front, rear, rear]
 
     def close(self) -> None:
         if self._open:

@@ -38,47 +38,40 @@ GUST_TIME_CONSTANT_S = 2.0
 """The gusts' correlation time (a Gauss-Markov process; ESDU 85020's near-ground integral scale of ~40 m
 passed at 20 m/s)."""
 
+EVERYDAY: dict[str, tuple[float, float]] = {
+    # 1-4 occupants beyond the driver and luggage: 75 kg each (ISO 2416: 68 kg + 7 kg luggage) up to the
+    # MKZ's ~460 kg payload rating (GVWR 2200 kg, curb 1740 kg)
+    "payload_kg": (80.0, 400.0),
+    # from the front passenger seat (at the centre of mass) to the rear seats and boot (0.9-2 m behind)
+    "payload_ahead_of_com_m": (-1.2, 0.0),
+    # load, inflation (+-0.5 bar: ~+-10 %), wear and temperature (Pacejka, Tire and Vehicle Dynamics, ch. 1)
+    "cornering_scale_front": (0.8, 1.2),
+    "cornering_scale_rear": (0.8, 1.2),
+    "grip_scale_front": (0.9, 1.0),
+    "grip_scale_rear": (0.9, 1.0),
+    # dry asphalt and concrete, peak (Wong, Theory of Ground Vehicles, table 1.1: 0.8-0.9 asphalt, up to 1.0)
+    "road_friction": (0.7, 1.0),
+    # up to Beaufort 4 ("moderate breeze", 5.5-7.9 m/s)
+    "wind_mean_m_s": (0.0, 8.0),
+    # gust std over the mean: near-ground turbulence intensity (IEC 61400-1 class B: ~0.2)
+    "gust_intensity": (0.15, 0.25),
+    "wind_from_rad": (-math.pi, math.pi),
+    # the EPS's position-loop stiffness and column friction (the ranges the issue's prototype varied)
+    "eps_stiffness_scale": (0.8, 1.2),
+    "eps_friction_scale": (0.5, 1.5),
+}
 PRESETS: dict[str, dict[str, tuple[float, float]]] = {
     "nominal": {},
-    "everyday": {
-        # 1-4 occupants beyond the driver and luggage: 75 kg each (ISO 2416: 68 kg + 7 kg luggage) up to the
-        # MKZ's ~460 kg payload rating (GVWR 2200 kg, curb 1740 kg)
-        "payload_kg": (80.0, 400.0),
-        # from the front passenger seat (at the centre of mass) to the rear seats and boot (0.9-2 m behind)
-        "payload_ahead_of_com_m": (-1.2, 0.0),
-        # load, inflation (+-0.5 bar: ~+-10 %), wear and temperature (Pacejka, Tire and Vehicle Dynamics, ch. 1)
-        "cornering_scale_front": (0.8, 1.2),
-        "cornering_scale_rear": (0.8, 1.2),
-        "grip_scale_front": (0.9, 1.0),
-        "grip_scale_rear": (0.9, 1.0),
-        # dry asphalt and concrete, peak (Wong, Theory of Ground Vehicles, table 1.1: 0.8-0.9 asphalt, up to 1.0)
-        "road_friction": (0.7, 1.0),
-        # up to Beaufort 4 ("moderate breeze", 5.5-7.9 m/s)
-        "wind_mean_m_s": (0.0, 8.0),
-        # gust std over the mean: near-ground turbulence intensity (IEC 61400-1 class B: ~0.2)
-        "gust_intensity": (0.15, 0.25),
-        "wind_from_rad": (-math.pi, math.pi),
-        # the EPS's position-loop stiffness and column friction (the ranges the issue's prototype varied)
-        "eps_stiffness_scale": (0.8, 1.2),
-        "eps_friction_scale": (0.5, 1.5),
-    },
-    "adverse": {
-        "payload_kg": (80.0, 400.0),
-        "payload_ahead_of_com_m": (-1.2, 0.0),
-        # worn tyres: less grip on a wet road, and their stiffness spread (Pacejka ch. 1)
-        "cornering_scale_front": (0.7, 1.1),
-        "cornering_scale_rear": (0.7, 1.1),
-        "grip_scale_front": (0.8, 1.0),
-        "grip_scale_rear": (0.8, 1.0),
-        # wet asphalt (Wong, table 1.1: 0.5-0.7; a film of water to 0.4)
-        "road_friction": (0.4, 0.7),
-        # Beaufort 5-6 ("fresh" to "strong breeze")
-        "wind_mean_m_s": (10.0, 15.0),
-        "gust_intensity": (0.2, 0.3),
-        "wind_from_rad": (-math.pi, math.pi),
-        "eps_stiffness_scale": (0.8, 1.2),
-        "eps_friction_scale": (0.5, 1.5),
-    },
+    "everyday": EVERYDAY,
+    # everyday's payload, wind direction and EPS, in everyday's order (the same Halton dimensions), and:
+    "adverse": {**EVERYDAY,
+                # worn tyres: less grip on a wet road, and their stiffness spread (Pacejka ch. 1)
+                "cornering_scale_front": (0.7, 1.1), "cornering_scale_rear": (0.7, 1.1),
+                "grip_scale_front": (0.8, 1.0), "grip_scale_rear": (0.8, 1.0),
+                # wet asphalt (Wong, table 1.1: 0.5-0.7; a film of water to 0.4)
+                "road_friction": (0.4, 0.7),
+                # Beaufort 5-6 ("fresh" to "strong breeze")
+                "wind_mean_m_s": (10.0, 15.0), "gust_intensity": (0.2, 0.3)},
 }
 """Each preset's ranges, drawn uniformly and independently; a field left out keeps the nominal car's."""
 assert tuple(PRESETS) == WORLD_PRESETS
