@@ -298,6 +298,15 @@ class MpcParams:
     them blind: docs/design.md, Pitfalls.)"""
     residual_authority_time_constant_s: float = non_negative(1.0)
     """The guards' factor follows its target through a first-order lag of this time constant (s)."""
+    adapt_online: bool = False
+    """Refit the told actuator's lag and gain and the told car's axle cornering stiffnesses while driving
+    (simcar.control.model_adaptation: recursive least squares with forgetting from the measured response,
+    bounded, used only while it predicts the measured response better than the told model)."""
+    adaptation_memory_s: float = within(10.0, 0.5, 600.0)
+    """The online fits' memory: the forgetting factor is exp(-control period / memory) per tick (s)."""
+    adaptation_margin: float = within(0.1, 0, 1, lo_open=True)
+    """An online fit is used only while its running mean-square prediction error is below (1 - margin)
+    times the told model's."""
 
 
 @dataclass(frozen=True)
@@ -352,6 +361,10 @@ class SensorParams:
     noise_scale: float = within(1.0, 0, 10)
     """Every noise, bias and drift std of the preset times this (0: exact values with the preset's
     rate and latency)."""
+    estimate_side_force: bool = False
+    """The state estimator also estimates a lateral acceleration that the told car's tyres do not explain
+    (a side wind, a crossfall; simcar.sensing.estimator), so that such a force does not bias its vy. Off
+    by default: every stored table and model was made without it; compare's `mpc_adaptive` rows turn it on."""
 
 
 @dataclass(frozen=True)

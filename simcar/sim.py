@@ -144,7 +144,8 @@ class Simulation:
         self.estimator: StateEstimator | None = None
         """The state estimator the controllers read (None with ideal sensors: they read the truth)."""
         if not self.sensors.ideal:
-            self.estimator = StateEstimator(CarModel.from_config(cfg), spec, period, self.sensors.latency_ticks)
+            self.estimator = StateEstimator(CarModel.from_config(cfg), spec, period, self.sensors.latency_ticks,
+                                            cfg.sensors.estimate_side_force)
         self._s_hint_true = 0.0
         self.rows: list[dict[str, float]] = []
         self.status: str | None = None

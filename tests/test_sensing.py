@@ -168,3 +168,25 @@ def test_what_observe_hands_out_holds_no_truth_and_no_model_trains_on_it():
     assert not set(FEATURE_COLUMNS) & set(TRUE_COLUMNS)
     with pytest.raises(Exception, match="unknown feature"):
         resolve_features(["true_lateral_error"])
+
+
+def _crabbing_estimate(side_force: bool) -> float:
+    """The estimator's vy after 10 s of a car crabbing at 0.1 m/s without yaw, a side force at its centre of
+    mass held by the tyres (the steering that balances their yaw moment), from exact measurements."""
+    spec = sensor_spec("rtk_ins", noise_scale=0.0)
+    car = CarModel.from_config(SimConfig())
+    est = StateEstimator(car, spec, PERIOD_S, latency_ticks=1, side_force=side_force)
+    sensors = Sensors(spec, PERIOD_S, np.random.default_rng(0), 0.33)
+    v, vy = 10.0, 0.1
+    delta = -(car.cr_n_rad * car.lr_m - car.cf_n_rad * car.lf_m) * vy / (v * car.cf_n_rad * car.lf_m)
+    for k in range(200):
+        t = k * PERIOD_S
+        m = sensors.measure(v * t, vy * t, 0.0, 0.0, (0.0, 0.0, 9.81), (v / 0.33,) * 4)
+        e = est.update(m, delta * car.steering_ratio, v)
+    return e.vy_m_s
+
+
+def test_the_side_force_state_keeps_a_steady_side_force_from_biasing_vy():
+    plain, with_state = _crabbing_estimate(False), _crabbing_estimate(True)
+    assert abs(with_state - 0.1) < 0.01
+    assert abs(plain - 0.1) > 3 * abs(with_state - 0.1)

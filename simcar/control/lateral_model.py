@@ -10,6 +10,7 @@ Dynamics and Control, 2nd ed., eq. 2.31 and sec. 3.2, with the error written at 
     e_y'   = vy - lr r + v e_psi             e_psi' = r - v kappa
     vy'    = -(Cf + Cr)/(m v) vy + ((Cr lr - Cf lf)/(m v) - v) r + Cf/m delta
     r'     = (Cr lr - Cf lf)/(Iz v) vy - (Cf lf^2 + Cr lr^2)/(Iz v) r + Cf lf/Iz delta
+    (plus the car model's constant lateral and yaw accelerations, zero unless an online fit found some)
     delta' = (gain u / ratio - delta) / lag_tau
 
 Timing, against the ideal actuator: the command of tick k drives the wheels over [k, k + 1) on
@@ -65,6 +66,10 @@ class CarModel:
     cf_n_rad: float
     cr_n_rad: float
     steering_ratio: float
+    lateral_bias_m_s2: float = 0.0
+    yaw_bias_rad_s2: float = 0.0
+    """A constant lateral acceleration and yaw acceleration besides the tyres' (a side wind, a crossfall): zero
+    in every identified model; the online fit (simcar.control.model_adaptation) estimates them."""
 
     @classmethod
     def from_config(cls, cfg: SimConfig) -> "CarModel":
@@ -97,7 +102,13 @@ class LateralModel:
         self.ad = np.eye(N_STATES)
         self.bd = np.zeros(N_STATES)
         self.ed = np.zeros(N_STATES)
+        self.cd: np.ndarray | None = None
+        """The constant accelerations' effect over one period (None: the car model has none)."""
         self._speed: float | None = None
+
+    def invalidate(self) -> None:
+        """The car or actuator changed: the next `discretise` recomputes."""
+        self._speed = None
 
     def discretise(self, speed_m_s: float) -> None:
         """Ad, Bd (per rad of steering-wheel command), Ed (per 1/m of curvature) at this speed."""
@@ -115,15 +126,21 @@ class LateralModel:
         a[DELTA, DELTA] = -1.0 / tau
         a[DELTA, N_STATES] = self.actuator.gain / (c.steering_ratio * tau)   # input u (steering-wheel rad)
         a[E_PSI, N_STATES + 1] = -v                                        # input kappa
+        biased = bool(c.lateral_bias_m_s2 or c.yaw_bias_rad_s2)
+        if biased:   # a third input, held at 1: the constant accelerations
+            a = np.pad(a, ((0, 1), (0, 1)))
+            a[VY, N_STATES + 2], a[R, N_STATES + 2] = c.lateral_bias_m_s2, c.yaw_bias_rad_s2
         phi = expm_small(a * self.period_s)
         self.ad = phi[:N_STATES, :N_STATES]
         self.bd = phi[:N_STATES, N_STATES].copy()
         self.ed = phi[:N_STATES, N_STATES + 1].copy()
+        self.cd = phi[:N_STATES, N_STATES + 2].copy() if biased else None
         self._speed = v
 
     def step(self, z: np.ndarray, u_swa_rad: float, curvature_1_m: float) -> np.ndarray:
         """The state one period on, the command u acting (after any dead time) and the path curvature kappa."""
-        return self.ad @ z + self.bd * u_swa_rad + self.ed * curvature_1_m
+        z = self.ad @ z + self.bd * u_swa_rad + self.ed * curvature_1_m
+        return z if self.cd is None else z + self.cd
 
 
 MEASURED_STATE_COLUMNS = ("lateral_error", "heading_error", "vy", "wz", "steering_wheel_angle")

@@ -17,7 +17,10 @@ solve; where that violates the rate limit it is solved again with those bounds (
 squares). The first command is sent, within the steering-wheel angle limit. With `[mpc] actuator_residual_model` a learned model of the
 identified actuator model's error (simcar.learn.actuator_residual), times `[mpc] actuator_residual_gain`,
 corrects the road-wheel angle at the pipeline's end before the horizon is optimised, as far as its
-online guards allow (`residual_guards`: the members' spread, its recent accuracy). Pure NumPy/SciPy.
+online guards allow (`residual_guards`: the members' spread, its recent accuracy). With `[mpc] adapt_online`
+the told actuator's lag and gain and the car's cornering stiffnesses are refitted each tick from the measured
+response (simcar.control.model_adaptation) and the horizon is optimised on whichever model its guards
+trust. Pure NumPy/SciPy.
 """
 from __future__ import annotations
 
@@ -32,6 +35,7 @@ from simcar.config import SimConfig
 from simcar.control.authority import AccuracyGuard, Authority
 from simcar.control.lateral_model import (E_PSI, E_Y, MEASURED_STATE_COLUMNS, N_STATES, ActuatorModel, CarModel,
                                           LateralModel, Pipeline, dead_time_ticks)
+from simcar.control.model_adaptation import ModelAdaptation
 from simcar.control.tracker import PlanCommand, PreviewTracker
 from simcar.errors import SimcarError
 from simcar.plant.tracks import Track
@@ -107,12 +111,17 @@ class MpcTracker:
             residual = load_residual(p.actuator_residual_model, self.actuator, "[mpc] actuator_residual_model")
             guards = residual_guards(residual, cfg, p.actuator_residual_model)
         self.pipeline = Pipeline(self.model, residual, p.actuator_residual_gain, *guards)
+        self.adaptation = (ModelAdaptation(self.car, self.actuator, self.period_s, p.adaptation_memory_s,
+                                           p.adaptation_margin) if p.adapt_online else None)
         self.columns = tuple(dict.fromkeys(("s", "vx", "steering_wheel_angle", "steering_wheel_angle_cmd_prev",
                                             *MEASURED_STATE_COLUMNS, *(residual.features if residual else ()))))
         self.reset()
 
     def reset(self) -> None:
         self.pipeline.reset()
+        if self.adaptation is not None:
+            self.adaptation.reset()
+            self._use_models(self.adaptation.car.told, self.adaptation.actuator.told)
         self._last_cmd = 0.0
         self._started = False
 
@@ -128,6 +137,9 @@ class MpcTracker:
         else:
             self._last_cmd = obs["steering_wheel_angle_cmd_prev"]
             self.pipeline.push(self._last_cmd)
+            if self.adaptation is not None:
+                self.adaptation.observe(obs, self._last_cmd)
+                self._use_models(*self.adaptation.models())
         v = max(obs["vx"], 0.0)
         ds = v * self.period_s
         d = self.actuator.dead_time_ticks
@@ -144,6 +156,13 @@ class MpcTracker:
     def fault_summary(self) -> str | None:
         return None
 
+    def _use_models(self, car: CarModel, actuator: ActuatorModel) -> None:
+        """Decide on this car and actuator model from now on (the online fits' choice of the tick)."""
+        if car is not self.car or actuator is not self.actuator:
+            self.car = self.model.car = car
+            self.actuator = self.model.actuator = actuator
+            self.model.invalidate()
+
     def _solve(self, z0: np.ndarray, kappas: list[float], v: float) -> float:
         """The first command of the horizon's optimum from the state z0 (after the pipeline)."""
         n, model = self.n, self.model
@@ -151,8 +170,11 @@ class MpcTracker:
         free = np.empty((n, N_STATES))      # states 1..n with U = 0
         impulse = np.empty((n, N_STATES))   # Ad^m Bd
         z, h = z0, bd
+        cd = model.cd
         for j in range(n):
             z = ad @ z + ed * kappas[j]
+            if cd is not None:
+                z = z + cd
             free[j] = z
             impulse[j] = h
             h = ad @ h

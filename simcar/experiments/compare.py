@@ -15,6 +15,9 @@
 - model_based_learned_actuator: the same, its rollout corrected by the learned actuator residual (at
   the gain rule's residual gain);
 - mpc / mpc_no_delay: the delay-aware MPC told the identified actuator / on the ideal actuator;
+- mpc_adaptive: the MPC whose told actuator (lag, gain) and car (axle cornering stiffnesses) are refitted
+  online from the measured response (`[mpc] adapt_online`, simcar.control.model_adaptation);
+  mpc_adaptive_learned: that MPC + the MPC's learned compensator adapting online (as mpc_learned_adaptive);
 - mpc_reidentified: the MPC told what `simcar identify` finds on a short drive of the run's own plant
   (simcar.experiments.identify.reidentified_mpc: each training road twice), as a practitioner recalibrates;
 - mpc_learned_actuator: the MPC with a learned residual of its actuator model (`[mpc]
@@ -52,14 +55,16 @@ from simcar.plant.tracks import Track, load_track
 
 RUNS = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned", "learned_adaptive",
         "learned_arx", "model_based_dead_time", "model_based", "model_based_learned_actuator", "mpc_no_delay", "mpc",
-        "mpc_reidentified", "mpc_learned_actuator", "mpc_learned", "mpc_learned_adaptive")
+        "mpc_reidentified", "mpc_adaptive", "mpc_learned_actuator", "mpc_learned", "mpc_learned_adaptive",
+        "mpc_adaptive_learned")
 LABELS = RUN_LABELS
 NO_DELAY_OF = {"eps_no_dead_time": "no_delay", "baseline": "no_delay", "learned": "no_delay", "learned_arx": "no_delay",
                "learned_adaptive": "no_delay", "mpc_learned_adaptive": "mpc_no_delay", "mpc_reidentified": "mpc_no_delay",
                "model_based_dead_time": "no_delay", "model_based": "no_delay", "learned_paper": "no_delay",
                "model_based_learned_actuator": "no_delay",
                "retuned": "retuned_no_delay", "mpc": "mpc_no_delay", "mpc_learned": "mpc_no_delay",
-               "mpc_learned_actuator": "mpc_no_delay"}
+               "mpc_learned_actuator": "mpc_no_delay", "mpc_adaptive": "mpc_no_delay",
+               "mpc_adaptive_learned": "mpc_no_delay"}
 """Each run's gap end: the same tracker's run on the ideal actuator (plug-ins: the baseline tracker's)."""
 PLUGIN = "plugin"
 """The run of a user's plug-in compensator (`--compensator`), beside the references."""
@@ -139,8 +144,8 @@ def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_
     mpc_learned = build_learned(mpc_model_dir, mpc_cfg, strict, check_model) if "mpc_learned" in runs else None
     adaptive = {"learned_adaptive": build_learned(model_dir, cfg, strict, check_model, adaptive=True)
                 if "learned_adaptive" in runs else None,
-                "mpc_learned_adaptive": build_learned(mpc_model_dir, mpc_cfg, strict, check_model, adaptive=True)
-                if "mpc_learned_adaptive" in runs else None}
+                **{name: build_learned(mpc_model_dir, mpc_cfg, strict, check_model, adaptive=True)
+                   if name in runs else None for name in ("mpc_learned_adaptive", "mpc_adaptive_learned")}}
     if residual_model_dir is None:
         runs = tuple(r for r in runs if r not in ("mpc_learned_actuator", "model_based_learned_actuator"))
     if ("retuned" in runs or "retuned_no_delay" in runs) and retuned_params is None:
@@ -219,14 +224,14 @@ def mpc_models(model_dir: str | Path, mpc_model_dir: str | Path | None,
 def reference_configs(cfg: SimConfig) -> tuple[SimConfig, SimConfig, SimConfig]:
     """(ideal actuator, MPC, MPC on the ideal actuator) configs of a comparison, the MPC's at the tracker
     rule's stored weights (read once per comparison)."""
-    from simcar.experiments.tuning import mpc_weights
+    from simcar.experiments.tuning import MPC_FILE, mpc_weights, table_miss
     ideal = cfg.replace("actuator", ideal=True)
     mpc = cfg.replace("control", tracker="mpc")
     mpc_ideal = mpc.replace("actuator", ideal=True)
     weights, weights_ideal = mpc_weights(mpc), mpc_weights(mpc_ideal)
     if weights is None:
         _warn_once(f"simcar: the tracker rule has no stored MPC weights for this car, actuator and sensors "
-                   f"(tools/tune_mpc.py stores them); the MPC runs at [mpc]'s own weights")
+                   f"({table_miss(MPC_FILE, mpc)}; tools/tune_mpc.py stores them); the MPC runs at [mpc]'s own weights")
     return (ideal, mpc.replace("mpc", **(weights or {})), mpc_ideal.replace("mpc", **(weights_ideal or {})))
 
 
@@ -270,6 +275,11 @@ def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str,
                                     actuator_residual_gain=_residual_gain(mpc, "mpc", residual_model_dir))
     if name in ("mpc_learned", "mpc_learned_adaptive"):   # eq. (5)'s gains on the MPC: the gain rule's own choice
         configs[name] = mpc.replace("compensator", **(mpc_gains or {}))
+    adapting = mpc.replace("mpc", adapt_online=True).replace("sensors", estimate_side_force=True)
+    if name == "mpc_adaptive":
+        configs[name] = adapting
+    if name == "mpc_adaptive_learned":
+        configs[name] = adapting.replace("compensator", **(mpc_gains or {}))
     comp = {"learned": learned, "learned_arx": learned_arx, "mpc_learned": mpc_learned, **(adaptive or {})}.get(name)
     return configs.get(name, cfg), comp, None
 

@@ -195,12 +195,41 @@ def table_path(name: str, cfg: SimConfig) -> Path:
 
 def stored_table(name: str, cfg: SimConfig) -> dict[str, Any] | None:
     """A tuning table of simcar/data/ (TRACKERS_FILE, MPC_FILE) when it was made for cfg's plant and sensors,
-    else None."""
+    else None (table_miss says why)."""
     path = table_path(name, cfg)
     if not path.exists():
         return None
     table = json.loads(path.read_text())
-    return table if table.get("plant") == plant_key(cfg) else None
+    return table if not key_differences(table.get("plant", {}), plant_key(cfg)) else None
+
+
+def table_miss(name: str, cfg: SimConfig) -> str:
+    """Why the tuning table `name` does not apply to cfg, in words (the first fields that differ)."""
+    path = table_path(name, cfg)
+    if not path.exists():
+        return f"there is no {path.name}"
+    diffs = key_differences(json.loads(path.read_text()).get("plant", {}), plant_key(cfg))
+    return f"{path.name} was tuned with " + ", ".join(diffs[:3]) + (" ..." if len(diffs) > 3 else "")
+
+
+def key_differences(stored: dict[str, Any], current: dict[str, Any]) -> list[str]:
+    """The named fields where a table's key and cfg's differ, as "section.field = stored (this run: value)".
+    A field the stored key lacks (one added since) matches at its default value; a section it lacks
+    (not part of what was tuned) must be absent from cfg's key too."""
+    defaults = SimConfig().to_dict()
+    out = []
+    for section in dict.fromkeys([*stored, *current]):
+        if section not in stored or section not in current:
+            out.append(f"{section} {'absent' if section not in stored else 'present'} "
+                       f"(this run: {'present' if section in current else 'absent'})")
+            continue
+        mine, theirs = current[section], stored[section]
+        for field in dict.fromkeys([*theirs, *mine]):
+            default = defaults.get(section, {}).get(field)
+            was, now = theirs.get(field, default), mine.get(field, default)
+            if was != now:
+                out.append(f"{section}.{field} = {was} (this run: {now})")
+    return out
 
 
 def plant_key(cfg: SimConfig) -> dict[str, Any]:

@@ -20,6 +20,8 @@ RUN_LABELS = {"no_delay": "no delay (baseline tracker, ideal actuator)",
               "model_based_learned_actuator": "delayed + model-based compensator with a learned actuator residual",
               "mpc_no_delay": "MPC, ideal actuator", "mpc": "delayed, MPC told the identified actuator",
               "mpc_reidentified": "delayed, MPC re-identified on this plant",
+              "mpc_adaptive": "delayed, MPC adapting its car and actuator model online",
+              "mpc_adaptive_learned": "delayed, MPC adapting online + learned compensator, adapting online",
               "mpc_learned_actuator": "delayed, MPC with a learned actuator residual",
               "mpc_learned": "delayed, MPC + learned compensator",
               "learned_paper": "delayed + learned, paper-faithful (swa, torque, vx)"}
@@ -35,6 +37,7 @@ RUN_RGB: dict[str, tuple[int, int, int]] = {
     "mpc_no_delay": (197, 176, 213), "mpc": (148, 103, 189), "mpc_reidentified": (99, 58, 138),
     "mpc_learned_actuator": (188, 189, 34), "mpc_learned": (23, 190, 207),
     "learned_adaptive": (57, 59, 121), "mpc_learned_adaptive": (107, 174, 214),
+    "mpc_adaptive": (123, 65, 115), "mpc_adaptive_learned": (206, 109, 189),
     "plugin": (227, 119, 194), "tracker_plugin": (140, 86, 75),
 }
 """Each run's colour, 0-255 RGB (matplotlib's tab10/tab20: the delayed baseline red, the learned

@@ -2,7 +2,9 @@
 
 State s = [x, y, yaw, vy, r, b_g]: the rear-axle position (m) and heading (rad) in the world, the
 lateral velocity of the centre of mass (m/s, vehicle frame), the yaw rate (rad/s) and the gyro's
-bias (rad/s). Inputs per tick: the longitudinal speed from the rear wheel speeds (m/s) and the
+bias (rad/s); with `side_force` (`[sensors] estimate_side_force`) a seventh, a_d: a lateral acceleration
+that the tyres do not explain (a side wind, a crossfall; m/s^2, a random walk), added to vy'. Without it
+a steady side force biases vy, which only the model gives (15 m/s of crosswind: 0.03 m/s, 4 cm of pose). Inputs per tick: the longitudinal speed from the rear wheel speeds (m/s) and the
 road-wheel angle from the measured steering-wheel angle (rad). Process: the rear axle moves with
 (vx, vy - l_r r) in the vehicle frame; (vy, r) follow the linear single-track model of the car the
 controllers were told (Rajamani, Vehicle Dynamics and Control, eq. 2.31), discretised exactly per
@@ -26,7 +28,7 @@ import numpy as np
 from simcar.matrix_exp import expm_small
 from simcar.sensing.sensors import Measurement, SensorSpec
 
-X, Y, YAW, VY, R, BG = range(6)
+X, Y, YAW, VY, R, BG, AD = range(7)
 MIN_SPEED_M_S = 1.0
 """Below this the tyre model is evaluated at this speed (its terms divide by the speed)."""
 POSE_GATE_CHI2 = 16.27
@@ -37,6 +39,8 @@ pose's uncertainty widened to it: after an outage the dead-reckoned estimate may
 than its covariance admits, and a gate that never reopens would leave it lost."""
 PROCESS_STD = {"x": 0.003, "y": 0.003, "yaw": 2e-4, "vy": 0.03, "r": 0.01, "b_g": 2e-5}
 """Per-tick process noise std of each state (m, rad, m/s, rad/s): what the nominal model misses."""
+SIDE_FORCE_PROCESS_STD_M_S2 = 0.03
+"""Per-tick random-walk std of the side-force state a_d (m/s^2): gusts of 2 s change it by ~0.1 m/s^2."""
 
 
 class ToldCar(Protocol):
@@ -68,15 +72,18 @@ class Estimate:
 class StateEstimator:
     """The EKF of the module docstring for sensors `spec` at control period `period_s`; `update` once per tick."""
 
-    def __init__(self, model: ToldCar, spec: SensorSpec, period_s: float, latency_ticks: int) -> None:
+    def __init__(self, model: ToldCar, spec: SensorSpec, period_s: float, latency_ticks: int,
+                 side_force: bool = False) -> None:
         self.model, self.period_s, self.latency_ticks = model, period_s, latency_ticks
+        self.n = n = 7 if side_force else 6
         pos = spec.pose_drift_std_m ** 2 + spec.pose_white_std_m ** 2
         head = spec.heading_drift_std_rad ** 2 + spec.heading_white_std_rad ** 2
         self._r_pose = np.diag([max(pos, 1e-8), max(pos, 1e-8), max(head, 1e-10)])
         self._r_gyro = max(spec.gyro_white_std_rad_s ** 2, 1e-10)
-        self._q = np.diag(np.array(list(PROCESS_STD.values())) ** 2)
+        extra = [SIDE_FORCE_PROCESS_STD_M_S2] if side_force else []
+        self._q = np.diag(np.array(list(PROCESS_STD.values()) + extra) ** 2)
         self._p0 = np.diag([pos + 1e-4, pos + 1e-4, head + 1e-6, 0.05 ** 2, 0.01 ** 2,
-                            max(spec.gyro_bias_std_rad_s, 1e-4) ** 2])
+                            max(spec.gyro_bias_std_rad_s, 1e-4) ** 2] + [0.3 ** 2] * (n - 6))
         self._s: np.ndarray | None = None
         self._p = self._p0.copy()
         self._history: deque = deque(maxlen=latency_ticks + 1)
@@ -94,10 +101,17 @@ class StateEstimator:
                       [(cr * lr - cf * lf) / (m.yaw_inertia_kg_m2 * v),
                        -(cf * lf * lf + cr * lr * lr) / (m.yaw_inertia_kg_m2 * v), cf * lf / m.yaw_inertia_kg_m2],
                       [0.0, 0.0, 0.0]])
+        side = self.n > AD
+        if side:   # a_d, held over the tick, a fourth input of the [vy, r] block
+            a = np.pad(a, ((0, 1), (0, 1)))
+            a[0, 3] = 1.0
         ad = expm_small(a * t)   # the input held over the tick: [vy, r, delta] augmented
         vy0, r0 = s[VY], s[R]
         vy1 = ad[0, 0] * vy0 + ad[0, 1] * r0 + ad[0, 2] * delta
         r1 = ad[1, 0] * vy0 + ad[1, 1] * r0 + ad[1, 2] * delta
+        if side:
+            vy1 += ad[0, 3] * s[AD]
+            r1 += ad[1, 3] * s[AD]
         yaw_mid = s[YAW] + 0.25 * t * (r0 + r1)
         vlat = 0.5 * (vy0 + vy1) - lr * 0.5 * (r0 + r1)
         c, sn = math.cos(yaw_mid), math.sin(yaw_mid)
@@ -106,8 +120,10 @@ class StateEstimator:
         new[Y] += t * (vx * sn + vlat * c)
         new[YAW] += 0.5 * t * (r0 + r1)
         new[VY], new[R] = vy1, r1
-        f = np.eye(6)
+        f = np.eye(self.n)
         f[VY, VY], f[VY, R], f[R, VY], f[R, R] = ad[0, 0], ad[0, 1], ad[1, 0], ad[1, 1]
+        if side:
+            f[VY, AD], f[R, AD] = ad[0, 3], ad[1, 3]
         f[X, YAW] = t * (-vx * sn - vlat * c)
         f[Y, YAW] = t * (vx * c - vlat * sn)
         f[X, VY], f[Y, VY] = -t * sn, t * c
@@ -119,7 +135,7 @@ class StateEstimator:
         """(state, covariance) after the gyro's reading (NaN: a stale report, not fused)."""
         if math.isnan(gyro):
             return s, p
-        h = np.zeros(6)
+        h = np.zeros(self.n)
         h[R] = h[BG] = 1.0
         innovation = gyro - (s[R] + s[BG])
         ph = p @ h
@@ -146,7 +162,7 @@ class StateEstimator:
         delta = swa_rad / self.model.steering_ratio
         gyro = meas.yaw_rate_rad_s if meas.reports_fresh else math.nan
         if self._s is None:   # the first fix: start there, at rest laterally
-            self._s = np.array([meas.x_m, meas.y_m, meas.yaw_rad, 0.0, meas.yaw_rate_rad_s, 0.0])
+            self._s = np.array([meas.x_m, meas.y_m, meas.yaw_rad, 0.0, meas.yaw_rate_rad_s] + [0.0] * (self.n - 5))
             self._history.append((self._s.copy(), self._p.copy(), (vx_m_s, delta), meas.yaw_rate_rad_s))
             self._inputs = (vx_m_s, delta)
             return self._estimate(vx_m_s)
@@ -177,6 +193,11 @@ class StateEstimator:
         s = self._s
         return Estimate(float(s[X]), float(s[Y]), float(s[YAW]), vx_m_s, float(s[VY] - self.model.lr_m * s[R]),
                         float(s[R]), rejected)
+
+    @property
+    def side_acceleration_m_s2(self) -> float:
+        """The side-force state a_d now (m/s^2; 0 without one)."""
+        return float(self._s[AD]) if self._s is not None and self.n > AD else 0.0
 
     @property
     def position_std_m(self) -> float:
