@@ -18,13 +18,13 @@ SEEDS = [0, 1]
 
 def _timed(backend: str, workers: int) -> tuple[float, dict]:
     from simcar.config import SimConfig
-    from simcar.experiments.compare import run_plants
+    from simcar.experiments.contenders import ComparisonSpec, run_plants
     from simcar.plant.tracks import load_track
     from simcar.resources import default_model_dir
     cfg = SimConfig().replace("world", preset="everyday")
     t0 = time.perf_counter()
-    out = run_plants(load_track("dlc"), cfg, default_model_dir(), PLANTS, SEEDS, runs=RUNS, workers=workers,
-                     backend=backend)
+    out = run_plants(load_track("dlc"), cfg, ComparisonSpec(str(default_model_dir()), RUNS), PLANTS, SEEDS, workers,
+                     backend)
     return time.perf_counter() - t0, out
 
 

@@ -183,20 +183,19 @@ def test_the_gain_rules_stored_residual_gain_applies_to_the_committed_residual_o
     """compare runs the committed residual at the rule's stored gain (matched by its weights' SHA-256, so a
     copy elsewhere is the same model); another residual (a study's, a user's --residual-model, here the
     committed one with one weight changed) at `[mpc] actuator_residual_gain`, since the rule never scored it."""
-    from simcar.experiments.compare import contender, reference_configs
+    from simcar.experiments.contenders import ComparisonSpec, reference_configs, run_config
     from simcar.experiments.tuning import stored_residual_gain
     from tiny import copy_and_altered
     from simcar.resources import residual_model_dir
     cfg = SimConfig().replace("mpc", actuator_residual_gain=0.3).replace("sensors", preset="ideal")   # the rule's world
     stored = stored_residual_gain(reference_configs(cfg)[1], "mpc", residual_model_dir())
     assert stored is not None and stored != 0.3
-    track = load_track("dlc")
 
     def gain_of(model_dir):
-        return contender("mpc_learned_actuator", track, cfg, None, None, 1.0, None,
-                         residual_model_dir=model_dir)[0].mpc.actuator_residual_gain
+        return run_config("mpc_learned_actuator", cfg, ComparisonSpec("", residual_model_dir=str(model_dir))
+                          ).mpc.actuator_residual_gain
     copy_dir, other_dir = copy_and_altered(residual_model_dir(), tmp_path)
     assert gain_of(residual_model_dir()) == stored and gain_of(copy_dir) == stored
     assert gain_of(other_dir) == 0.3
-    other = contender("mpc_learned_actuator", track, cfg, None, None, 1.0, None, residual_model_dir=other_dir)[0]
+    other = run_config("mpc_learned_actuator", cfg, ComparisonSpec("", residual_model_dir=str(other_dir)))
     assert other.mpc.actuator_residual_model == str(other_dir)

@@ -100,12 +100,13 @@ def test_report_html_embeds_images_and_tables(tmp_path):
 
 
 def test_seeds_over_two_workers_give_the_runs_of_one_process():
-    from simcar.experiments.compare import run_seeds
+    from simcar.experiments.contenders import ComparisonSpec, run_seeds
     from simcar.resources import default_model_dir
     track = load_track("rfs_straight")
     runs = ("baseline", "learned")
-    one = run_seeds(track, SimConfig(), default_model_dir(), [0, 1], runs=runs)
-    two = run_seeds(track, SimConfig(), default_model_dir(), [0, 1], runs=runs, workers=2)
+    spec = ComparisonSpec(str(default_model_dir()), runs)
+    one = run_seeds(track, SimConfig(), spec, [0, 1])
+    two = run_seeds(track, SimConfig(), spec, [0, 1], workers=2)
     for seed in (0, 1):
         for name in runs:
             for col in ("lateral_error", "steering_wheel_angle"):
@@ -118,7 +119,7 @@ def test_the_gain_rules_stored_mpc_compensator_gains_apply_to_the_committed_mode
     """compare runs eq. (5) on the MPC at the rule's stored gains with the model they were chosen for (matched
     by its weights' SHA-256, so a copy elsewhere is the same model); another model (a user's --mpc-model, here
     the committed one with one weight changed) at `[compensator]`'s gains, since the rule never scored it."""
-    from simcar.experiments.compare import build_contenders, reference_configs
+    from simcar.experiments.contenders import ComparisonSpec, build_contenders, reference_configs
     from simcar.experiments.tuning import mpc_compensator_gains
     from tiny import copy_and_altered
     from simcar.resources import mpc_model_dir
@@ -128,8 +129,8 @@ def test_the_gain_rules_stored_mpc_compensator_gains_apply_to_the_committed_mode
     track = load_track("dlc")
 
     def kp_of(model_dir):
-        (run,) = build_contenders(track, cfg, mpc_model_dir(), runs=("mpc_learned",), mpc_model_dir=model_dir,
-                                  check_model=False)
+        (run,) = build_contenders(track, cfg, ComparisonSpec(str(mpc_model_dir()), ("mpc_learned",),
+                                                             mpc_model_dir=str(model_dir), check_model=False))
         return run.cfg.compensator.kp
     copy_dir, other_dir = copy_and_altered(mpc_model_dir(), tmp_path)
     assert kp_of(mpc_model_dir()) == stored["kp"] and kp_of(copy_dir) == stored["kp"]

@@ -141,7 +141,7 @@ def test_twenty_plants_cover_each_range():
 def test_the_reidentified_mpc_is_told_what_identify_finds_on_each_plant(monkeypatch):
     """compare's mpc_reidentified row: the MPC told the identification made on the run's own plant (here a
     stand-in identification that names the plant), once per plant and process."""
-    import simcar.experiments.compare as compare
+    import simcar.experiments.contenders as compare
     import simcar.experiments.identify as identify
     calls = []
 

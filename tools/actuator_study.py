@@ -29,7 +29,8 @@ from identification_spread import HARM_BOUNDS, RESOLUTION_SCALES, run_job, verdi
 
 from simcar.config import SimConfig
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
-from simcar.experiments.compare import reference_configs, run_comparison, summarise
+from simcar.experiments.compare import summarise
+from simcar.experiments.contenders import ComparisonSpec, reference_configs, run_comparison
 from simcar.experiments.tuning import MPC_KP_GRID, choose_gains, residual_gain_scores
 from simcar.output.figures import new_figure, save_figure
 from simcar.learn.actuator_id import identify, mpc_values, resampled
@@ -107,9 +108,10 @@ def study_variant(name: str, changes: dict, out: Path, minutes_runs: int, worker
     for track in TRACKS:
         for seed in SEEDS:
             results = run_comparison(load_track(track), mpc_cfg.replace("control", tracker="preview")
-                                     .replace("run", seed=seed), work / "tdnn_mpc", runs=runs, check_model=False,
-                                     mpc_model_dir=work / "tdnn_mpc", residual_model_dir=residual_dir,
-                                     mpc_gains=gains)
+                                     .replace("run", seed=seed),
+                                     ComparisonSpec(str(work / "tdnn_mpc"), runs, check_model=False,
+                                                    mpc_model_dir=str(work / "tdnn_mpc"),
+                                                    residual_model_dir=str(residual_dir), mpc_gains=gains))
             cells.append({"track": track, "seed": seed, "summary": summarise(results)})
     fits = resampled(train, RESAMPLES, seed=0)
     lag = mpc_cfg.mpc.actuator_lag_tau_s

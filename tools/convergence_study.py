@@ -18,7 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from simcar.config import SimConfig, from_dict
-from simcar.experiments.compare import reference_configs
+from simcar.experiments.contenders import reference_configs
 from simcar.experiments.ride import road_ride, roll_gradient_deg_per_g
 from simcar.experiments.skidpad import constant_steer_understeer
 from simcar.output.json_format import write_json

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from simcar.config import SimConfig
-from simcar.experiments.compare import contender, reference_configs
+from simcar.experiments.contenders import ComparisonSpec, reference_configs, run_config
 from simcar.experiments.identify import training_logs
 from simcar.experiments.roads import MAX_ERROR_BOUND_PERCENT, OSCILLATION_BOUND_PERCENT
 from simcar.experiments.run_options import parse_seeds
@@ -87,8 +87,8 @@ def spread(logs_dir: str, resamples: int, seeds: list[int], tracks: list[str], w
     for scale in LAG_SCALES + RESOLUTION_SCALES:
         contenders[f"lag x{scale:g}"] = mpc.replace("mpc", actuator_lag_tau_s=mpc.mpc.actuator_lag_tau_s * scale)
     # compare's mpc_learned_actuator row (its config does not depend on the road)
-    contenders["residual"] = contender("mpc_learned_actuator", load_track(tracks[0]), cfg, None, None, 1.0, None,
-                                       residual_model_dir=residual_model_dir())[0]
+    contenders["residual"] = run_config("mpc_learned_actuator", cfg,
+                                        ComparisonSpec("", residual_model_dir=str(residual_model_dir())))
     jobs = [(t, s, name, c) for t in tracks for s in seeds for name, c in contenders.items()]
     with worker_pool(workers) as pool:
         metrics = list(pool.map(run_job, jobs, chunksize=1))

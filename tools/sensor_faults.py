@@ -15,7 +15,7 @@ from pathlib import Path
 
 from simcar.config import SimConfig
 from simcar.control.learned_model import build_learned
-from simcar.experiments.compare import reference_configs
+from simcar.experiments.contenders import reference_configs
 from simcar.output.json_format import write_json
 from simcar.plant.tracks import load_track
 from simcar.resources import default_model_dir

@@ -26,7 +26,7 @@ from identification_spread import METRICS, run_job, write_report
 
 from simcar.config import SimConfig
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
-from simcar.experiments.compare import reference_configs
+from simcar.experiments.contenders import reference_configs
 from simcar.experiments.identify import training_logs
 from simcar.experiments.run_options import parse_seeds
 from simcar.experiments.tuning import residual_gain_scores, tracker_scores

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from simcar.config import SimConfig
-from simcar.experiments.compare import LABELS, run_seeds
+from simcar.experiments.compare import LABELS
+from simcar.experiments.contenders import ComparisonSpec, run_seeds
 from simcar.experiments.run_options import parse_seeds
 from simcar.logs import true_column
 from simcar.output.atomic import atomic_write_text
@@ -49,11 +50,12 @@ def main() -> None:
     args = parser.parse_args()
     seeds = parse_seeds(args.seeds)
     track, cfg = load_track("dlc"), SimConfig()
-    dry = run_seeds(track, cfg, default_model_dir(), seeds, runs=RUNS, workers=args.workers)
+    spec = ComparisonSpec(str(default_model_dir()), RUNS)
+    dry = run_seeds(track, cfg, spec, seeds, args.workers)
     tables, figures = [], []
     for friction in args.friction:
-        wet = run_seeds(track, cfg.replace("world", wet_from_m=WET_FROM_M, wet_friction=friction),
-                        default_model_dir(), seeds, runs=RUNS, workers=args.workers)
+        wet = run_seeds(track, cfg.replace("world", wet_from_m=WET_FROM_M, wet_friction=friction), spec, seeds,
+                        args.workers)
         tables += [f"### Wet friction {friction:g}", "", *table(dry, wet, seeds, cfg.control.control_period_s), ""]
         figures.append(plot(dry, wet, seeds[0], track, friction))
     text = "\n".join([

@@ -1,4 +1,5 @@
-"""`simcar compare`: one scenario, every reference, over several noise seeds (RUNS, in order):
+"""`simcar compare`: one scenario, every reference, over several noise seeds (RUNS, in order; each is an
+entry of simcar.output.run_registry, built and driven by simcar.experiments.contenders):
 
 - no_delay: the ideal actuator with the baseline tracker;
 - eps_no_dead_time: the EPS without the dead time, baseline tracker (what the EPS alone costs);
@@ -33,7 +34,6 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -46,35 +46,22 @@ from simcar.logs import true_column, write_log
 from simcar.output.atomic import atomic_write_text
 from simcar.metrics import change_percent, gap_closure
 from simcar.output.figures import new_figure, save_figure
+from simcar.experiments.contenders import (PLUGIN, PLUGINS, RUNS, TRACKER_PLUGIN, ComparisonSpec, build_contenders,
+                                           run_contenders, run_plants)
 from simcar.experiments.run_options import (actuator_overrides, config_from_args, parse_seeds, scenario,
                                             scenario_line, speed_from_kmh)
 from simcar.output.json_format import dumps
+from simcar.output.run_registry import RUN_SPECS
 from simcar.output.run_styles import RUN_LABELS, mpl_colour
 from simcar.output.table_cells import MISSING
 from simcar.plant.tracks import Track, load_track
 
-RUNS = ("no_delay", "eps_no_dead_time", "baseline", "retuned_no_delay", "retuned", "learned", "learned_adaptive",
-        "learned_arx", "model_based_dead_time", "model_based", "model_based_learned_actuator", "mpc_no_delay", "mpc",
-        "mpc_reidentified", "mpc_adaptive", "mpc_learned_actuator", "mpc_learned", "mpc_learned_adaptive",
-        "mpc_adaptive_learned")
 LABELS = RUN_LABELS
-NO_DELAY_OF = {"eps_no_dead_time": "no_delay", "baseline": "no_delay", "learned": "no_delay", "learned_arx": "no_delay",
-               "learned_adaptive": "no_delay", "mpc_learned_adaptive": "mpc_no_delay", "mpc_reidentified": "mpc_no_delay",
-               "model_based_dead_time": "no_delay", "model_based": "no_delay", "learned_paper": "no_delay",
-               "model_based_learned_actuator": "no_delay",
-               "retuned": "retuned_no_delay", "mpc": "mpc_no_delay", "mpc_learned": "mpc_no_delay",
-               "mpc_learned_actuator": "mpc_no_delay", "mpc_adaptive": "mpc_no_delay",
-               "mpc_adaptive_learned": "mpc_no_delay"}
+NO_DELAY_OF = {name: spec.no_delay for name, spec in RUN_SPECS.items() if spec.no_delay}
 """Each run's gap end: the same tracker's run on the ideal actuator (plug-ins: the baseline tracker's)."""
-PLUGIN = "plugin"
-"""The run of a user's plug-in compensator (`--compensator`), beside the references."""
-TRACKER_PLUGIN = "tracker_plugin"
-"""The run of a user's plug-in tracker (`--tracker`): delayed actuator, no compensation, like `retuned`."""
-PLUGINS = (PLUGIN, TRACKER_PLUGIN)
-FIGURE_RUNS = ("no_delay", "baseline", "retuned", "learned", "model_based", "mpc", "mpc_learned_actuator",
-               "mpc_learned")
+FIGURE_RUNS = tuple(name for name in RUNS if RUN_SPECS[name].figures)
 """The runs Figs 11-12 draw (the others are in the table)."""
-VIDEO_RUNS = ("baseline", "learned", "mpc")
+VIDEO_RUNS = tuple(name for name in RUNS if RUN_SPECS[name].video)
 """The runs `--video` shows side by side: the delayed car, the paper's fix, the field's reference."""
 VIDEO_PANEL_SIZE = (854, 480)
 """One panel of `--video` (three side by side: baseline, learned compensator, MPC)."""
@@ -86,295 +73,6 @@ MAX_PLANTS = 1000
 MAX_PLUGIN_FAULT_SHARE = 0.05
 """A plug-in run whose guard stepped in (an exception, a malformed or non-finite output) on more than this
 share of its ticks is marked `faulty`, like a run that left the road: compare exits 1."""
-
-
-def resolve_retuned(cfg: SimConfig, workers: int = 2) -> dict[str, float]:
-    """The tracker retuned for cfg's actuator: from the stored table, else by running the rule now."""
-    from simcar.experiments.tuning import choose_tracker, retuned_tracker_params
-    params = retuned_tracker_params(cfg)
-    if params is None:
-        print(f"simcar: no stored retuned tracker for dead time {cfg.actuator.dead_time_s:g} s on this plant; "
-              "running the tracker rule on the RFS tracks now (about 12 minutes on 2 cores; tools/tune_tracker.py stores it)", file=sys.stderr, flush=True)
-        params = choose_tracker(cfg, workers)["params"]
-    return params
-
-
-@dataclass
-class Contender:
-    """One run of a comparison, built once and driven at every seed: its config (at the comparison's seed;
-    each seed replaces `[run] seed`), compensator (reset by the loop at each run's start) or None, tracker
-    factory or None (the config's tracker) and label."""
-
-    name: str
-    cfg: SimConfig
-    compensator: Any
-    tracker_factory: Any
-    label: str
-
-
-def build_contenders(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
-                     speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
-                     retuned_params: dict[str, float] | None = None, strict: bool = False,
-                     check_model: bool = True, plugin: str | None = None, tracker: str | None = None,
-                     mpc_model_dir: str | Path | None = None, residual_model_dir: str | Path | None = None,
-                     mpc_gains: dict[str, float] | None = None,
-                     arx_model_dir: str | Path | None = None) -> list[Contender]:
-    """The comparison's runs, each model and plug-in loaded once. `mpc_model_dir` is the learned
-    compensator of `mpc_learned` (None: the committed models/tdnn_mpc, else `model_dir`), `residual_model_dir`
-    the actuator residual of the `*_learned_actuator` runs (None: the committed models/actuator_residual;
-    `arx_model_dir` the linear ARX of `learned_arx` (None: the committed models/arx; without one that run is left out);
-    without one those runs are left out), `mpc_gains` eq. (5)'s gains on the MPC (None: the gain rule's stored
-    choice where it was made for that compensator, else `[compensator]`'s). `check_model` compares the
-    model's training actuator with cfg's (a warning, or an error with `strict`). `plugin` (`module:Class` or `file.py:Class`) adds a delayed run with
-    that compensator under the name PLUGIN; `tracker` a delayed, uncompensated run with that plug-in tracker
-    under the name TRACKER_PLUGIN."""
-    from simcar.control.learned_model import build_learned
-    from simcar.experiments.tuning import mpc_compensator_gains
-
-    learned = build_learned(model_dir, cfg, strict, check_model) if "learned" in runs else None   # fail first
-    from simcar.resources import arx_model_dir as committed_arx
-    arx_model_dir = Path(arx_model_dir) if arx_model_dir is not None else committed_arx()
-    if "learned_arx" in runs and not (arx_model_dir / "model.json").exists():
-        runs = tuple(r for r in runs if r != "learned_arx")
-    learned_arx = build_learned(arx_model_dir, cfg, strict, check_model) if "learned_arx" in runs else None
-    mpc_model_dir, residual_model_dir = mpc_models(model_dir, mpc_model_dir, residual_model_dir)
-    mpc_cfg = cfg.replace("control", tracker="mpc")
-    mpc_gains = {k: v for k, v in (mpc_gains or mpc_compensator_gains(mpc_cfg, mpc_model_dir) or {}).items() if k in ("kp", "ki", "kd")}
-    mpc_cfg = mpc_cfg.replace("compensator", **mpc_gains)
-    mpc_learned = build_learned(mpc_model_dir, mpc_cfg, strict, check_model) if "mpc_learned" in runs else None
-    adaptive = {"learned_adaptive": build_learned(model_dir, cfg, strict, check_model, adaptive=True)
-                if "learned_adaptive" in runs else None,
-                **{name: build_learned(mpc_model_dir, mpc_cfg, strict, check_model, adaptive=True)
-                   if name in runs else None for name in ("mpc_learned_adaptive", "mpc_adaptive_learned")}}
-    if residual_model_dir is None:
-        runs = tuple(r for r in runs if r not in ("mpc_learned_actuator", "model_based_learned_actuator"))
-    if ("retuned" in runs or "retuned_no_delay" in runs) and retuned_params is None:
-        retuned_params = resolve_retuned(cfg)
-    out, references = [], reference_configs(cfg)
-    for name in runs:
-        run_cfg, comp, factory = contender(name, track, cfg, retuned_params, speed_override_m_s, speed_scale,
-                                           learned, mpc_learned, residual_model_dir, mpc_gains, references,
-                                           learned_arx, adaptive)
-        out.append(Contender(name, run_cfg, comp, factory, LABELS[name]))
-    if plugin is not None:
-        from simcar.integrations.plugins import build_compensator
-        user = build_compensator(plugin, cfg, track)
-        out.append(Contender(PLUGIN, cfg, user, None, f"delayed + {user.name} (plug-in)"))
-    if tracker is not None:
-        from simcar.integrations.plugins import tracker_factory
-        out.append(Contender(TRACKER_PLUGIN, cfg, None, tracker_factory(tracker, cfg),
-                             f"delayed, tracker {tracker.rpartition(':')[2]} (plug-in)"))
-    return out
-
-
-def run_contenders(track: Track, contenders: list[Contender], seed: int, speed_override_m_s: float | None = None,
-                   speed_scale: float = 1.0, sim_options: dict[str, Any] | None = None, view=None,
-                   plant: int | None = None) -> dict[str, Any]:
-    """Every contender at noise seed `seed` (on `[world]` draw `plant`, None: the contenders' own); returns
-    {name: RunResult}. `sim_options` go to every `simulate`; with a live GUI (`view`, a
-    simcar.integrations.gui.LiveView) each run is drawn in its own colour and name."""
-    from simcar.sim import simulate
-    results = {}
-    for c in contenders:
-        comp = c.compensator
-        run_cfg = c.cfg.replace("run", seed=seed)
-        if plant is not None:
-            run_cfg = run_cfg.replace("world", plant=plant)
-        if c.name == "mpc_reidentified":
-            run_cfg = run_cfg.replace("mpc", **_reidentified(run_cfg))
-        result = simulate(track, run_cfg, speed_override_m_s=speed_override_m_s,
-                          speed_scale=speed_scale, compensator=comp, label=c.label,
-                          extra_meta={"compare_run": c.name}, tracker_factory=c.tracker_factory,
-                          **(view.options(c.name, c.label) if view is not None else (sim_options or {})))
-        if comp is not None:
-            result.metrics["compensator_faults"] = comp.faults
-            result.meta["metrics"] = result.metrics
-        if c.name == PLUGIN:
-            result.meta["compensator_fault"] = comp.fault_summary()
-        results[c.name] = result
-    return results
-
-
-def run_comparison(track: Track, cfg: SimConfig, model_dir: str | Path, speed_override_m_s: float | None = None,
-                   speed_scale: float = 1.0, runs: tuple[str, ...] = RUNS,
-                   retuned_params: dict[str, float] | None = None, strict: bool = False,
-                   check_model: bool = True, plugin: str | None = None,
-                   sim_options: dict[str, Any] | None = None, tracker: str | None = None,
-                   mpc_model_dir: str | Path | None = None,
-                   residual_model_dir: str | Path | None = None,
-                   mpc_gains: dict[str, float] | None = None) -> dict[str, Any]:
-    """One comparison at cfg's seed (build_contenders, then run_contenders); returns {name: RunResult}."""
-    contenders = build_contenders(track, cfg, model_dir, speed_override_m_s, speed_scale, runs, retuned_params,
-                                  strict, check_model, plugin, tracker, mpc_model_dir, residual_model_dir, mpc_gains)
-    return run_contenders(track, contenders, cfg.run.seed, speed_override_m_s, speed_scale, sim_options)
-
-
-def mpc_models(model_dir: str | Path, mpc_model_dir: str | Path | None,
-               residual_model_dir: str | Path | None) -> tuple[Path, Path | None]:
-    """The MPC's learned compensator and actuator residual: as given, else the committed ones (the
-    compensator falls back to `model_dir`, the residual to none)."""
-    from simcar.resources import mpc_model_dir as committed_mpc, residual_model_dir as committed_residual
-    if mpc_model_dir is None:
-        mpc_model_dir = committed_mpc() if (committed_mpc() / "model.json").exists() else model_dir
-    if residual_model_dir is None and (committed_residual() / "model.json").exists():
-        residual_model_dir = committed_residual()
-    return Path(mpc_model_dir), None if residual_model_dir is None else Path(residual_model_dir)
-
-
-def reference_configs(cfg: SimConfig) -> tuple[SimConfig, SimConfig, SimConfig]:
-    """(ideal actuator, MPC, MPC on the ideal actuator) configs of a comparison, the MPC's at the tracker
-    rule's stored weights (read once per comparison)."""
-    from simcar.experiments.tuning import MPC_FILE, mpc_weights, table_miss
-    ideal = cfg.replace("actuator", ideal=True)
-    mpc = cfg.replace("control", tracker="mpc")
-    mpc_ideal = mpc.replace("actuator", ideal=True)
-    weights, weights_ideal = mpc_weights(mpc), mpc_weights(mpc_ideal)
-    if weights is None:
-        _warn_once(f"simcar: the tracker rule has no stored MPC weights for this car, actuator and sensors "
-                   f"({table_miss(MPC_FILE, mpc)}; tools/tune_mpc.py stores them); the MPC runs at [mpc]'s own weights")
-    return (ideal, mpc.replace("mpc", **(weights or {})), mpc_ideal.replace("mpc", **(weights_ideal or {})))
-
-
-_WARNED: set[str] = set()
-
-
-def _warn_once(text: str) -> None:
-    if text not in _WARNED:
-        _WARNED.add(text)
-        print(text, file=sys.stderr)
-
-
-def contender(name: str, track: Track, cfg: SimConfig, retuned_params: dict[str, float] | None,
-              speed_override_m_s: float | None, speed_scale: float, learned: Any, mpc_learned: Any = None,
-              residual_model_dir: Path | None = None, mpc_gains: dict[str, float] | None = None,
-              references: tuple[SimConfig, SimConfig, SimConfig] | None = None,
-              learned_arx: Any = None, adaptive: dict[str, Any] | None = None) -> tuple[SimConfig, Any, Any]:
-    """(run config, compensator or None, tracker factory or None) of the named run of RUNS; `references`:
-    reference_configs(cfg), computed here when not given."""
-    from simcar.control.compensators import ModelBasedCompensator
-    from simcar.control.lateral_model import ActuatorModel, dead_time_ticks
-    from simcar.control.mpc import told_actuator
-    from simcar.experiments.tuning import model_based_with_residual
-    ideal, mpc, mpc_ideal = references or reference_configs(cfg)
-    if name in ("retuned", "retuned_no_delay"):
-        base = ideal if name == "retuned_no_delay" else cfg
-        return base.replace("control", **retuned_params), None, None
-    if name == "model_based_dead_time":
-        told = ActuatorModel(dead_time_ticks(cfg.actuator.dead_time_s, cfg.control.control_period_s))
-        return cfg, ModelBasedCompensator(track, cfg, told, name, speed_override_m_s, speed_scale), None
-    if name == "model_based":
-        return cfg, ModelBasedCompensator(track, cfg, told_actuator(cfg), name, speed_override_m_s, speed_scale), None
-    if name == "model_based_learned_actuator":
-        run_cfg = cfg.replace("mpc", actuator_residual_gain=_residual_gain(cfg, "model_based", residual_model_dir))
-        return run_cfg, model_based_with_residual(track, run_cfg, residual_model_dir, speed_override_m_s,
-                                                  speed_scale), None
-    configs = {"no_delay": ideal, "eps_no_dead_time": cfg.replace("actuator", dead_time_s=0.0),
-               "mpc_no_delay": mpc_ideal, "mpc": mpc, "mpc_learned": mpc, "mpc_reidentified": mpc}
-    if name == "mpc_learned_actuator":
-        configs[name] = mpc.replace("mpc", actuator_residual_model=str(residual_model_dir),
-                                    actuator_residual_gain=_residual_gain(mpc, "mpc", residual_model_dir))
-    if name in ("mpc_learned", "mpc_learned_adaptive"):   # eq. (5)'s gains on the MPC: the gain rule's own choice
-        configs[name] = mpc.replace("compensator", **(mpc_gains or {}))
-    adapting = mpc.replace("mpc", adapt_online=True).replace("sensors", estimate_side_force=True)
-    if name == "mpc_adaptive":
-        configs[name] = adapting
-    if name == "mpc_adaptive_learned":
-        configs[name] = adapting.replace("compensator", **(mpc_gains or {}))
-    comp = {"learned": learned, "learned_arx": learned_arx, "mpc_learned": mpc_learned, **(adaptive or {})}.get(name)
-    return configs.get(name, cfg), comp, None
-
-
-def _residual_gain(cfg: SimConfig, pairing: str, residual_model_dir: str | Path) -> float:
-    """The residual gain of `pairing`: the gain rule's stored choice where it was chosen for this residual
-    (the committed one), else `[mpc] actuator_residual_gain`."""
-    from simcar.experiments.tuning import stored_residual_gain
-    gain = stored_residual_gain(cfg, pairing, residual_model_dir)
-    return cfg.mpc.actuator_residual_gain if gain is None else gain
-
-
-def run_seeds(track: Track, cfg: SimConfig, model_dir: str | Path, seeds: list[int],
-              speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS,
-              strict: bool = False, plugin: str | None = None,
-              sim_options: dict[str, Any] | None = None, check_model: bool = True,
-              tracker: str | None = None, mpc_model_dir: str | Path | None = None,
-              residual_model_dir: str | Path | None = None, workers: int = 1,
-              arx_model_dir: str | Path | None = None) -> dict[int, dict[str, Any]]:
-    """The comparison at each noise seed on cfg's plant (`[world] plant`); {seed: {name: RunResult}}
-    (run_plants with that one plant)."""
-    plant = cfg.world.plant
-    return run_plants(track, cfg, model_dir, [plant], seeds, speed_override_m_s, runs, strict, plugin, sim_options,
-                      check_model, tracker, mpc_model_dir, residual_model_dir, workers,
-                      arx_model_dir=arx_model_dir)[plant]
-
-
-def run_plants(track: Track, cfg: SimConfig, model_dir: str | Path, plants: list[int], seeds: list[int],
-               speed_override_m_s: float | None = None, runs: tuple[str, ...] = RUNS,
-               strict: bool = False, plugin: str | None = None,
-               sim_options: dict[str, Any] | None = None, check_model: bool = True,
-               tracker: str | None = None, mpc_model_dir: str | Path | None = None,
-               residual_model_dir: str | Path | None = None, workers: int = 1, backend: str = "local",
-               progress: bool = False, arx_model_dir: str | Path | None = None) -> dict[int, dict[int, dict[str, Any]]]:
-    """Every contender on each plant of cfg's `[world]` preset (its draw `plant`) at each noise seed;
-    {plant: {seed: {name: RunResult}}}. Each (plant, seed, contender) is one task of the backend ("local":
-    a process pool of `workers`, in this process with 1; "ray"); the contenders are built (models loaded)
-    once per process. The same results whatever the backend, worker count or order: a run depends on its
-    config, plant and seed only."""
-    from tqdm import tqdm
-    from simcar.runtime.backends import make_backend
-    build = dict(speed_override_m_s=speed_override_m_s, runs=runs, strict=strict, check_model=check_model,
-                 plugin=plugin, tracker=tracker, mpc_model_dir=mpc_model_dir, residual_model_dir=residual_model_dir,
-                 arx_model_dir=None if arx_model_dir is None else str(arx_model_dir))
-    contenders = build_contenders(track, cfg, model_dir, **build)   # here too: a bad model fails before any work
-    spec = (track, cfg, str(model_dir), tuple(sorted(dict(build, check_model=False).items())))
-    _worker_contenders[_spec_key(spec)] = {c.name: c for c in contenders}
-    names = [c.name for c in contenders]
-    items = [(spec, plant, seed, name, speed_override_m_s, sim_options)
-             for plant in plants for seed in seeds for name in names]
-    out: dict[int, dict[int, dict[str, Any]]] = {plant: {seed: {} for seed in seeds} for plant in plants}
-    pool = make_backend(backend, min(workers, len(items)))
-    try:
-        with tqdm(total=len(items), desc="compare", unit="run", disable=not progress, file=sys.stderr) as bar:
-            for i, result in pool.run(_one_run, items):
-                if isinstance(result, BaseException):
-                    raise SimcarError(f"a comparison run could not finish ({type(result).__name__}: {result})")
-                _, plant, seed, name, _, _ = items[i]
-                out[plant][seed][name] = result
-                bar.update()
-    finally:
-        pool.close()
-    return {plant: {seed: {name: out[plant][seed][name] for name in names} for seed in seeds} for plant in plants}
-
-
-_reidentified_by_plant: dict[tuple, dict[str, float]] = {}
-"""A process's re-identified `[mpc]` values per plant (its world, draw, sensors and actuator), made once."""
-
-
-def _reidentified(cfg: SimConfig) -> dict[str, float]:
-    from simcar.experiments.identify import reidentified_mpc
-    key = (cfg.world, cfg.sensors, cfg.actuator, cfg.vehicle)
-    if key not in _reidentified_by_plant:
-        _reidentified_by_plant[key] = reidentified_mpc(cfg)
-    return _reidentified_by_plant[key]
-
-
-_worker_contenders: dict[tuple, dict[str, Contender]] = {}
-"""A process's contenders by name, per comparison (its track, config, model and options), built once."""
-
-
-def _spec_key(spec: tuple) -> tuple:
-    track, cfg, model_dir, build = spec
-    return track.fingerprint, cfg, model_dir, build
-
-
-def _one_run(item: tuple):
-    """One contender on one plant at one seed (a backend task): its RunResult."""
-    spec, plant, seed, name, speed_override_m_s, sim_options = item
-    key = _spec_key(spec)
-    if key not in _worker_contenders:
-        track, cfg, model_dir, build = spec
-        _worker_contenders[key] = {c.name: c for c in build_contenders(track, cfg, model_dir, **dict(build))}
-    c = _worker_contenders[key][name]
-    return run_contenders(spec[0], [c], seed, speed_override_m_s, sim_options=sim_options, plant=plant)[name]
 
 
 def summarise(results: dict[str, Any]) -> dict[str, Any]:
@@ -389,13 +87,13 @@ def summarise(results: dict[str, Any]) -> dict[str, Any]:
             m["faulty"] = m["fault_share"] > MAX_PLUGIN_FAULT_SHARE
     base = out.get("baseline")
     for name in out:
-        if name == "baseline" or name.endswith("no_delay") or base is None:
+        if name == "baseline" or RUN_SPECS[name].actuator == "ideal" or base is None:
             continue
         m = out[name]
         ok = m["status"] == base["status"] == "completed"   # a change means something only then
         m["change_percent"] = {k: change_percent(base[k], m[k]) if ok else None for k in METRIC_KEYS}
-        ideal = out.get(NO_DELAY_OF.get(name, "no_delay"))
-        if ideal is not None and name != "eps_no_dead_time":
+        ideal = out.get(NO_DELAY_OF.get(name, ""))
+        if ideal is not None:
             ok = ok and ideal["status"] == "completed"
             m["gap_closure_percent"] = {k: 100.0 * gap_closure(base[k], m[k], ideal[k]) if ok else None
                                         for k in METRIC_KEYS}
@@ -677,9 +375,9 @@ def main_compare(args) -> int:
     model = Path(args.model or DEFAULT_MODEL)
     scene = scenario(track, cfg, args.speed, model.resolve())
     # a bad model or plug-in fails here, in one line, before anything runs; each is loaded this once
-    contenders = build_contenders(track, cfg, model, speed, runs=runs, strict=args.strict, plugin=args.compensator,
-                                  tracker=args.tracker, mpc_model_dir=args.mpc_model,
-                                  residual_model_dir=args.residual_model)
+    spec = ComparisonSpec(str(model), runs, speed, strict=args.strict, plugin=args.compensator, tracker=args.tracker,
+                          mpc_model_dir=args.mpc_model, residual_model_dir=args.residual_model)
+    contenders = build_contenders(track, cfg, spec)
     for c in contenders:
         if c.name == TRACKER_PLUGIN:
             c.tracker_factory(track, cfg, speed, 1.0)   # the plug-in tracker builds on this track
@@ -689,10 +387,7 @@ def main_compare(args) -> int:
     world = f"; world {cfg.world.preset}, plants {plants[0]}-{plants[-1]}" if cfg.world.preset != "nominal" else ""
     print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}{world}", file=sys.stderr)
     if view is None:
-        per_plant = run_plants(track, cfg, model, plants, seeds, speed, runs, strict=args.strict, plugin=args.compensator,
-                               tracker=args.tracker, mpc_model_dir=args.mpc_model,
-                               residual_model_dir=args.residual_model, workers=args.workers, backend=args.backend,
-                               progress=sys.stderr.isatty())
+        per_plant = run_plants(track, cfg, spec, plants, seeds, args.workers, args.backend, progress=sys.stderr.isatty())
     else:
         per_plant = {plants[0]: {seed: run_contenders(track, contenders, seed, speed, view=view) for seed in seeds}}
     per_seed = per_plant[plants[0]]

@@ -19,7 +19,8 @@ from typing import Any
 from simcar import __version__
 from simcar.output.json_format import write_json
 from simcar.experiments.collect import DEFAULT_MINUTES, DEFAULT_TRACKS, collect, runs_for_minutes
-from simcar.experiments.compare import LABELS, RUNS, markdown_table, run_seeds, write_comparison
+from simcar.experiments.compare import LABELS, RUNS, markdown_table, write_comparison
+from simcar.experiments.contenders import ComparisonSpec, run_seeds
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.logs import find_logs, read_log
@@ -139,15 +140,12 @@ def _build_demo(work: Path, fast: bool, video: bool, seed: int) -> tuple[dict[st
                                              archs=DEMO_TABLE2_ARCHS, workers=2)
     track = load_track("dlc")
     seeds = list(plan.seeds)
-    per_seed = st.run("compare", run_seeds, track, cfg, work / "model", seeds, runs=plan.compare_runs, workers=2,
-                      arx_model_dir=work / "model_arx")
+    spec = ComparisonSpec(str(work / "model"), (*plan.compare_runs, "learned_paper"),
+                          arx_model_dir=str(work / "model_arx"), paper_model_dir=str(work / "model_paper"))
+    per_seed = st.run("compare", run_seeds, track, cfg, spec, seeds, 2)
     roads = st.run("roads", check_roads, work / "model", cfg, workers=2)
     write_roads(roads, work / "roads")
-    paper = st.run("compare_paper", run_seeds, track, cfg, work / "model_paper", seeds, runs=("learned",),
-                   workers=2)
     cmp_dir = work / "compare"
-    for seed, results in per_seed.items():
-        results["learned_paper"] = paper[seed]["learned"]
     summary = write_comparison(per_seed, track, cmp_dir, DEMO_TITLE,
                                {"track": "dlc", "speed_kmh": None, "dead_time_s": cfg.actuator.dead_time_s})
     video_path = None

@@ -196,7 +196,7 @@ def worst_change_percent(metrics: list[dict[str, Any]], reference: list[dict[str
 def mpc_told(cfg: SimConfig, identified: dict[str, Any]) -> SimConfig:
     """`simcar compare`'s MPC row on cfg's plant (its stored weights), told the `identified` actuator
     (simcar identify's actuator.json)."""
-    from simcar.experiments.compare import reference_configs
+    from simcar.experiments.contenders import reference_configs
     from simcar.learn.actuator_id import mpc_values
     from simcar.learn.actuator_residual import horizon_of
     if horizon_of(identified["fit"]) < 1:

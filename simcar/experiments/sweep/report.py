@@ -9,6 +9,7 @@ import numpy as np
 
 from simcar.experiments.compare import METRIC_KEYS
 from simcar.output.figures import new_figure, save_figure
+from simcar.output.run_registry import RUN_SPECS
 
 UNSTABLE_STATUSES = ("off_road", "rolled_over", "stalled", "timeout")
 
@@ -17,8 +18,8 @@ REFERENCES = ("retuned", "learned", "model_based", "mpc", "mpc_learned")
 """The delayed runs judged against the baseline in every cell: the tracker retuned for the delay
 (the cheap fix), the two compensators, the delay-aware MPC told the identified actuator, and the
 MPC with the learned compensator on top."""
-SHORT = {"retuned": "retuned tracker", "learned": "learned", "model_based": "model-based",
-         "mpc": "MPC", "mpc_learned": "MPC + learned"}
+SHORT = {name: RUN_SPECS[name].short for name in REFERENCES}
+"""Each reference's name in the narrow tables (the registry's)."""
 
 
 def _num(x: Any) -> float:

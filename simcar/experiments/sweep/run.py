@@ -28,7 +28,8 @@ from tqdm import tqdm
 from simcar.config import SimConfig, load_config
 from simcar.errors import SimcarError
 from simcar.experiments.collect import DEFAULT_TRACKS, collect
-from simcar.experiments.compare import run_comparison, summarise
+from simcar.experiments.compare import summarise
+from simcar.experiments.contenders import ComparisonSpec, run_comparison
 from simcar.output.json_format import dumps, rounded
 from simcar.runtime.backends import check_backend, make_backend
 from simcar.experiments.sweep.grid import Grid, load_grid_file, make_grid, plan, plan_text
@@ -133,8 +134,9 @@ def cell_task(job: dict[str, Any]) -> dict[str, Any]:
                    .replace("mpc", **cell["mpc"]))
         override, scale = speed_args(cell["track"], cell["speed_kmh"])
         model = Path(job["out"]) / cell["model"]
-        results = run_comparison(load_track(cell["track"]), run_cfg, model, override, scale, runs=SWEEP_RUNS,
-                                 check_model=False, mpc_model_dir=model)
+        results = run_comparison(load_track(cell["track"]), run_cfg,
+                                 ComparisonSpec(str(model), SWEEP_RUNS, override, scale, check_model=False,
+                                                mpc_model_dir=str(model)))
         return dict(cell, summary=summarise(results))
     except Exception as exc:
         return dict(cell, **_error(exc))
