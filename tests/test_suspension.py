@@ -35,8 +35,9 @@ def test_the_raycast_gears_inlined_tyre_laws_are_the_tyre_models():
     cfg = SimConfig()
     with PyBulletPlant(load_track("rfs_straight"), cfg, 0.0) as car:
         gear, vehicle = car.vehicle.gear, car.vehicle
-        for w, fz0, cw in zip(gear._wheels, vehicle.static_loads_n, vehicle.wheel_cornering_stiffness_n_rad):
+        for w, fz0, cw in zip(gear.wheels, vehicle.static_loads_n, vehicle.wheel_cornering_stiffness_n_rad):
             for fz in (300.0, 0.5 * fz0, fz0, 2.0 * fz0, 4.0 * fz0):
                 expected = load_cornering_stiffness_n_rad(fz, cw, fz0, cfg.vehicle.cornering_stiffness_peak_load_ratio)
-                assert load_stiffness_n_rad(w[8], w[9], fz) == pytest.approx(expected, rel=1e-12)
-            assert load_stiffness_n_rad(w[8], w[9], fz0) == pytest.approx(cw, rel=1e-12)
+                assert load_stiffness_n_rad(w.stiffness_scale_n_rad, w.load_ratio_per_n, fz) == pytest.approx(
+                    expected, rel=1e-12)
+            assert load_stiffness_n_rad(w.stiffness_scale_n_rad, w.load_ratio_per_n, fz0) == pytest.approx(cw, rel=1e-12)

@@ -86,3 +86,14 @@ def test_low_speed_blend_and_parking_scrub_fade_with_speed():
     assert parking_scrub_torque_nm(1.0, 4800.0, 0.0) == pytest.approx(2 / 3 * 4800.0 * 0.06)
     assert parking_scrub_torque_nm(1.0, 4800.0, 0.5) == pytest.approx(0.5 * 2 / 3 * 4800.0 * 0.06)
     assert parking_scrub_torque_nm(1.0, 4800.0, 1.0) == 0.0
+
+
+def test_the_sliding_share_is_one_where_the_force_saturates_and_the_pneumatic_trail_vanishes():
+    from simcar.plant.tyres import fiala_force_and_sliding_n, pneumatic_trail_m
+    sliding_tan = 3.0 * MU * FZ / C
+    for t in (0.25 * sliding_tan, 0.5 * sliding_tan, sliding_tan, 2.0 * sliding_tan):
+        f, x = fiala_force_and_sliding_n(t, C, MU * FZ)
+        assert x == pytest.approx(t / sliding_tan)
+        assert f == pytest.approx(fiala_lateral_force_n(math.atan(t), C, MU * FZ))
+    assert fiala_force_and_sliding_n(-sliding_tan, C, MU * FZ)[0] == -MU * FZ
+    assert pneumatic_trail_m(0.03, fiala_force_and_sliding_n(sliding_tan, C, MU * FZ)[1]) == 0.0

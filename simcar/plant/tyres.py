@@ -33,12 +33,19 @@ def fiala_lateral_force_n(alpha_rad: float, cornering_stiffness_n_rad: float, ma
     """
     if max_force_n <= 0.0:
         return 0.0
+    return fiala_force_and_sliding_n(math.tan(alpha_rad), cornering_stiffness_n_rad, max_force_n)[0]
+
+
+def fiala_force_and_sliding_n(tan_alpha: float, cornering_stiffness_n_rad: float,
+                              max_force_n: float) -> tuple[float, float]:
+    """Fiala's force (N, sign of tan alpha) at tan(alpha) with `max_force_n` > 0 of grip, and the sliding
+    share x = |tan alpha| C / (3 F_max) (1 at the sliding slip angle, where the force saturates): the law
+    both cars' tyres call each physics step (the relaxation length gives tan alpha = y / sigma)."""
     c = cornering_stiffness_n_rad
-    t = math.tan(alpha_rad)
-    x = abs(t) * c / (3.0 * max_force_n)   # 1 at the sliding slip angle
+    x = abs(tan_alpha) * c / (3.0 * max_force_n)
     if x >= 1.0:
-        return math.copysign(max_force_n, alpha_rad)
-    return c * t * (1.0 - x + x * x / 3.0)
+        return math.copysign(max_force_n, tan_alpha), x
+    return c * tan_alpha * (1.0 - x + x * x / 3.0), x
 
 
 def lateral_grip_n(mu: float, normal_load_n: float, longitudinal_force_n: float) -> float:

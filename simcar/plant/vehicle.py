@@ -37,7 +37,7 @@ from simcar.plant.eps import EpsColumn
 from simcar.plant.interface import VehicleState
 from simcar.plant.steering_actuator import dead_time_substeps
 from simcar.plant.raycast_gear import RaycastGear
-from simcar.plant.tyres import axle_loads_n, relax_deflection_m
+from simcar.plant.tyres import axle_loads_n, fiala_force_and_sliding_n, relax_deflection_m
 from simcar.resources import urdf_file
 
 MAX_ROAD_WHEEL_ANGLE_RAD = 0.7
@@ -116,7 +116,7 @@ class Vehicle:
                 self._init_eps(cfg)
         self.gear = RaycastGear(self, cfg) if self.raycast else None
         """The raycast car's struts and tyres (simcar.plant.raycast_gear), None on the rigid car."""
-        self.physics_step = self.gear.step if self.raycast else self._rigid_step
+        self.physics_step = self._raycast_step if self.raycast else self._rigid_step
 
     def _check_geometry(self, joints: dict[str, int]) -> None:
         """SimcarError where `[vehicle]` claims a wheelbase or track the URDF does not have (the geometry is
@@ -180,8 +180,8 @@ class Vehicle:
         self.yaw_inertia_kg_m2 = self._yaw_inertia(mass)
         front, rear = axle_loads_n(mass, params.wheelbase_m, com_x, GRAVITY_M_S2)
         self.static_loads_n = (front / 2, front / 2, rear / 2, rear / 2)
-        self.normal_loads_n = list(self.static_loads_n)
-        """Each tyre's normal load now (N): fl, fr, rl, rr."""
+        self._contact_loads_n = list(self.static_loads_n)
+        """The rigid car's tyre loads, read from its contacts (N): fl, fr, rl, rr."""
         self._fx = [0.0] * 4
         self._defl = [0.0] * 4
         self._force = [0.0] * 4
@@ -275,7 +275,7 @@ class Vehicle:
         self._step_count += 1
         links = p.getLinkStates(body, self.wheel_joints, computeLinkVelocity=1, physicsClientId=c)
         mu, sigma, dt = self.params.tyre_friction, self.params.relaxation_length_m, self._dt_s
-        fz, fx, defl, force = self.normal_loads_n, self._fx, self._defl, self._force
+        fz, fx, defl, force = self._contact_loads_n, self._fx, self._defl, self._force
         cw = self.wheel_cornering_stiffness_n_rad
         apply = p.applyExternalForce
         sqrt = math.sqrt
@@ -290,16 +290,10 @@ class Vehicle:
             v_lat = v[0] * lx + v[1] * ly
             v_lon = v[0] * ly - v[1] * lx
             y = defl[i] = relax_deflection_m(defl[i], v_lat, v_lon, sigma, dt)
-            # Fiala brush force within the friction circle (simcar.plant.tyres, inlined for speed)
+            # Fiala brush force within the friction circle; tan(alpha) = y / sigma
             total = mu * fz[i] if fz[i] > 0.0 else 0.0
             rest = total * total - fx[i] * fx[i]
-            if rest <= 0.0:
-                f = 0.0
-            else:
-                fmax = sqrt(rest)
-                t = y / sigma   # tan(alpha), alpha = atan(y / sigma)
-                x = abs(t) * cw[i] / (3.0 * fmax)
-                f = math.copysign(fmax, t) if x >= 1.0 else cw[i] * t * (1.0 - x + x * x / 3.0)
+            f = fiala_force_and_sliding_n(y / sigma, cw[i], sqrt(rest))[0] if rest > 0.0 else 0.0
             force[i] = f
             pos = st[4]
             apply(body, self.wheel_joints[i], (-f * lx, -f * ly, 0.0), (pos[0], pos[1], pos[2] - r),
@@ -310,6 +304,20 @@ class Vehicle:
             swa = self.eps.step(ref, -(force[0] + force[1]))
             self.steer_to_column(swa)
         p.stepSimulation(physicsClientId=c)
+
+    @property
+    def normal_loads_n(self) -> list[float]:
+        """Each tyre's normal load now (N): fl, fr, rl, rr (the raycast car's struts, the rigid car's contacts)."""
+        return self.gear.normal_loads_n if self.gear is not None else self._contact_loads_n
+
+    def _raycast_step(self) -> None:
+        """`physics_step` of the raycast car: its struts' and tyres' forces (simcar.plant.raycast_gear), the
+        EPS column against the front tyres' moments, then one physics step."""
+        column_nm, scrub_nm = self.gear.apply_forces()
+        if self.eps is not None:
+            ratio = self.params.steering_ratio
+            self.steer_to_column(self.eps.step_against(self.eps_reference_rad(), column_nm / ratio, scrub_nm / ratio))
+        p.stepSimulation(physicsClientId=self.client)
 
     def eps_reference_rad(self) -> float:
         """The EPS's delayed reference (rad) for this physics step; counts the step within the period."""
@@ -358,7 +366,7 @@ class Vehicle:
             fz[i] += cp[9]
             fx[i] += ((f1 * d1[0] + f2 * d2[0]) * ly - (f1 * d1[1] + f2 * d2[1]) * lx) / n
         keep = self._load_keep
-        self.normal_loads_n = [keep * a + (1.0 - keep) * b for a, b in zip(self.normal_loads_n, fz)]
+        self._contact_loads_n = [keep * a + (1.0 - keep) * b for a, b in zip(self._contact_loads_n, fz)]
         self._fx = [keep * a + (1.0 - keep) * b for a, b in zip(self._fx, fx)]
 
     def read_state(self) -> VehicleState:
