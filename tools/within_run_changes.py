@@ -25,7 +25,7 @@ from simcar.resources import default_model_dir
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "studies" / "2026-12-21-wet-road.md"
 WET_FROM_M = 54.0
-RUNS = ("baseline", "learned", "learned_adaptive", "learned_arx", "mpc", "mpc_learned_adaptive")
+RUNS = ("baseline", "learned", "learned_adaptive", "learned_arx", "mpc", "mpc_adaptive", "mpc_learned_adaptive")
 ENVELOPE_WINDOW_S, ENVELOPE_FACTOR, FLOOR_M = 1.0, 1.2, 0.005
 
 
