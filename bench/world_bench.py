@@ -2,8 +2,9 @@
 workers and on Ray (2 CPUs), the same plants, seeds and runs, in one process run.
 
 4 everyday plants x seeds 0-1 x the runs baseline, learned and mpc on the DLC (24 runs). Each timing is a
-whole `run_plants` call (for Ray it includes starting and stopping the local instance); the two backends at
-2 workers run back to back. `measure_world()` returns a dict; `python bench/world_bench.py` prints it as JSON.
+whole `run_plants` call; Ray's local instance is started before its call and stopped after (a cluster is
+started once for many comparisons), and that start and stop is timed apart and also given with the call
+(`..._with_start`). The two backends at 2 workers run back to back. `measure_world()` returns a dict; `python bench/world_bench.py` prints it as JSON.
 """
 from __future__ import annotations
 
@@ -36,12 +37,23 @@ def measure_world() -> dict:
         if backend == "ray" and not importlib.util.find_spec("ray"):
             result["ray"] = "skipped: ray is not installed (pip install 'simcar[ray]')"
             continue
+        if backend == "ray":
+            import ray
+            t0 = time.perf_counter()
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            start_s = time.perf_counter() - t0
         walls[backend, workers], outs[backend, workers] = _timed(backend, workers)
+        if backend == "ray":
+            t0 = time.perf_counter()
+            ray.shutdown()
+            result["ray_start_and_stop_s"] = round(start_s + time.perf_counter() - t0, 2)
         result[f"{backend}_{workers}_workers_s"] = round(walls[backend, workers], 2)
         result[f"{backend}_{workers}_workers_runs_per_s"] = round(n / walls[backend, workers], 3)
     result["local_2_over_1_workers_speedup"] = round(walls["local", 1] / walls["local", 2], 3)
     if ("ray", 2) in walls:
         result["ray_over_local_2_workers"] = round(walls["ray", 2] / walls["local", 2], 3)
+        result["ray_over_local_2_workers_with_start"] = round(
+            (walls["ray", 2] + result["ray_start_and_stop_s"]) / walls["local", 2], 3)
     ref = outs["local", 1]
     result["same_results_every_backend"] = all(
         float(o[p][s][r].metrics["max_abs_lateral_error"]) == float(ref[p][s][r].metrics["max_abs_lateral_error"])

@@ -6,7 +6,6 @@ import time
 
 import pytest
 
-from simcar.config import SimConfig
 from simcar.errors import SimcarError
 from simcar.experiments.sweep import run as sweep_mod
 from simcar.experiments.sweep.run import CELLS_FILE, sweep

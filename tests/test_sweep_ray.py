@@ -9,7 +9,6 @@ import pytest
 
 ray = pytest.importorskip("ray", reason="the Ray backend needs the 'ray' extra: pip install 'simcar[ray]'")
 
-from simcar.config import SimConfig  # noqa: E402
 from simcar.experiments.sweep.run import CELLS_FILE, CRASH_ENV, sweep  # noqa: E402
 from subproc import child_env, run_simcar, simcar_cmd  # noqa: E402
 from sweep_tiny import SWEEP_CFG, grid_toml, reuse_plants, tiny_grid  # noqa: E402
