@@ -384,6 +384,10 @@ class WorldParams:
     """Distance along the path (m) from which the road is wet (`wet_friction`); negative: nowhere."""
     wet_friction: float = within(0.6, 0.05, 1.5)
     """The wet part's peak friction (the dry road's is the draw's, 1.0 on "nominal")."""
+    split_friction: float = within(-1.0, -1, 1.5)
+    """The dry road's peak friction left of the path (a split between lanes, the "mu-split" of braking
+    tests: the left wheels on it while the car follows the path, each wheel read where it is); negative:
+    the same as the right."""
 
 
 @dataclass(frozen=True)

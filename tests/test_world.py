@@ -163,3 +163,16 @@ def test_the_reidentified_mpc_is_told_what_identify_finds_on_each_plant(monkeypa
 
 class _Result:
     metrics, meta = {}, {}
+
+
+def test_a_split_between_lanes_puts_the_left_wheels_on_the_left_lanes_friction():
+    track = load_track("rfs_straight")
+    cfg = SimConfig().replace("world", split_friction=0.3)
+    with PyBulletPlant(track, cfg, 10.0) as plant:
+        for _ in range(3):
+            plant.step()
+            assert plant.vehicle.gear.friction == [0.3, 1.0, 0.3, 1.0]
+    both = SimConfig().replace("world", split_friction=0.3, wet_from_m=0.0, wet_friction=0.5)
+    with PyBulletPlant(track, both, 10.0) as plant:
+        plant.step()
+        assert plant.vehicle.gear.friction == [0.5] * 4   # the wet part is wet on both sides

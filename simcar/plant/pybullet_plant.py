@@ -71,7 +71,7 @@ class PyBulletPlant:
         self._wind = Wind(draw, cfg.world.seed, cfg.run.seed, cfg.control.control_period_s)
         self._varied = not draw.is_nominal
         if self._varied:
-            self._set_friction(draw.road_friction, draw.road_friction)
+            self._set_friction((draw.road_friction,) * 4)
         self._open = True
 
     def step(self) -> None:
@@ -99,12 +99,23 @@ class PyBulletPlant:
         c = self.client
         xyz, q = p.getBasePositionAndOrientation(car.body, physicsClientId=c)
         yaw = p.getEulerFromQuaternion(q)[2]
-        if draw.wet_from_m >= 0.0:   # else the friction under each wheel is the road's everywhere (set once)
+        if draw.wet_from_m >= 0.0 or draw.split_friction >= 0.0:   # else the road's everywhere (set once)
             back = car.com_offset_m[0]   # the base frame's origin (centre of mass) ahead of the rear axle
             axle = (xyz[0] - back * math.cos(yaw), xyz[1] - back * math.sin(yaw))
             s_rear, _ = self._track.project(axle[0], axle[1], self._s_hint_m)[:2]
             self._s_hint_m = s_rear
-            self._set_friction(draw.road_friction_at(s_rear + car.params.wheelbase_m), draw.road_friction_at(s_rear))
+            length = car.params.wheelbase_m
+            if draw.split_friction < 0.0:   # the axles' distances tell
+                front, rear = draw.road_friction_at(s_rear + length), draw.road_friction_at(s_rear)
+                self._set_friction((front, front, rear, rear))
+            else:   # each wheel where it is: fl, fr, rl, rr
+                cy, sy, half = math.cos(yaw), math.sin(yaw), 0.5 * car.params.track_m
+                roads = []
+                for ahead, left in ((length, half), (length, -half), (0.0, half), (0.0, -half)):
+                    s, lateral, _ = self._track.project(axle[0] + ahead * cy - left * sy,
+                                                        axle[1] + ahead * sy + left * cy, s_rear + ahead)
+                    roads.append(draw.road_friction_at(s, lateral))
+                self._set_friction(tuple(roads))
         if not self._wind.active:
             return None
         self._wind.advance()
@@ -114,11 +125,11 @@ class PyBulletPlant:
         point = (xyz[0] + PRESSURE_CENTRE_AHEAD_OF_COM_M * cy, xyz[1] + PRESSURE_CENTRE_AHEAD_OF_COM_M * sy, xyz[2])
         return (-sy * f, cy * f, 0.0), point
 
-    def _set_friction(self, road_front: float, road_rear: float) -> None:
-        """Each wheel's peak friction: the tyre's, its axle's grip scale and the road's under it."""
+    def _set_friction(self, roads: tuple[float, float, float, float]) -> None:
+        """Each wheel's peak friction: the tyre's, its axle's grip scale and the road's under it (fl, fr, rl, rr)."""
         mu, draw = self._tyre_friction, self.draw
-        front, rear = mu * draw.grip_scale_front * road_front, mu * draw.grip_scale_rear * road_rear
-        self.vehicle.gear.friction = [front, front, rear, rear]
+        grips = (draw.grip_scale_front, draw.grip_scale_front, draw.grip_scale_rear, draw.grip_scale_rear)
+        self.vehicle.gear.friction = [mu * grip * road for grip, road in zip(grips, roads)]
 
     def close(self) -> None:
         if self._open:

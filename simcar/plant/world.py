@@ -95,6 +95,8 @@ class PlantDraw:
     wet_from_m: float = -1.0
     """Distance along the path from which the road is wet (`[world]`'s, a scenario, not a draw)."""
     wet_friction: float = 0.6
+    split_friction: float = -1.0
+    """The dry road's friction left of the path (`[world]`'s, a scenario); negative: no split."""
     wind_mean_m_s: float = 0.0
     gust_intensity: float = 0.0
     wind_from_rad: float = 0.0
@@ -118,9 +120,11 @@ class PlantDraw:
         return cfg.replace("actuator", eps_kp_nm_rad=a.eps_kp_nm_rad * self.eps_stiffness_scale,
                            eps_coulomb_friction_nm=a.eps_coulomb_friction_nm * self.eps_friction_scale)
 
-    def road_friction_at(self, s_m: float) -> float:
-        """The road's peak friction at distance `s_m` along the path."""
-        return self.wet_friction if 0.0 <= self.wet_from_m <= s_m else self.road_friction
+    def road_friction_at(self, s_m: float, lateral_m: float = 0.0) -> float:
+        """The road's peak friction at distance `s_m` along the path, `lateral_m` left of it."""
+        if 0.0 <= self.wet_from_m <= s_m:
+            return self.wet_friction
+        return self.split_friction if self.split_friction >= 0.0 and lateral_m > 0.0 else self.road_friction
 
     def to_dict(self) -> dict[str, float | int | str]:
         return dataclasses.asdict(self)
@@ -141,7 +145,7 @@ def draw_plant(world: WorldParams) -> PlantDraw:
         point = sequence.random(1)[0]
         values = {name: float(lo + u * (hi - lo)) for (name, (lo, hi)), u in zip(ranges.items(), point)}
     return PlantDraw(preset=world.preset, index=world.plant, wet_from_m=world.wet_from_m,
-                     wet_friction=world.wet_friction, **values)
+                     wet_friction=world.wet_friction, split_friction=world.split_friction, **values)
 
 
 class Wind:
