@@ -190,6 +190,10 @@ BAD_TOML = {
                       "[[segment]]\nkind = 'straight'\nlength_m = 30.0\n", "crosses itself"),
     "narrow_road": ("[track]\nroad_width_m = 1.0\n[[segment]]\nkind = 'straight'\nlength_m = 50.0\n",
                     "road_width_m"),
+    "steep_crossfall": ("[track]\ncrossfall = 0.3\n[[segment]]\nkind = 'straight'\nlength_m = 50.0\n",
+                        "crossfall must be a number from -0.1 to 0.1"),
+    "crowned_not_bool": ("[track]\ncrowned = 1\n[[segment]]\nkind = 'straight'\nlength_m = 50.0\n",
+                         "crowned must be true or false"),
 }
 
 
@@ -207,3 +211,28 @@ def test_unknown_track_and_missing_file_and_wrong_suffix(tmp_path):
         load_track(tmp_path / "nope.csv")
     with pytest.raises(SimcarError, match=r"\.toml or \.csv"):
         load_track(write(tmp_path, "road.txt", "x,y,speed\n"))
+
+
+def _held_steering_on(tmp_path, crossfall: float) -> float:
+    """The mean steering-wheel angle the baseline tracker holds over the second half of a straight 80 m
+    road banked by `crossfall`, exact sensors and ideal actuator."""
+    from simcar.config import SimConfig
+    from simcar.sim import simulate
+    track = load_track(write(tmp_path, "bank.toml", f"[track]\ncrossfall = {crossfall}\n"
+                                                     "[[segment]]\nkind = 'straight'\nlength_m = 80.0\n"))
+    run = simulate(track, SimConfig().replace("sensors", preset="ideal").replace("actuator", ideal=True))
+    assert run.status == "completed"
+    s, swa = np.asarray(run.columns["s"]), np.asarray(run.columns["steering_wheel_angle"])
+    return float(swa[s > 40.0].mean())
+
+
+def test_a_banked_road_pulls_the_car_down_its_slope_and_the_tracker_steers_up_it(tmp_path):
+    """Banked 5 % falling to the right, gravity pulls the car right (0.49 m/s^2): the tracker holds the path by
+    steering left (+); the mirror road the other way by as much; a flat road needs no steering."""
+    left, right = _held_steering_on(tmp_path, 0.05), _held_steering_on(tmp_path, -0.05)
+    assert left > 0.01 and right == pytest.approx(-left, rel=0.05)
+    crowned = load_track(write(tmp_path, "crown.toml", "[track]\ncrossfall = 0.03\ncrowned = true\n"
+                                                       "[[segment]]\nkind = 'straight'\nlength_m = 50.0\n"))
+    assert crowned.surface_rise_m(-2.0) == crowned.surface_rise_m(2.0) == pytest.approx(-0.06)
+    assert crowned.fingerprint != load_track(write(tmp_path, "flat.toml", "[[segment]]\nkind = 'straight'\n"
+                                                                          "length_m = 50.0\n")).fingerprint

@@ -50,7 +50,7 @@ class PyBulletPlant:
             build_world(c, track, cfg.vehicle.tyre_friction, visual=visual)
             start_pitch_rad = math.atan(float(track.grade[0]))
             self.vehicle = Vehicle(c, cfg, track.xyz[0], float(track.heading_rad[0]), start_pitch_rad,
-                                   start_speed_m_s)
+                                   track.start_roll_rad, start_speed_m_s)
             if draw.payload_kg > 0.0:
                 self.vehicle.add_payload(draw.payload_kg, draw.payload_ahead_of_com_m)
             if mode == p.GUI:

@@ -72,8 +72,8 @@ def _strip(track: Track, left_m: float, right_m: float, z_lift_m: float, step: i
     xyz = track.xyz[idx]
     h = track.heading_rad[idx]
     normal = np.column_stack([-pm.sin(h), pm.cos(h), np.zeros_like(h)])
-    left = xyz + normal * left_m + [0, 0, z_lift_m]
-    right = xyz + normal * right_m + [0, 0, z_lift_m]
+    left = xyz + normal * left_m + [0, 0, z_lift_m + float(track.surface_rise_m(left_m))]
+    right = xyz + normal * right_m + [0, 0, z_lift_m + float(track.surface_rise_m(right_m))]
     verts = np.empty((2 * len(idx), 3))
     verts[0::2], verts[1::2] = right, left
     keep = np.ones(len(idx) - 1, bool) if mask is None else mask[idx[:-1]]
@@ -126,7 +126,8 @@ class _MeshFolder:
 
 
 def has_height(track: Track) -> bool:
-    return float(np.ptp(track.xyz[:, 2])) > 0.01
+    """The track needs a triangle-mesh road: its path climbs, or its road is not flat across."""
+    return float(np.ptp(track.xyz[:, 2])) > 0.01 or track.crossfall != 0.0
 
 
 def build_world(client: int, track: Track, friction: float, visual: bool) -> World:
@@ -152,7 +153,7 @@ def _build(client: int, track: Track, friction: float, meshes: _MeshFolder | Non
                             GRASS_RGBA) if meshes else -1
         ground = p.createMultiBody(0, col, vis, physicsClientId=client)
         plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
-        backstop_z = float(track.xyz[:, 2].min()) - 0.5
+        backstop_z = min(float(track.xyz[:, 2].min()), float(verts[:, 2].min())) - 0.5
         backstop = p.createMultiBody(0, plane, -1, [0, 0, backstop_z], physicsClientId=client)
         p.changeDynamics(backstop, -1, lateralFriction=friction, physicsClientId=client)
         if meshes:
@@ -235,7 +236,8 @@ def _posts(meshes: _MeshFolder, track: Track) -> list[int]:
         h = np.interp(s, track.s_m, track.heading_rad)
         xy = np.column_stack([np.interp(s, track.s_m, track.xyz[:, k]) for k in (0, 1)])
         xy += side * out * np.column_stack([-pm.sin(h), pm.cos(h)])
-        z = np.interp(s, track.s_m, track.xyz[:, 2]) + (0.0 if has_height(track) else GROUND_VISUAL_Z_M)
+        z = np.interp(s, track.s_m, track.xyz[:, 2]) + (float(track.surface_rise_m(side * out)) if has_height(track)
+                                                         else GROUND_VISUAL_Z_M)
         base.append(np.column_stack([xy, z]))
     base = np.vstack(base)
     body_h, band_h = 0.75 * POST_HEIGHT_M, 0.25 * POST_HEIGHT_M

@@ -11,6 +11,8 @@ road_width_m = 7.4        # paved width, centred on the path
 speed_kmh = 30.0          # default target speed of every segment
 start_heading_deg = 0.0
 max_lateral_accel_m_s2 = 2.5   # the speed profile slows for curvature
+crossfall = 0.025         # optional: the road's rise per metre to the left of the path (a banked road,
+crowned = false           #   falling to the right), or with crowned = true from the path to both edges
 
 [[segment]]
 kind = "straight"          # straight: length_m, optional grade (rise/run), speed_kmh
@@ -50,6 +52,8 @@ from simcar.plant.track_segments import segments_to_points
 from simcar.resources import tracks_dir
 
 SPACING_M = 0.25
+MAX_CROSSFALL = 0.1
+"""A road's crossfall at most (10 %: beyond a banked curve's of 6-8 %, AASHTO's superelevation limits)."""
 CURVATURE_SMOOTHING_M = 1.0
 TRACK_ROLES = ("training", "evaluation", "custom")
 
@@ -71,6 +75,19 @@ class Track:
     for learning) or `custom` (a user's file)."""
     source_text: str = field(default="", repr=False)
     """The file's content: logs store it so that a run renders where the file is not."""
+    crossfall: float = 0.0
+    """The road surface's rise per metre across the path (0: flat across): + the road falls to the right
+    (banked), or with `crowned` it falls by this much per metre from the path to both edges."""
+    crowned: bool = False
+
+    def surface_rise_m(self, lateral_m):
+        """The road surface's height above the path's at `lateral_m` left of it (m; arrays too)."""
+        return -self.crossfall * np.abs(lateral_m) if self.crowned else self.crossfall * np.asarray(lateral_m)
+
+    @property
+    def start_roll_rad(self) -> float:
+        """The road's roll at the start under a car on the path (+ left side up): the bank's."""
+        return 0.0 if self.crowned else math.atan(self.crossfall)
 
     def __post_init__(self) -> None:
         d = np.diff(self.xyz[:, :2], axis=0)
@@ -174,11 +191,13 @@ class Track:
         return result[1], result[2], result[3]
 
 
-def _fingerprint(xyz: np.ndarray, speed: np.ndarray, width: float) -> str:
+def _fingerprint(xyz: np.ndarray, speed: np.ndarray, width: float, cross_section: tuple | None = None) -> str:
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(np.round(xyz, 6)).tobytes())
     h.update(np.ascontiguousarray(np.round(speed, 6)).tobytes())
     h.update(repr(round(width, 6)).encode())
+    if cross_section is not None:   # a road that is not flat across
+        h.update(repr(cross_section).encode())
     return h.hexdigest()[:16]
 
 
@@ -275,7 +294,8 @@ def _cones(rows: list[dict], track: Track, where: str) -> np.ndarray:
 
 TOML_KEYS = {
     "": {"track", "segment", "cones"},
-    "track": {"name", "role", "road_width_m", "speed_kmh", "start_heading_deg", "max_lateral_accel_m_s2"},
+    "track": {"name", "role", "road_width_m", "speed_kmh", "start_heading_deg", "max_lateral_accel_m_s2",
+              "crossfall", "crowned"},
     "straight": {"kind", "length_m", "grade", "speed_kmh"},
     "arc": {"kind", "radius_m", "angle_deg", "transition_m", "grade", "speed_kmh"},
     "dlc": {"kind", "length_m", "speed_kmh"},
@@ -326,8 +346,17 @@ def _load_toml(path: Path) -> Track:
     role = meta.get("role", "custom")
     if role not in TRACK_ROLES:
         raise SimcarError(f"{where}: [track] role must be one of {', '.join(TRACK_ROLES)}, got {role!r}")
+    crossfall, crowned = meta.get("crossfall", 0.0), meta.get("crowned", False)
+    if not isinstance(crossfall, (int, float)) or not -MAX_CROSSFALL <= crossfall <= MAX_CROSSFALL:
+        raise SimcarError(f"{where}: [track] crossfall must be a number from {-MAX_CROSSFALL} to {MAX_CROSSFALL} "
+                          f"(rise per metre), got {crossfall!r}")
+    if not isinstance(crowned, bool):
+        raise SimcarError(f"{where}: [track] crowned must be true or false, got {crowned!r}")
+    fingerprint = _fingerprint(xyz, v, width) if not crossfall else _fingerprint(
+        xyz, v, width, (float(crossfall), crowned))
     track = Track(str(meta.get("name", path.stem)), xyz, v, width, source=str(path.resolve()),
-                  fingerprint=_fingerprint(xyz, v, width), source_text=text, role=role)
+                  fingerprint=fingerprint, source_text=text, role=role, crossfall=float(crossfall),
+                  crowned=crowned)
     cones = _cones(data.get("cones", []), track, where)
     object.__setattr__(track, "cones_xy", cones)
     return track

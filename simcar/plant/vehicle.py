@@ -81,10 +81,10 @@ class Vehicle:
     """The car in one PyBullet client."""
 
     def __init__(self, client: int, cfg: SimConfig, start_xyz: np.ndarray, start_yaw_rad: float,
-                 start_pitch_rad: float = 0.0, start_speed_m_s: float = 0.0) -> None:
+                 start_pitch_rad: float = 0.0, start_roll_rad: float = 0.0, start_speed_m_s: float = 0.0) -> None:
         self.client = client
         self.params = params = cfg.vehicle
-        orn = p.getQuaternionFromEuler([0.0, -start_pitch_rad, start_yaw_rad])
+        orn = p.getQuaternionFromEuler([start_roll_rad, -start_pitch_rad, start_yaw_rad])
         base = np.asarray(start_xyz, float) + [0.0, 0.0, params.wheel_radius_m + 0.003]
         self.body = p.loadURDF(str(urdf_file()), base.tolist(), orn, physicsClientId=client,
                                flags=p.URDF_USE_INERTIA_FROM_FILE)
