@@ -109,7 +109,7 @@ grade = 0.05
 
 def test_steering_held_straight_up_a_5_percent_grade_on_the_mesh_road_drifts_less_than_0_2_m(tmp_path):
     """The triangle-mesh road carries the car nearly as the plane does (its contact is impulsive: see
-    simcar.plant.road.COLLISION_STRIPS and simcar.plant.vehicle.TYRE_LOAD_FILTER_S). Measured:
+    simcar.plant.road.COLLISION_STRIPS and simcar.plant.rigid_gear.TYRE_LOAD_FILTER_S). Measured:
     0.15 m, most of it at the abrupt grade change; 0.29 m before the mesh and load fixes."""
     (tmp_path / "grade.toml").write_text(GRADE_TOML)
     v = 40 / 3.6

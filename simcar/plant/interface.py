@@ -57,3 +57,17 @@ class Plant(Protocol):
 
     def close(self) -> None:
         """Release what the plant holds (a physics client); safe to call twice."""
+
+
+class RunningGear(Protocol):
+    """What carries a car's tyre forces in Python each physics step (simcar.plant.raycast_gear.RaycastGear,
+    simcar.plant.rigid_gear.RigidGear): per tyre its normal load and lateral force now (N: fl, fr, rl, rr),
+    and `apply_forces()` once per physics step before the world steps, which applies them to the body and
+    returns what loads the EPS column (the raycast gear: the front tyres' moments about the steering axes;
+    the rigid gear: the front axle's lateral force)."""
+
+    normal_loads_n: list[float]
+    lateral_force_n: list[float]
+
+    def apply_forces(self) -> Any:
+        ...

@@ -6,17 +6,15 @@ whose sphere collision shapes roll on the road (friction 1.0, cone friction
 off; see README, "Physics"). Drive and brake torques go through the wheels'
 velocity motors, which PyBullet keeps applying between control ticks.
 
-Two tyre models (`[vehicle] tyre_model`):
+Three running gears, one class each where Python carries tyre forces per physics step:
 
-- "contact": PyBullet's Coulomb contact carries every force; no Python runs
-  per physics step. The contact is a no-slip constraint until it saturates.
-- "fiala": the contact's friction along each wheel's axle is removed
-  (anisotropic friction), so it carries only the drive/brake force and the
-  normal load; `physics_step` computes each wheel's lateral force from its
-  slip (simcar.plant.tyres: Fiala brush model, friction circle with the
-  contact's longitudinal force, relaxation length) and applies it at the
-  contact patch. Normal and longitudinal forces are read from the contacts
-  every NORMAL_LOAD_EVERY physics steps (load transfer and wheel lift act).
+- the raycast car (`[vehicle] suspension = "raycast"`, the default): struts along rays and the "fiala"
+  tyres at the rays' hits (simcar.plant.raycast_gear.RaycastGear);
+- the rigid car with the "fiala" tyres: the sphere wheels' contacts carry the normal load and the
+  drive/brake force, the lateral force from slip is applied at each contact patch
+  (simcar.plant.rigid_gear.RigidGear);
+- the rigid car with the "contact" tyres: PyBullet's Coulomb contact carries every force, no Python
+  runs per physics step (the contact is a no-slip constraint until it saturates).
 
 Steering: with an EPS (`[actuator] model = "eps"`) the column (simcar.plant.eps)
 integrates each physics step against the front tyres' aligning moment and the
@@ -34,10 +32,11 @@ from simcar.constants import GRAVITY_M_S2
 from simcar.config import SimConfig, VehicleParams
 from simcar.errors import SimcarError
 from simcar.plant.eps import EpsColumn
-from simcar.plant.interface import VehicleState
+from simcar.plant.interface import RunningGear, VehicleState
 from simcar.plant.steering_actuator import dead_time_substeps
 from simcar.plant.raycast_gear import RaycastGear
-from simcar.plant.tyres import axle_loads_n, fiala_force_and_sliding_n, relax_deflection_m
+from simcar.plant.rigid_gear import RigidGear
+from simcar.plant.tyres import axle_loads_n
 from simcar.resources import urdf_file
 
 MAX_ROAD_WHEEL_ANGLE_RAD = 0.7
@@ -45,15 +44,6 @@ TRACTION_SLIP = 0.08
 """Traction control: longitudinal slip the drive may reach before it stops adding torque."""
 TRACTION_MARGIN_M_S = 0.5
 """Traction control: extra wheel speed allowed at a standstill (m/s at the rim)."""
-NORMAL_LOAD_EVERY = 4
-"""The "fiala" tyres read normal and longitudinal contact forces every this many physics steps."""
-TYRE_LOAD_FILTER_S = 0.03
-"""Time constant (s) of the low-pass on those forces: the tyre's load as the carcass and suspension
-carry it. On a triangle-mesh road PyBullet's sphere contact is impulsive (a wheel reports no contact
-in 27-43 % of the steps while carrying the right mean load); unfiltered, the tyre loses its lateral
-force in those steps and the car skates sideways (0.29 m over 100 m of a straight 5 % grade)."""
-
-
 def ackermann_angles(delta_rad: float, wheelbase_m: float, track_m: float) -> tuple[float, float]:
     """(left, right) road-wheel angles whose axes meet on the rear-axle line for bicycle angle delta."""
     if abs(delta_rad) < 1e-9:
@@ -114,8 +104,11 @@ class Vehicle:
             self._init_tyres(cfg)
             if cfg.actuator.model == "eps" and not cfg.actuator.ideal:
                 self._init_eps(cfg)
-        self.gear = RaycastGear(self, cfg) if self.raycast else None
-        """The raycast car's struts and tyres (simcar.plant.raycast_gear), None on the rigid car."""
+        self.gear: RunningGear | None = (RaycastGear(self, cfg) if self.raycast
+                                         else RigidGear(self, cfg) if self.tyres else None)
+        """The running gear that carries the tyre forces in Python each physics step: the raycast car's struts
+        and tyres (simcar.plant.raycast_gear), the rigid car's "fiala" tyres on its sphere wheels' contacts
+        (simcar.plant.rigid_gear); None for the "contact" tyres (PyBullet's contact carries every force)."""
         self.physics_step = self._raycast_step if self.raycast else self._rigid_step
 
     def _check_geometry(self, joints: dict[str, int]) -> None:
@@ -180,18 +173,10 @@ class Vehicle:
         self.yaw_inertia_kg_m2 = self._yaw_inertia(mass)
         front, rear = axle_loads_n(mass, params.wheelbase_m, com_x, GRAVITY_M_S2)
         self.static_loads_n = (front / 2, front / 2, rear / 2, rear / 2)
-        self._contact_loads_n = list(self.static_loads_n)
-        """The rigid car's tyre loads, read from its contacts (N): fl, fr, rl, rr."""
-        self._fx = [0.0] * 4
-        self._defl = [0.0] * 4
-        self._force = [0.0] * 4
         self.wheel_cornering_stiffness_n_rad = ((params.cornering_stiffness_front_n_rad / 2,) * 2
                                                 + (params.cornering_stiffness_rear_n_rad / 2,) * 2)
         """Each tyre's cornering stiffness at its static load (N/rad): fl, fr, rl, rr."""
-        self._link_index = {j: i for i, j in enumerate(self.wheel_joints)}
         self._dt_s = 1.0 / cfg.control.physics_hz
-        self._load_keep = math.exp(-NORMAL_LOAD_EVERY * self._dt_s / TYRE_LOAD_FILTER_S)
-        self._step_count = 0
 
     def _yaw_inertia(self, mass_kg: float) -> float:
         """The whole car's moment of inertia about the vertical through its centre of mass (kg m^2)."""
@@ -248,7 +233,7 @@ class Vehicle:
         car's speed, so full throttle cannot spin them up (which would cost the tyres their grip).
         """
         r = self.params.wheel_radius_m
-        if self.gear is not None:
+        if self.raycast:
             self.gear.set_drive(throttle, brake)
             return
         fl, fr, rl, rr = self.wheel_joints
@@ -266,49 +251,20 @@ class Vehicle:
             p.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=0.0,
                                     force=brake_each, physicsClientId=self.client)
 
-    def _rigid_step(self) -> None:
-        """`physics_step` of the rigid car: one physics step with the tyre forces (and the EPS) of
-        the "fiala" tyres on the sphere wheels' contacts."""
-        c, body, r = self.client, self.body, self.params.wheel_radius_m
-        if self._step_count % NORMAL_LOAD_EVERY == 0:
-            self._read_contacts()
-        self._step_count += 1
-        links = p.getLinkStates(body, self.wheel_joints, computeLinkVelocity=1, physicsClientId=c)
-        mu, sigma, dt = self.params.tyre_friction, self.params.relaxation_length_m, self._dt_s
-        fz, fx, defl, force = self._contact_loads_n, self._fx, self._defl, self._force
-        cw = self.wheel_cornering_stiffness_n_rad
-        apply = p.applyExternalForce
-        sqrt = math.sqrt
-        for i in range(4):
-            st = links[i]
-            qx, qy, qz, qw = st[5]
-            # the wheel's axle (link y) in the world; on the road plane: lateral (lx, ly), forward (ly, -lx)
-            lx, ly = 2.0 * (qx * qy - qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz)
-            n = sqrt(lx * lx + ly * ly)
-            lx, ly = lx / n, ly / n
-            v = st[6]
-            v_lat = v[0] * lx + v[1] * ly
-            v_lon = v[0] * ly - v[1] * lx
-            y = defl[i] = relax_deflection_m(defl[i], v_lat, v_lon, sigma, dt)
-            # Fiala brush force within the friction circle; tan(alpha) = y / sigma
-            total = mu * fz[i] if fz[i] > 0.0 else 0.0
-            rest = total * total - fx[i] * fx[i]
-            f = fiala_force_and_sliding_n(y / sigma, cw[i], sqrt(rest))[0] if rest > 0.0 else 0.0
-            force[i] = f
-            pos = st[4]
-            apply(body, self.wheel_joints[i], (-f * lx, -f * ly, 0.0), (pos[0], pos[1], pos[2] - r),
-                  p.WORLD_FRAME, physicsClientId=c)
-        if self.eps is not None:
-            ref = self.eps_reference_rad()
-            # front axle lateral force, + to the left of the wheels
-            swa = self.eps.step(ref, -(force[0] + force[1]))
-            self.steer_to_column(swa)
-        p.stepSimulation(physicsClientId=c)
-
     @property
     def normal_loads_n(self) -> list[float]:
-        """Each tyre's normal load now (N): fl, fr, rl, rr (the raycast car's struts, the rigid car's contacts)."""
-        return self.gear.normal_loads_n if self.gear is not None else self._contact_loads_n
+        """Each tyre's normal load now (N): fl, fr, rl, rr (the raycast car's struts, the rigid car's contacts;
+        NaN under the "contact" tyres, whose loads PyBullet keeps)."""
+        return self.gear.normal_loads_n if self.gear is not None else [math.nan] * 4
+
+    def _rigid_step(self) -> None:
+        """`physics_step` of the rigid car: its tyres' lateral forces (simcar.plant.rigid_gear), the EPS
+        column against the front axle's, then one physics step."""
+        front_n = self.gear.apply_forces()
+        if self.eps is not None:
+            ref = self.eps_reference_rad()
+            self.steer_to_column(self.eps.step(ref, front_n))
+        p.stepSimulation(physicsClientId=self.client)
 
     def _raycast_step(self) -> None:
         """`physics_step` of the raycast car: its struts' and tyres' forces (simcar.plant.raycast_gear), the
@@ -347,27 +303,6 @@ class Vehicle:
                                     maxVelocity=max(abs(target - start) / duration_s * (1.0 + 1e-9), 1e-9),
                                     positionGain=1.0, velocityGain=1.0, physicsClientId=self.client)
         self._steer_target_rad = targets
-
-    def _read_contacts(self) -> None:
-        """Normal load and longitudinal force of each wheel's contact, from the last solve."""
-        fz, fx = [0.0] * 4, [0.0] * 4
-        index = self._link_index
-        links = None
-        for cp in p.getContactPoints(bodyA=self.body, physicsClientId=self.client):
-            i = index.get(cp[3])
-            if i is None:
-                continue
-            if links is None:
-                links = p.getLinkStates(self.body, self.wheel_joints, physicsClientId=self.client)
-            qx, qy, qz, qw = links[i][5]
-            lx, ly = 2.0 * (qx * qy - qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz)
-            n = math.sqrt(lx * lx + ly * ly)
-            f1, d1, f2, d2 = cp[10], cp[11], cp[12], cp[13]
-            fz[i] += cp[9]
-            fx[i] += ((f1 * d1[0] + f2 * d2[0]) * ly - (f1 * d1[1] + f2 * d2[1]) * lx) / n
-        keep = self._load_keep
-        self._contact_loads_n = [keep * a + (1.0 - keep) * b for a, b in zip(self._contact_loads_n, fz)]
-        self._fx = [keep * a + (1.0 - keep) * b for a, b in zip(self._fx, fx)]
 
     def read_state(self) -> VehicleState:
         c = self.client
