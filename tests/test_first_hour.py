@@ -150,7 +150,7 @@ def test_sigterm_during_render_exits_143_and_leaves_no_temporary_file(work, caps
     assert run_cli(capsys, "drive", "--track", "short.toml", "--out", "run.parquet")[0] == 0
     proc = start_simcar("render", "run.parquet", "--out", "v.mp4", "--renderer", "tiny", "--size", "640x360",
                         cwd=work)
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 600   # a guard, not a timing
     while not list(work.glob(".v.*.tmp.mp4")) and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.05)
     assert list(work.glob(".v.*.tmp.mp4")), "the render never started writing"

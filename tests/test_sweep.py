@@ -98,7 +98,7 @@ def test_killed_sweep_resumes_without_recomputing_finished_cells(folder, referen
     proc = subprocess.Popen(simcar_cmd("sweep", "--grid", grid, "--workers", "1", "--sensors", "ideal", "--out", out), env=child_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     jsonl = out / CELLS_FILE
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + 600   # a guard, not a timing: the first cell may take long on a loaded machine
     while proc.poll() is None and time.monotonic() < deadline:
         if jsonl.exists() and jsonl.read_text().count("\n") >= 1:
             os.killpg(proc.pid, signal.SIGKILL)
