@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from simcar.experiments.compare import RUNS
 from simcar.output.atomic import atomic_write_text
 from simcar.output.figures import new_figure, save_figure
 from simcar.output.run_styles import RUN_LABELS, mpl_colour
@@ -55,15 +56,17 @@ def main() -> None:
     lines = ["# Where learning and adaptation pay, per world preset (2026-12-21)", "",
              "The DLC in the default world (rtk_ins sensors and estimator): `nominal` over seeds 0-9, `everyday` "
              "and `adverse` over 20 plants x seeds 0-9. Each cell: the row's median max error (m) / oscillation "
-             "(rad/s), and its change against the identified-model MPC's medians. Made by "
+             "(rad/s), and for the MPC's learned and adaptive variants their change against the identified-model "
+             "MPC's medians. Made by "
              "`.venv/bin/python tools/learning_vs_mpc.py` from the comparisons of docs/results.md.", "",
              "| run | " + " | ".join(PRESETS) + " |", "|---|" + "---|" * len(PRESETS)]
-    for name in ["mpc", *variants]:
+    every = [n for n in RUNS if all(n in m for m in dlc.values())]
+    for name in every:
         cells = []
         for preset in PRESETS:
             m = dlc[preset]
             cell = f"{m[name]['max_abs_lateral_error']['median']:.3f} / {m[name]['steering_oscillation']['median']:.3f}"
-            if name != "mpc":
+            if ADDED_TO.get(name) == "mpc":
                 cell += (f" ({change(m, name, 'mpc', METRICS[0]):+.0f} % / "
                          f"{change(m, name, 'mpc', METRICS[1]):+.1f} %)")
             cells.append(cell)
