@@ -80,7 +80,8 @@ def main() -> None:
     cases = [("dlc", preset, dlc[preset]) for preset in PRESETS]
     for folder in sorted(args.roads):
         preset, _, road = Path(folder).name.partition("_")
-        cases.append((road, preset, medians(Path(folder))))
+        if preset in PRESETS and (Path(folder) / "compare.json").is_file():   # <preset>_<road> comparisons only
+            cases.append((road, preset, medians(Path(folder))))
     for road, preset, m in cases:
         lines.append(f"| {road}, {preset} | " + " | ".join(harm(m, n) if n in m and ADDED_TO[n] in m else ""
                                                           for n in variants) + " |")
@@ -102,7 +103,18 @@ def main() -> None:
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=8, loc="outside lower center", ncol=2)
     png = save_figure(fig, OUT.with_suffix(".png"))
-    lines += ["", f"![each variant's change against the MPC per preset]({png.name})", ""]
+    lines += ["", f"![each variant's change against the MPC per preset]({png.name})", "",
+              "The other evaluation roads (about 25 minutes on 2 cores), then this page:", "", "```sh",
+              "for road in iso_lane_change slalom crest_road; do",
+              "  .venv/bin/simcar compare --track $road --seeds 0-9 --workers 2 "
+              "--runs baseline,learned,learned_adaptive,mpc,mpc_adaptive --out runs/r5/nominal_$road",
+              "  for w in everyday adverse; do",
+              "    .venv/bin/simcar compare --track $road --world $w --plants 4 --seeds 0-9 --workers 2 "
+              "--runs baseline,mpc,mpc_adaptive --out runs/r5/${w}_$road",
+              "  done",
+              "done",
+              ".venv/bin/python tools/learning_vs_mpc.py --dlc runs/r5/dlc runs/r5/everyday runs/r5/adverse "
+              "--roads runs/r5/*_*", "```", ""]
     text = "\n".join(lines)
     atomic_write_text(OUT, text)
     print(text)
