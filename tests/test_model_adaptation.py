@@ -96,3 +96,19 @@ def test_a_side_force_in_the_car_model_moves_the_predicted_state():
     z = np.zeros(5)
     assert plain.cd is None and not plain.step(z, 0.0, 0.0).any()
     assert abs(pushed.step(z, 0.0, 0.0)[VY] - 0.3 * PERIOD_S) < 0.005
+
+
+def test_the_prediction_correction_learns_a_predictor_that_overshoots_and_stays_off_on_noise():
+    """The learned predictor's online correction (simcar.control.adaptation): predictions twice the outcome
+    give a gain near 0.5 once excited; predictions within the noise never switch it on."""
+    from simcar.control.adaptation import PredictionCorrection
+    rng = np.random.default_rng(0)
+    fit = PredictionCorrection(PERIOD_S)
+    for k in range(600):
+        e = 0.2 * math.sin(2 * math.pi * 0.2 * k * PERIOD_S)
+        fit.update(2.0 * e, e + 0.002 * rng.standard_normal())
+    assert fit.active and abs(fit.gain - 0.5) < 0.02 and abs(fit.apply(0.1) - 0.05) < 0.005
+    quiet = PredictionCorrection(PERIOD_S)
+    for _ in range(600):
+        quiet.update(0.001 * rng.standard_normal(), 0.001 * rng.standard_normal())
+    assert not quiet.active and quiet.apply(0.1) == 0.1

@@ -11,13 +11,39 @@ recursive least squares with exponential forgetting (memory `memory_s`). Guards:
 - bounds: gain within `gain_bounds`, |bias| at most `max_bias_rad`;
 - authority: the correction is applied only while its running mean-square error on the pairs it had not
   yet seen is below (1 - `margin`) times the uncorrected prediction's; otherwise ê passes unchanged.
-Units: radians of steering-wheel angle.
+Units: radians of steering-wheel angle. `ForgettingLeastSquares` is the bounded RLS both this correction and
+the MPC's model fits (simcar.control.model_adaptation) run on.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+
+class ForgettingLeastSquares:
+    """theta by recursive least squares with exponential forgetting `forget` per update, clipped to
+    [lower, upper] after each update; `error` is the a-priori error y - phi theta."""
+
+    def __init__(self, theta: np.ndarray, forget: float, lower: np.ndarray, upper: np.ndarray,
+                 prior_variance: float) -> None:
+        self.theta0 = np.asarray(theta, float)
+        self.forget, self.lower, self.upper = forget, np.asarray(lower, float), np.asarray(upper, float)
+        self.prior_variance = prior_variance
+        self.reset()
+
+    def reset(self) -> None:
+        self.theta = self.theta0.copy()
+        self.p = np.eye(len(self.theta0)) * self.prior_variance
+        self.updates = 0
+
+    def update(self, phi: np.ndarray, error: float, forget: float | None = None) -> None:
+        lam = self.forget if forget is None else forget
+        p_phi = self.p @ phi
+        k = p_phi / (lam + phi @ p_phi)
+        self.theta = np.clip(self.theta + k * error, self.lower, self.upper)
+        self.p = (self.p - np.outer(k, p_phi)) / lam
+        self.updates += 1
 
 
 class PredictionCorrection:
@@ -27,19 +53,21 @@ class PredictionCorrection:
                  max_bias_rad: float = 0.05, min_excitation_rad: float = 0.03, margin: float = 0.1,
                  prior_variance: float = 1.0) -> None:
         self.forget = math.exp(-period_s / memory_s)
-        self.gain_bounds = gain_bounds
-        self.max_bias_rad = max_bias_rad
         self.min_excitation_rad = min_excitation_rad
         self.margin = margin
-        self.prior_variance = prior_variance
+        self._rls = ForgettingLeastSquares(np.array([1.0, 0.0]), self.forget, np.array([gain_bounds[0], -max_bias_rad]),
+                                           np.array([gain_bounds[1], max_bias_rad]), prior_variance)
         self.reset()
 
     def reset(self) -> None:
+        self._rls.reset()
         self.gain, self.bias = 1.0, 0.0
-        self._p = np.eye(2) * self.prior_variance
         self._excitation = 0.0
         self._ms_raw = self._ms_corrected = 0.0
-        self.updates = 0
+
+    @property
+    def updates(self) -> int:
+        return self._rls.updates
 
     @property
     def active(self) -> bool:
@@ -63,12 +91,5 @@ class PredictionCorrection:
         self._excitation = lam * self._excitation + (1.0 - lam) * e_pred_rad * e_pred_rad
         if self._excitation < self.min_excitation_rad ** 2:
             return
-        phi = np.array([e_pred_rad, 1.0])
-        p_phi = self._p @ phi
-        k = p_phi / (lam + phi @ p_phi)
-        theta = np.array([self.gain, self.bias]) + k * corrected
-        self._p = (self._p - np.outer(k, p_phi)) / lam
-        lo, hi = self.gain_bounds
-        self.gain = float(min(max(theta[0], lo), hi))
-        self.bias = float(min(max(theta[1], -self.max_bias_rad), self.max_bias_rad))
-        self.updates += 1
+        self._rls.update(np.array([e_pred_rad, 1.0]), corrected)
+        self.gain, self.bias = (float(x) for x in self._rls.theta)

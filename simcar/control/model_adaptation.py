@@ -31,6 +31,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from simcar.control.adaptation import ForgettingLeastSquares
 from simcar.control.lateral_model import MIN_LAG_S, ActuatorModel, CarModel, measured_state, R, VY, DELTA
 
 MIN_EXCITATION_SWA_RAD = 0.02
@@ -49,31 +50,6 @@ MAX_YAW_BIAS_RAD_S2 = 1.0
 """The constant accelerations the car fit may find stay within these (a 15 m/s crosswind is about 0.3 m/s^2)."""
 MIN_SCORED_TICKS = 20
 """A fit is not used before it has been scored on this many ticks (1 s)."""
-
-
-class ForgettingLeastSquares:
-    """theta by recursive least squares with exponential forgetting `forget` per update, clipped to
-    [lower, upper] after each update; `error` is the a-priori error y - phi theta."""
-
-    def __init__(self, theta: np.ndarray, forget: float, lower: np.ndarray, upper: np.ndarray,
-                 prior_variance: float) -> None:
-        self.theta0 = np.asarray(theta, float)
-        self.forget, self.lower, self.upper = forget, np.asarray(lower, float), np.asarray(upper, float)
-        self.prior_variance = prior_variance
-        self.reset()
-
-    def reset(self) -> None:
-        self.theta = self.theta0.copy()
-        self.p = np.eye(len(self.theta0)) * self.prior_variance
-        self.updates = 0
-
-    def update(self, phi: np.ndarray, error: float, forget: float | None = None) -> None:
-        lam = self.forget if forget is None else forget
-        p_phi = self.p @ phi
-        k = p_phi / (lam + phi @ p_phi)
-        self.theta = np.clip(self.theta + k * error, self.lower, self.upper)
-        self.p = (self.p - np.outer(k, p_phi)) / lam
-        self.updates += 1
 
 
 class _Scored:
