@@ -69,11 +69,13 @@ class _Scored:
         self.ms_told = lam * self.ms_told + (1.0 - lam) * told_error
         self.excitation = lam * self.excitation + (1.0 - lam) * excitation
 
-    def trusted(self, min_excitation: float, updates: int) -> bool:
-        return updates > 0 and self.ms_fit < (1.0 - self.margin) * self.ms_told and self.excitation >= min_excitation
-
     def better(self) -> bool:
+        """The fit's running error is below (1 - margin) times the told model's."""
         return self.ms_fit < (1.0 - self.margin) * self.ms_told
+
+    def trusted(self, min_excitation: float, updates: int) -> bool:
+        """better(), once updated and while the regressor is excited."""
+        return updates > 0 and self.better() and self.excitation >= min_excitation
 
 
 class ActuatorAdaptation:
