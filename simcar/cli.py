@@ -317,6 +317,9 @@ def _compare_parser(sub) -> None:
                         "table gives each run's median / p90 / worst and how often it left the road")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="where the runs go: a local process pool of --workers, or Ray (extra 'ray')")
+    p.add_argument("--resume", action="store_true",
+                   help="with --plants: continue the comparison in --out, driving only the runs whose logs it "
+                        "lacks (the same options, checked against its compare_plan.json)")
     p.add_argument("--runs", metavar="NAMES", default=None,
                    help="drive only these runs, comma-separated names of compare.json (e.g. baseline,learned,mpc; "
                         "default: every run)")
@@ -387,6 +390,11 @@ def _sweep_parser(sub) -> None:
     p.add_argument("--speeds", nargs="+", type=float, metavar="KMH", help="speeds (default 20 30 40)")
     p.add_argument("--seeds", type=int, metavar="N", help="noise seeds per cell (default 3)")
     p.add_argument("--tracks", nargs="+", metavar="TRACK", help="evaluation tracks (default dlc iso_lane_change slalom crest_road)")
+    p.add_argument("--world", choices=WORLD_PRESETS, default=None,
+                   help="drive every cell on --plants drawn cars of this [world] preset (everyday, adverse); the "
+                        "collections, models and gains stay on the config's car (default nominal: that car only)")
+    p.add_argument("--plants", type=int, default=None, metavar="N",
+                   help="with --world: plants 0..N-1 per cell (default 1); the tables' medians run over seeds x plants")
     _config_arg(p)
 
 

@@ -11,7 +11,7 @@ from simcar.experiments.sweep import run as sweep_mod
 from simcar.experiments.sweep.run import CELLS_FILE, sweep
 from simcar.experiments.sweep.grid import load_grid_file, make_grid, plan
 from subproc import child_env, run_simcar, simcar_cmd
-from sweep_tiny import grid_toml, reuse_plants, tiny_grid, SWEEP_CFG
+from sweep_tiny import grid_toml, reuse_plants, tiny_grid, tiny_grid_values, SWEEP_CFG
 
 
 @pytest.fixture(scope="module")
@@ -52,6 +52,17 @@ def test_cells_that_share_a_plant_share_its_collection_and_model():
     assert (len(p.cells), len(p.collections), len(p.gain_searches)) == (16, 2, 4)
     assert len({c["key"] for c in p.cells}) == 16
     assert [c["key"] for c in plan(grid, SWEEP_CFG).cells] == [c["key"] for c in p.cells]
+    # the cells on three everyday plants: three times the cells, the same collections and gain searches
+    world = make_grid({"tracks": ["dlc"], "speeds_kmh": [20.0, 30.0], "seeds": 2, "world": "everyday", "plants": 3,
+                       "axes": dict(grid.axes)}, SWEEP_CFG)
+    w = plan(world, SWEEP_CFG)
+    assert (len(w.cells), len(w.collections), len(w.gain_searches)) == (48, 2, 4)
+    assert len({c["key"] for c in w.cells}) == 48 and {c["plant"] for c in w.cells} == {0, 1, 2}
+    assert all(c["world"] == "everyday" for c in w.cells) and set(w.collections) == set(p.collections)
+    with pytest.raises(SimcarError, match='"nominal" world is one car'):
+        make_grid({"plants": 3}, SWEEP_CFG)
+    with pytest.raises(SimcarError, match="plants = 0"):
+        make_grid({"world": "everyday", "plants": 0}, SWEEP_CFG)
 
 
 def test_two_workers_give_the_same_sweep_json_and_a_table_per_parameter(folder, reference):
@@ -114,6 +125,20 @@ def test_killed_sweep_resumes_without_recomputing_finished_cells(folder, referen
     after = jsonl.read_text().splitlines()
     assert after[:len(before)] == before and len(after) == 3   # only the missing cells were computed
     assert (out / "sweep.json").read_text() == (ref_out / "sweep.json").read_text()
+
+
+def test_cells_on_drawn_plants_keep_the_cars_model_and_differ(folder, reference):
+    ref_out, ref = reference
+    out = folder / "world"
+    reuse_plants(ref_out, out)   # the same collection and model: the cells' plants never change what was trained
+    values = dict(tiny_grid_values(folder, seeds=1), world="everyday", plants=2)
+    result = sweep(out, make_grid(values, SWEEP_CFG), SWEEP_CFG, workers=1, progress=False)
+    cells = result["cells"]
+    assert [c["plant"] for c in cells] == [0, 1] and result["failed_cells"] == 0
+    assert {c["model"] for c in cells} == {ref["cells"][0]["model"]} and cells[0]["gains"] == ref["cells"][0]["gains"]
+    errors = [c["summary"]["baseline"]["max_abs_lateral_error"] for c in cells]
+    assert errors[0] != errors[1] and ref["cells"][0]["summary"]["baseline"]["max_abs_lateral_error"] not in errors
+    assert "x 2 everyday plants" in (out / "sweep.md").read_text()
 
 
 def test_ray_backend_without_ray_says_what_to_install(monkeypatch):

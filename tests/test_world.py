@@ -119,6 +119,20 @@ def test_compare_over_plants_gives_median_p90_worst_and_each_draw(tmp_path, caps
     assert (out / "plants" / "1" / "seeds" / "0" / "mpc.parquet").exists()
     assert "p90" in (out / "compare.md").read_text()
 
+    # cut short (one run's log and the summary lost): refused without --resume, continued with it, the same
+    args = ["compare", "--track", "rfs_straight", "--world", "everyday", "--plants", "2", "--seeds", "0",
+            "--runs", "baseline,mpc", "--out", str(out), "--json"]
+    (out / "plants" / "1" / "seeds" / "0" / "mpc.parquet").unlink()
+    (out / "compare.json").unlink()
+    assert main(args) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main(args[:8] + ["1"] + args[9:] + ["--resume"]) == 2      # another plan (seeds 1)
+    assert "other seeds" in capsys.readouterr().err
+    assert main(args + ["--resume"]) == 0
+    captured = capsys.readouterr()
+    assert "resuming: 3 of 4 runs" in captured.err
+    assert json.loads(captured.out) == data
+
 
 def test_plants_need_a_varied_world(capsys):
     assert main(["compare", "--track", "rfs_straight", "--plants", "3"]) == 2

@@ -11,6 +11,7 @@ Run: `.venv/bin/python tools/convergence_study.py [--seeds 0-2] [--workers 2]` (
 """
 import argparse
 import dataclasses
+import json
 import platform
 import statistics
 import time
@@ -34,6 +35,10 @@ REFERENCE = (960, 1)
 DLC_ROWS = ("baseline", "no_delay", "dead_time", "mpc")
 TOLERANCE = 0.01
 """The default rate keeps every figure within this share of the reference's."""
+FALLBACK_TOLERANCE = 0.03
+FALLBACK_CHANGE_PP = 1.0
+"""Where Bullet's own integration keeps a figure from 1 %: every absolute figure within 3 % and every row's
+change against the baseline within 1 percentage point of the reference's."""
 
 
 EXPLANATION = """A figure that moves when the physics step halves is not a result. The plant's figures carried a
@@ -137,9 +142,22 @@ def markdown(figures: dict, seeds: list[int]) -> str:
     judged = [k for k in keys if not k.startswith("mpc_")]
     within = [name for name, f in figures.items()
               if all(abs(f[k] - ref[k]) <= TOLERANCE * abs(ref[k]) for k in judged)]
+    ref_name = "{}x{}".format(*REFERENCE)
+
+    def change_pp(name: str, row: str) -> float:
+        f = figures[name]
+        return 100 * (f[f"{row}_max_error_m"] / f["baseline_max_error_m"]
+                      - ref[f"{row}_max_error_m"] / ref["baseline_max_error_m"])
+
+    fallback = [name for name, f in figures.items()
+                if all(abs(f[k] - ref[k]) <= FALLBACK_TOLERANCE * abs(ref[k]) for k in keys)
+                and all(abs(change_pp(name, row)) < FALLBACK_CHANGE_PP for row in DLC_ROWS[1:])]
     lines += ["", f"Within {TOLERANCE:.0%} of the reference on every figure but the MPC's two: "
-              f"{', '.join(within) or 'none'}. Reference wall {base:.2f} s; the wall times are one run each "
-              "with two runs in parallel, so `make bench` gives the speed-up (one core, repeated).",
+              f"{', '.join(within) or 'none'}. Within {FALLBACK_TOLERANCE:.0%} on every figure, the MPC's "
+              f"included, and within {FALLBACK_CHANGE_PP:g} pp on every change against the baseline: "
+              f"{', '.join(n for n in fallback if n != ref_name) or 'none'}. Reference wall {base:.2f} s; the "
+              "wall times are one run each with two runs in parallel, so `make bench` gives the speed-up "
+              "(one core, repeated).",
               "", "![DLC max error against the physics step](convergence.png)", ""]
     return "\n".join(lines)
 
@@ -169,11 +187,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=seeds_arg, default=seeds_arg("0-2"), help="seed range, e.g. 0-2")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--render-only", action="store_true",
+                        help="rewrite the table and plot from runs/convergence/convergence.json, running nothing")
     args = parser.parse_args()
-    figures = study(args.seeds, args.workers)
     out = ROOT / "runs" / "convergence"
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "convergence.json", {"seeds": args.seeds, "figures": figures})
+    if args.render_only:
+        stored = json.loads((out / "convergence.json").read_text())
+        figures, args.seeds = stored["figures"], stored["seeds"]
+    else:
+        figures = study(args.seeds, args.workers)
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "convergence.json", {"seeds": args.seeds, "figures": figures})
     atomic_write_text(ROOT / "docs" / "convergence.md", markdown(figures, args.seeds))
     plot(figures, ROOT / "docs" / "convergence.png")
     print(markdown(figures, args.seeds))

@@ -32,6 +32,7 @@ compare.json and the paper's Fig 11 (path) and Fig 12 (steering-wheel angle) for
 """
 from __future__ import annotations
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -299,10 +300,12 @@ def plot_world(per_case: dict[str, dict[str, Any]], out_dir: Path, title: str) -
 
 
 def write_world_comparison(per_plant: dict[int, dict[int, dict[str, Any]]], track: Track, out_dir: Path,
-                           title: str, scenario: dict[str, Any] | None = None) -> dict[str, Any]:
-    """A comparison over many plants: every run's log (plants/<plant>/seeds/<seed>/<run>.parquet, and the first
-    plant's first seed at the top for the video and Figs 11-12), compare.json (each plant's draw and figures,
-    the median / p90 / worst over every run), compare.md and compare_world.png; returns compare.json's content."""
+                           title: str, scenario: dict[str, Any] | None = None,
+                           plant_logs_written: bool = False) -> dict[str, Any]:
+    """A comparison over many plants: every run's log (plants/<plant>/seeds/<seed>/<run>.parquet, unless
+    `plant_logs_written`, and the first plant's first seed at the top for the video and Figs 11-12),
+    compare.json (each plant's draw and figures, the median / p90 / worst over every run), compare.md and
+    compare_world.png; returns compare.json's content."""
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -313,7 +316,8 @@ def write_world_comparison(per_plant: dict[int, dict[int, dict[str, Any]]], trac
     for plant, per_seed in per_plant.items():
         for seed, results in per_seed.items():
             for name, r in results.items():
-                write_log(out_dir / "plants" / str(plant) / "seeds" / str(seed) / f"{name}.parquet", r.columns, r.meta)
+                if not plant_logs_written:
+                    write_log(plant_log_path(out_dir, plant, seed, name), r.columns, r.meta)
                 if plant == plants[0] and seed == seeds[0]:
                     write_log(out_dir / f"{name}.parquet", r.columns, r.meta)
         summaries = {seed: summarise(results) for seed, results in per_seed.items()}
@@ -330,6 +334,79 @@ def write_world_comparison(per_plant: dict[int, dict[int, dict[str, Any]]], trac
     plot_world(per_case, out_dir, f"{title}; {len(plants)} {world} plants x {len(seeds)} seeds")
     plot_comparison({name: first[name] for name in FIGURE_RUNS + PLUGINS if name in first}, track, out_dir)
     return data
+
+
+PLAN_FILE = "compare_plan.json"
+"""What a comparison over many plants drives (config, runs, models, plants, seeds), written before its first
+run: `--resume` continues only the same plan."""
+
+
+def plant_log_path(out_dir: Path, plant: int, seed: int, name: str) -> Path:
+    """Where a comparison over many plants keeps one run's log."""
+    return out_dir / "plants" / str(plant) / "seeds" / str(seed) / f"{name}.parquet"
+
+
+def comparison_plan(track: Track, cfg: SimConfig, spec: ComparisonSpec, plants: list[int],
+                    seeds: list[int]) -> dict[str, Any]:
+    """The plan of a comparison over many plants, as JSON: what must match for `--resume` to reuse its logs
+    (each model folder named by its weights' SHA-256, so a model trained again in place is a new plan)."""
+    from dataclasses import asdict
+    from simcar.learn.nn.artifact import weights_sha256
+    spec_fields = asdict(spec)
+    models = {k: weights_sha256(v) for k, v in spec_fields.items() if k.endswith("model_dir") and v}
+    config = cfg.to_dict()
+    config["run"].pop("seed")   # the seeds are planned apart; the config's is the first of them
+    return json.loads(dumps({"track": track.fingerprint, "config": config, "spec": spec_fields,
+                             "model_weights_sha256": models, "plants": plants, "seeds": seeds}, digits=None))
+
+
+def finished_runs(out_dir: Path, plan: dict[str, Any], names: list[str]) -> dict[tuple[int, int, str], Any]:
+    """The runs of `plan` whose logs a partial comparison in out_dir already holds, keyed (plant, seed, name)."""
+    from simcar.logs import read_log
+    from simcar.sim import RunResult
+    done = {}
+    for plant in plan["plants"]:
+        for seed in plan["seeds"]:
+            for name in names:
+                path = plant_log_path(out_dir, plant, seed, name)
+                if path.exists():
+                    log = read_log(path)
+                    done[plant, seed, name] = RunResult(log.columns, log.meta, log.meta["metrics"])
+    return done
+
+
+def check_resume(out_dir: Path, plan: dict[str, Any], resume: bool, force: bool) -> bool:
+    """Whether out_dir's partial comparison is continued (its plan matches and --resume was passed); refuses
+    a partial one without --resume or --force, and a --resume whose plan differs (naming the first field)."""
+    path = out_dir / PLAN_FILE
+    if not path.exists() or force:
+        if resume and not path.exists():
+            raise SimcarError(f"--resume: {out_dir} holds no comparison over many plants to continue; leave out "
+                              "--resume")
+        return False
+    if not resume:
+        raise SimcarError(f"--out {out_dir} holds a comparison over many plants; pass --resume to continue it, "
+                          "--force to start again, or choose another --out")
+    try:
+        stored = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise SimcarError(f"--resume: {path} is unreadable ({exc}); pass --force to start again") from None
+    differing = _first_difference(stored, plan)
+    if differing:
+        raise SimcarError(f"--resume: the comparison in {out_dir} was planned with other {differing}; run it with "
+                          "the same options, or pass --force to start again")
+    return True
+
+
+def _first_difference(stored: Any, planned: Any, path: str = "") -> str | None:
+    """The dotted name of the first field where two plans differ (None: the same)."""
+    if isinstance(stored, dict) and isinstance(planned, dict):
+        for key in dict.fromkeys([*planned, *stored]):
+            found = _first_difference(stored.get(key), planned.get(key), f"{path}.{key}" if path else key)
+            if found:
+                return found
+        return None
+    return path if stored != planned else None
 
 
 def parse_runs(text: str | None) -> tuple[str, ...]:
@@ -370,7 +447,9 @@ def main_compare(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SimcarError(f"--out {out} is a file; give a folder")
-    if (out / "compare.json").exists() and not args.force:
+    if args.resume and len(plants) == 1:
+        raise SimcarError("--resume continues a comparison over many plants; add --plants N (N > 1) or leave it out")
+    if (out / "compare.json").exists() and not (args.force or args.resume):
         raise SimcarError(f"--out {out} already holds a comparison; pass --force to replace it or choose another --out")
     model = Path(args.model or DEFAULT_MODEL)
     scene = scenario(track, cfg, args.speed, model.resolve())
@@ -386,7 +465,25 @@ def main_compare(args) -> int:
         raise SimcarError("--gui shows the runs of one process; leave out --workers")
     world = f"; world {cfg.world.preset}, plants {plants[0]}-{plants[-1]}" if cfg.world.preset != "nominal" else ""
     print(f"scenario: {scenario_line(scene)}; seeds {args.seeds}{world}", file=sys.stderr)
-    if view is None:
+    if view is None and len(plants) > 1:
+        plan = comparison_plan(track, cfg, spec, plants, seeds)
+        done = finished_runs(out, plan, [c.name for c in contenders]) if check_resume(
+            out, plan, args.resume, args.force) else {}
+        if done:
+            print(f"resuming: {len(done)} of {len(plants) * len(seeds) * len(contenders)} runs already in {out}",
+                  file=sys.stderr)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise SimcarError(f"cannot create {out} ({exc.strerror}); choose a writable --out") from None
+        atomic_write_text(out / PLAN_FILE, dumps(plan, indent=1, digits=None))
+
+        def keep(plant: int, seed: int, name: str, result: Any) -> None:
+            write_log(plant_log_path(out, plant, seed, name), result.columns, result.meta)
+
+        per_plant = run_plants(track, cfg, spec, plants, seeds, args.workers, args.backend,
+                               progress=sys.stderr.isatty(), done=done, on_result=keep)
+    elif view is None:
         per_plant = run_plants(track, cfg, spec, plants, seeds, args.workers, args.backend, progress=sys.stderr.isatty())
     else:
         per_plant = {plants[0]: {seed: run_contenders(track, contenders, seed, speed, view=view) for seed in seeds}}
@@ -401,7 +498,7 @@ def main_compare(args) -> int:
             warn_plugin_faults(results[TRACKER_PLUGIN].meta["tracker_fault"], "compare")
     title = comparison_title(track, args.speed, cfg)
     if len(plants) > 1:
-        data = write_world_comparison(per_plant, track, out, title, scene)
+        data = write_world_comparison(per_plant, track, out, title, scene, plant_logs_written=True)
         cases = {f"{p}/{s}": v for p, d in data["per_plant"].items() for s, v in d["per_seed"].items()}
     else:
         data = write_comparison(per_seed, track, out, title, scene)

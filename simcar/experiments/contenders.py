@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
@@ -287,21 +287,29 @@ def run_seeds(track: Track, cfg: SimConfig, spec: ComparisonSpec, seeds: list[in
 
 def run_plants(track: Track, cfg: SimConfig, spec: ComparisonSpec, plants: list[int], seeds: list[int],
                workers: int = 1, backend: str = "local", progress: bool = False,
-               sim_options: dict[str, Any] | None = None) -> dict[int, dict[int, dict[str, Any]]]:
-    """Every contender on each plant of cfg's `[world]` preset (its draw `plant`) at each noise seed;
+               sim_options: dict[str, Any] | None = None, done: dict[tuple[int, int, str], Any] | None = None,
+               on_result: Callable[[int, int, str, Any], None] | None = None) -> dict[int, dict[int, dict[str, Any]]]:
+    """Every contender on each plant of cfg's `[world] preset` (its draw `plant`) at each noise seed;
     {plant: {seed: {name: RunResult}}}. Each (plant, seed, contender) is one task of the backend ("local":
     a process pool of `workers`, in this process with 1; "ray"); the contenders are built (models loaded)
     once per process. The same results whatever the backend, worker count or order: a run depends on its
-    config, plant and seed only."""
+    config, plant and seed only. `done` holds runs finished earlier, keyed (plant, seed, name), which are
+    not driven again (a resumed comparison); `on_result(plant, seed, name, result)` is called in this
+    process as each new run finishes (to write its log at once)."""
     from tqdm import tqdm
     from simcar.runtime.backends import make_backend
     contenders = build_contenders(track, cfg, spec)   # here too: a bad model fails before any work
     quiet = replace(spec, check_model=False)           # the workers' copies: warned once, here
     _worker_contenders[_key(track, cfg, quiet)] = {c.name: c for c in contenders}
     names = [c.name for c in contenders]
-    items = [((track, cfg, quiet), plant, seed, name, sim_options) for plant in plants for seed in seeds
-             for name in names]
     out: dict[int, dict[int, dict[str, Any]]] = {plant: {seed: {} for seed in seeds} for plant in plants}
+    for (plant, seed, name), result in (done or {}).items():
+        if plant in out and seed in out[plant] and name in names:
+            out[plant][seed][name] = result
+    items = [((track, cfg, quiet), plant, seed, name, sim_options) for plant in plants for seed in seeds
+             for name in names if name not in out[plant][seed]]
+    if not items:
+        return {plant: {seed: {name: out[plant][seed][name] for name in names} for seed in seeds} for plant in plants}
     pool = make_backend(backend, min(workers, len(items)))
     try:
         with tqdm(total=len(items), desc="compare", unit="run", disable=not progress, file=sys.stderr) as bar:
@@ -310,6 +318,8 @@ def run_plants(track: Track, cfg: SimConfig, spec: ComparisonSpec, plants: list[
                     raise SimcarError(f"a comparison run could not finish ({type(result).__name__}: {result})")
                 _, plant, seed, name, _ = items[i]
                 out[plant][seed][name] = result
+                if on_result is not None:
+                    on_result(plant, seed, name, result)
                 bar.update()
     finally:
         pool.close()

@@ -233,8 +233,9 @@ def key_differences(stored: dict[str, Any], current: dict[str, Any]) -> list[str
 
 
 def plant_key(cfg: SimConfig) -> dict[str, Any]:
-    """What the stored tuning depends on besides the dead time: the vehicle and the rest of the actuator."""
-    actuator = {k: v for k, v in cfg.to_dict()["actuator"].items() if k not in ("dead_time_s", "ideal")}
+    """What the stored tuning depends on besides the dead time: the vehicle and the rest of the actuator
+    (not its FIFO's `substeps`, a numerical setting that follows the physics rate)."""
+    actuator = {k: v for k, v in cfg.to_dict()["actuator"].items() if k not in ("dead_time_s", "ideal", "substeps")}
     key = {"vehicle": cfg.to_dict()["vehicle"], "actuator": actuator}
     if cfg.control.understeer_feedforward:   # another tracker: what was tuned without it does not apply
         key["control"] = {"understeer_feedforward": True}

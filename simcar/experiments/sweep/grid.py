@@ -4,7 +4,9 @@ A grid file (`simcar sweep --grid FILE.toml`) has one `[sweep]` table. Its dotte
 `section.key` (any key of simcar.config but run.seed) map to lists of values and are the
 plant and controller axes; `tracks`, `speeds_kmh`, `seeds` give the evaluation; `kp` the
 grid the gain rule searches; `collect_runs_per_track`, `train_ensemble`, `train_max_epochs`
-size each collection and training. Cells whose config differs only in the compensator
+size each collection and training; `world` and `plants` drive every cell on plants 0..plants-1 of
+a `[world]` preset (the collections, trainings and gain searches stay on the config's car: the
+controllers keep what was identified there). Cells whose config differs only in the compensator
 section share a collection and a model; cells with the same config share a gain search.
 Everything is keyed by a hash of what it depends on, so a key never changes with the
 backend, the worker count or the order of completion.
@@ -23,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from simcar import __version__
-from simcar.config import SimConfig, from_dict, read_toml
+from simcar.config import WORLD_PRESETS, SimConfig, from_dict, read_toml
 from simcar.errors import SimcarError
 from simcar.experiments.collect import DEFAULT_MINUTES, DEFAULT_TRACKS, runs_for_minutes
 from simcar.plant.tracks import load_track
@@ -33,8 +35,11 @@ SWEEP_KP = (0.25, 0.5, 0.75)
 DEFAULTS: dict[str, Any] = {"tracks": ["dlc", "iso_lane_change", "slalom", "crest_road"], "speeds_kmh": [20.0, 30.0, 40.0], "seeds": 3,
                             "axes": {"actuator.dead_time_s": [0.10, 0.20, 0.30]},
                             "kp": list(SWEEP_KP), "collect_runs_per_track": runs_for_minutes(list(DEFAULT_TRACKS), DEFAULT_MINUTES, 0.05),
-                            "train_ensemble": 10, "train_max_epochs": None}
-SETTINGS = ("tracks", "speeds_kmh", "seeds", "kp", "collect_runs_per_track", "train_ensemble", "train_max_epochs")
+                            "train_ensemble": 10, "train_max_epochs": None, "world": "nominal", "plants": 1}
+SETTINGS = ("tracks", "speeds_kmh", "seeds", "kp", "collect_runs_per_track", "train_ensemble", "train_max_epochs",
+            "world", "plants")
+MAX_PLANTS = 200
+"""`plants` at most."""
 SIM_REALTIME_FACTOR = 100.0
 """Simulated seconds per CPU second of one run (measured: 90-150x on one Xeon core); for the estimate only."""
 
@@ -51,6 +56,12 @@ class Grid:
     collect_runs_per_track: int
     train_ensemble: int
     train_max_epochs: int | None
+    world: str = "nominal"
+    plants: int = 1
+
+    def cell_plants(self) -> list[int | None]:
+        """The world plants each cell is driven on (None: the config's own car, no world draw)."""
+        return [None] if self.world == "nominal" else list(range(self.plants))
 
 
 @dataclass
@@ -121,6 +132,14 @@ def make_grid(values: dict[str, Any], base: SimConfig) -> Grid:
     for k in v["kp"]:
         if isinstance(k, bool) or not isinstance(k, (int, float)) or not math.isfinite(k) or not 0 <= k <= 10:
             raise SimcarError(f"sweep kp {k} is impossible; give values between 0 and 10")
+    if v["world"] not in WORLD_PRESETS:
+        raise SimcarError(f"sweep world = {v['world']!r} is unknown; choose one of {', '.join(WORLD_PRESETS)}")
+    plants = v["plants"]
+    if isinstance(plants, bool) or not isinstance(plants, int) or not 1 <= plants <= MAX_PLANTS:
+        raise SimcarError(f"sweep plants = {plants!r} must be an integer between 1 and {MAX_PLANTS}")
+    if plants > 1 and v["world"] == "nominal":
+        raise SimcarError('sweep plants draws cars of a world preset; the "nominal" world is one car: give world = '
+                          '"everyday" or "adverse" (--world)')
     if not v["tracks"] or not v["speeds_kmh"] or not v["kp"]:
         raise SimcarError("sweep tracks, speeds_kmh and kp each need at least one value")
     for t in v["tracks"]:
@@ -135,7 +154,7 @@ def make_grid(values: dict[str, Any], base: SimConfig) -> Grid:
         # type and range of every value through simcar.config, before any work starts
         axes[name] = tuple(getattr(getattr(from_dict({section: {key: x}}, base), section), key) for x in values)
     return Grid(tuple(map(str, v["tracks"])), tuple(float(s) for s in v["speeds_kmh"]), seeds, axes,
-                tuple(float(k) for k in v["kp"]), runs, ens, epochs)
+                tuple(float(k) for k in v["kp"]), runs, ens, epochs, str(v["world"]), plants)
 
 
 def digest(obj: Any) -> str:
@@ -167,10 +186,14 @@ def plan(grid: Grid, base: SimConfig) -> Plan:
             for v in grid.speeds_kmh:
                 for k in range(grid.seeds):
                     seed = cfg.run.seed + k
-                    cell = {"key": f"{Path(t).stem}|{v:g}kmh|seed{seed}|{digest([gkey, eval_fp[t]])}",
-                            "track": t, "dead_time_s": cfg.actuator.dead_time_s, "speed_kmh": v, "seed": seed,
-                            "params": params, "collection": ckey, "gain_search": gkey}
-                    out.cells.append(cell)
+                    for plant in grid.cell_plants():
+                        where = "" if plant is None else f"|{grid.world}{plant}"
+                        cell = {"key": f"{Path(t).stem}|{v:g}kmh|seed{seed}{where}|{digest([gkey, eval_fp[t]])}",
+                                "track": t, "dead_time_s": cfg.actuator.dead_time_s, "speed_kmh": v, "seed": seed,
+                                "params": params, "collection": ckey, "gain_search": gkey}
+                        if plant is not None:
+                            cell.update(world=grid.world, plant=plant)
+                        out.cells.append(cell)
     return out
 
 

@@ -73,13 +73,21 @@ def parameter_table(cells: list[dict[str, Any]], name: str, values: list[Any]) -
     return lines + [""]
 
 
+def _plants_text(result: dict[str, Any]) -> str:
+    """' x N <preset> plants' when the cells drive drawn plants (a sweep without them: '')."""
+    world = result.get("world", "nominal")
+    return "" if world == "nominal" else (f" x {result['plants']} {world} plants (collections, models and gains on "
+                                          "the config's car)")
+
+
 def markdown(result: dict[str, Any]) -> str:
     agg, cells = result["aggregate"], result["cells"]
     ok = [c for c in cells if "summary" in c]
     axes = "; ".join(f"{k} {v}" for k, v in result["axes"].items()) or "no plant axes"
     lines = ["## Sweep", "",
              f"{len(cells)} cells ({len(cells) - len(ok)} failed): {axes} x speed {result['speeds_kmh']} km/h x "
-             f"{result['seeds']} seeds x tracks {', '.join(result['tracks'])}; one model trained per plant variant.",
+             f"{result['seeds']} seeds x tracks {', '.join(result['tracks'])}{_plants_text(result)}; one model "
+             "trained per plant variant.",
              ""]
     if not ok:
         return "\n".join(lines + ["No cell finished."])

@@ -132,6 +132,8 @@ def cell_task(job: dict[str, Any]) -> dict[str, Any]:
         run_cfg = (job["cfg"].replace("run", seed=cell["seed"])
                    .replace("compensator", kp=gains["kp"], ki=gains["ki"], kd=gains["kd"])
                    .replace("mpc", **cell["mpc"]))
+        if "world" in cell:   # a drawn plant: the cell's controllers keep what the config's car gave them
+            run_cfg = run_cfg.replace("world", preset=cell["world"], plant=cell["plant"])
         override, scale = speed_args(cell["track"], cell["speed_kmh"])
         model = Path(job["out"]) / cell["model"]
         results = run_comparison(load_track(cell["track"]), run_cfg,
@@ -243,6 +245,7 @@ def _write(out: Path, p, done: dict[str, dict[str, Any]], partial: bool) -> dict
     result = {"axes": {k: list(v) for k, v in p.grid.axes.items()},
               "dead_times_s": list(dict.fromkeys(c["dead_time_s"] for c in p.cells)),
               "speeds_kmh": list(p.grid.speeds_kmh), "seeds": p.grid.seeds, "tracks": list(p.grid.tracks),
+              "world": p.grid.world, "plants": p.grid.plants,
               "partial": partial, "failed_cells": len(cells) - len(ok), "cells": cells,
               "aggregate": aggregate(ok) if ok else {}}
     atomic_write_text(out / "sweep.json", dumps(result, indent=1, digits=None))
@@ -256,7 +259,8 @@ def _write(out: Path, p, done: dict[str, dict[str, Any]], partial: bool) -> dict
 def grid_from_args(args, cfg: SimConfig) -> Grid:
     """The grid file's [sweep] table with the command line's options on top."""
     values = load_grid_file(args.grid)
-    for name, value in (("tracks", args.tracks), ("speeds_kmh", args.speeds), ("seeds", args.seeds)):
+    for name, value in (("tracks", args.tracks), ("speeds_kmh", args.speeds), ("seeds", args.seeds),
+                        ("world", args.world), ("plants", args.plants)):
         if value is not None:
             values[name] = value
     if args.dead_times is not None:
