@@ -196,8 +196,9 @@ class ControlParams:
     solver_substeps: int = within(6, 1, 64)
     """Bullet's integration steps per physics step (the tyre and strut forces held over them): the body's
     motion is integrated at physics_hz x solver_substeps (480 Hz). The pair is the convergence study's
-    choice (tools/convergence_study.py, docs/convergence.md): every DLC headline figure within 1 % of
-    960 Hz, at the lowest cost."""
+    choice (tools/convergence_study.py, docs/convergence.md): every headline figure within 1 % of 960 Hz
+    but the MPC's max error (+1.3 %, Bullet's own body step), all within the fallback rule's 3 % and 1
+    percentage point of change against the baseline, at the lowest cost."""
     lookahead_min_m: float = positive(3.0)
     lookahead_time_s: float = non_negative(1.0)
     """Feedback preview distance Ld = max(lookahead_min_m, lookahead_time_s * v)."""

@@ -7,7 +7,8 @@ the MPC (at its stored weights); the skidpad's roll gradient (deg/g) and the con
 gradient at 45 km/h (deg/g, ideal actuator); crest_road's vertical specific force std (m/s^2); and the
 wall time of one DLC baseline run on this machine. Writes docs/convergence.md (the table, each figure's
 distance from 960 Hz), docs/convergence.png and runs/convergence/convergence.json.
-Run: `.venv/bin/python tools/convergence_study.py [--seeds 0-2] [--workers 2]` (about 4 min on 2 cores).
+Run: `.venv/bin/python tools/convergence_study.py [--seeds 0-9] [--workers 2]` (about 12 min on 2 cores;
+`--render-only` rewrites the docs from runs/convergence/convergence.json).
 """
 import argparse
 import dataclasses
@@ -54,13 +55,17 @@ first-order error in the step; its causes, each removed at its root:
 - what remained is Bullet's own integration of the body with the tyre and strut forces held over a
   step: `[control] solver_substeps` integrates each physics step in equal Bullet substeps.
 
-The default is the cheapest pair within 1 % of the reference on every figure but the MPC's: 80 Hz
-plant steps (tyre forces, struts, the EPS) with 6 Bullet substeps (the body integrated at 480 Hz).
-The MPC's max error, about a centimetre, keeps moving with Bullet's own step (80x12 and 80x24
-integrate the body at 960 and 1920 Hz) by a few per cent, under a millimetre, and its oscillation
-moves by up to 4 % between integration settings with no trend in the step (over three seeds: a
-figure this sensitive needs more seeds than the study runs); its max error's change against the
-baseline moves by 0.3 percentage points."""
+Every figure is taken in the default world (RTK/INS-grade sensors and the estimator in the loop), as
+every README figure is. At the default, 80 Hz plant steps (tyre forces, struts, the EPS) with 6 Bullet
+substeps (the body integrated at 480 Hz), every figure is within 1 % of the reference but one: the MPC's
+max error, +1.3 % (0.5 mm of 37 mm). That figure follows Bullet's body step alone: every pair that
+integrates the body at 480 Hz (80x6, 120x4, 240x2, 480x1) gives +1.3 to +1.5 %, at 960 Hz (80x12,
+960x1) 0.0 to -0.1 %, at 1920 Hz (80x24) -0.9 %, as a first-order integrator of the body (Bullet's
+semi-implicit Euler) would; our own per-step work at 80 Hz agrees with 960 Hz to 0.1 % once Bullet's
+step is the same (80x12). No change of ours removes it, so the default is chosen by the fallback rule: the
+cheapest pair whose every absolute figure is within 3 % of the reference and every row's change against
+the baseline within 1 percentage point of the reference's; 80x6 holds both (its largest change-against-
+baseline shift is 0.42 pp), and 80x12 would bring the MPC's figure within 0.1 % at a higher cost."""
 
 
 def rate_config(hz: int, substeps: int) -> SimConfig:
@@ -185,7 +190,7 @@ def plot(figures: dict, path: Path) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seeds", type=seeds_arg, default=seeds_arg("0-2"), help="seed range, e.g. 0-2")
+    parser.add_argument("--seeds", type=seeds_arg, default=seeds_arg("0-9"), help="seed range, e.g. 0-9")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--render-only", action="store_true",
                         help="rewrite the table and plot from runs/convergence/convergence.json, running nothing")
