@@ -319,7 +319,8 @@ def _compare_parser(sub) -> None:
                    help="where the runs go: a local process pool of --workers, or Ray (extra 'ray')")
     p.add_argument("--resume", action="store_true",
                    help="with --plants: continue the comparison in --out, driving only the runs whose logs it "
-                        "lacks (the same options, checked against its compare_plan.json)")
+                        "lacks; the options must be the same (checked against its compare_plan.json) but --runs, "
+                        "--plants and --seeds, which may add rows, plants or seeds")
     p.add_argument("--runs", metavar="NAMES", default=None,
                    help="drive only these runs, comma-separated names of compare.json (e.g. baseline,learned,mpc; "
                         "default: every run)")

@@ -126,12 +126,18 @@ def test_compare_over_plants_gives_median_p90_worst_and_each_draw(tmp_path, caps
     (out / "compare.json").unlink()
     assert main(args) == 2
     assert "--resume" in capsys.readouterr().err
-    assert main(args[:8] + ["1"] + args[9:] + ["--resume"]) == 2      # another plan (seeds 1)
-    assert "other seeds" in capsys.readouterr().err
+    assert main(args + ["--speed", "20", "--resume"]) == 2      # another plan
+    assert "other spec.speed_override_m_s" in capsys.readouterr().err
     assert main(args + ["--resume"]) == 0
     captured = capsys.readouterr()
     assert "resuming: 3 of 4 runs" in captured.err
     assert json.loads(captured.out) == data
+    # a row added to the finished comparison: only its runs are driven, the others' figures stay
+    assert main(args[:10] + ["baseline,no_delay,mpc"] + args[11:] + ["--resume"]) == 0
+    captured = capsys.readouterr()
+    assert "resuming: 4 of 6 runs" in captured.err
+    grown = json.loads(captured.out)
+    assert grown["median"]["mpc"] == data["median"]["mpc"] and "no_delay" in grown["median"]
 
 
 def test_plants_need_a_varied_world(capsys):

@@ -338,7 +338,10 @@ def write_world_comparison(per_plant: dict[int, dict[int, dict[str, Any]]], trac
 
 PLAN_FILE = "compare_plan.json"
 """What a comparison over many plants drives (config, runs, models, plants, seeds), written before its first
-run: `--resume` continues only the same plan."""
+run: `--resume` continues only the same plan, except that its runs, plants and seeds may change (each log
+depends on its own run, plant and seed only, so a resumed comparison may add rows, plants or seeds)."""
+RESUMABLE_CHANGES = ("plants", "seeds", "spec.runs")
+"""The plan's fields a resumed comparison may change."""
 
 
 def plant_log_path(out_dir: Path, plant: int, seed: int, name: str) -> Path:
@@ -376,8 +379,8 @@ def finished_runs(out_dir: Path, plan: dict[str, Any], names: list[str]) -> dict
 
 
 def check_resume(out_dir: Path, plan: dict[str, Any], resume: bool, force: bool) -> bool:
-    """Whether out_dir's partial comparison is continued (its plan matches and --resume was passed); refuses
-    a partial one without --resume or --force, and a --resume whose plan differs (naming the first field)."""
+    """Whether out_dir's comparison is continued (its plan matches but for RESUMABLE_CHANGES and --resume was
+    passed); refuses one without --resume or --force, and a --resume whose plan differs (naming the field)."""
     path = out_dir / PLAN_FILE
     if not path.exists() or force:
         if resume and not path.exists():
@@ -391,18 +394,21 @@ def check_resume(out_dir: Path, plan: dict[str, Any], resume: bool, force: bool)
         stored = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise SimcarError(f"--resume: {path} is unreadable ({exc}); pass --force to start again") from None
-    differing = _first_difference(stored, plan)
+    differing = _first_difference(stored, plan, skip=RESUMABLE_CHANGES)
     if differing:
         raise SimcarError(f"--resume: the comparison in {out_dir} was planned with other {differing}; run it with "
                           "the same options, or pass --force to start again")
     return True
 
 
-def _first_difference(stored: Any, planned: Any, path: str = "") -> str | None:
-    """The dotted name of the first field where two plans differ (None: the same)."""
+def _first_difference(stored: Any, planned: Any, path: str = "", skip: tuple[str, ...] = ()) -> str | None:
+    """The dotted name of the first field where two plans differ, the fields `skip` names aside (None: the
+    same)."""
+    if path in skip:
+        return None
     if isinstance(stored, dict) and isinstance(planned, dict):
         for key in dict.fromkeys([*planned, *stored]):
-            found = _first_difference(stored.get(key), planned.get(key), f"{path}.{key}" if path else key)
+            found = _first_difference(stored.get(key), planned.get(key), f"{path}.{key}" if path else key, skip)
             if found:
                 return found
         return None
