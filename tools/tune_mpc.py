@@ -48,7 +48,7 @@ def main() -> None:
                         "grid": [{"score": s, **g} for s, g in scores]}
         print(f"{key}: {params} score {score:.3f}", flush=True)
     table = {"rule": "simcar.experiments.tuning.mpc_scores on the training roads' tuning cases",
-             "grid": {k: list(v) for k, v in MPC_GRID.items()}, "cases": [list(c) for c in tuning_cases()],
+             "grid": {k: list(v) for k, v in MPC_GRID.items()}, "cases": [list(c) for c in tuning_cases(cfg)],
              "told": {k: getattr(cfg.mpc, k) for k in ("actuator_dead_time_s", "actuator_lag_tau_s", "actuator_gain")},
              "plant": plant_key(cfg), "weights": weights, "seconds": round(time.perf_counter() - t0, 1)}
     if not args.weights_only:

@@ -46,7 +46,7 @@ def main() -> None:
     print(f"ideal actuator (delayed car completes every tuning run): {ideal}", flush=True)
     table = {"rule": "simcar.experiments.tuning (tracker rule)", "grid": TRACKER_GRID,
              "speed_scales": TUNING_SPEED_SCALES, "seeds": TUNING_SEEDS,
-             "cases": [list(c) for c in tuning_cases()], "plant": plant_key(cfg), "ideal": ideal,
+             "cases": [list(c) for c in tuning_cases(cfg)], "plant": plant_key(cfg), "ideal": ideal,
              "retuned": retuned, "wall_s": round(time.perf_counter() - t0, 1)}
     path = table_path(TRACKERS_FILE, cfg)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -2,7 +2,8 @@
 
 One score for every rule: over the tuning cases (each training track, at speed
 scales 0.9 and 1.1 and noise seeds 1000 and 1001, none of which the training
-collection uses), the mean of `max|e_y| / max|e_y|_ref + oscillation / oscillation_ref`
+collection uses; with a varied `[world]`, on its plants 1000 and 1001 too, which no
+comparison drives), the mean of `max|e_y| / max|e_y|_ref + oscillation / oscillation_ref`
 (the paper's two headline metrics, each relative to a reference run of the same
 case on the same actuator); a run that does not complete scores infinity, so 2.0
 means "as good as the reference". No evaluation track (`role = "evaluation"`:
@@ -68,16 +69,25 @@ RESIDUAL_PAIRINGS = ("mpc", "model_based")
 """The controllers a learned actuator residual goes into: the MPC and the model-based compensator."""
 
 
-def tuning_cases() -> list[tuple[str, float, int]]:
-    """(training track, speed scale, seed) of every tuning run."""
-    return [(name, scale, seed) for name in builtin_names_by_role("training")
-            for scale in TUNING_SPEED_SCALES for seed in TUNING_SEEDS]
+TUNING_PLANTS = (1000, 1001)
+"""The draws a rule tunes over when the config's `[world]` is varied: plants no comparison drives (they
+drive 0..N-1), so the evaluation's cars choose nothing."""
 
 
-def _run_case(args: tuple[SimConfig, str, float, int, Any, Any]) -> dict[str, Any]:
+def tuning_cases(cfg: SimConfig | None = None) -> list[tuple[str, float, int, int | None]]:
+    """(training track, speed scale, seed, world plant) of every tuning run: on cfg's car (plant None) when
+    its `[world]` is nominal, else on each of TUNING_PLANTS of its preset."""
+    plants = (None,) if cfg is None or cfg.world.preset == "nominal" else TUNING_PLANTS
+    return [(name, scale, seed, plant) for name in builtin_names_by_role("training")
+            for scale in TUNING_SPEED_SCALES for seed in TUNING_SEEDS for plant in plants]
+
+
+def _run_case(args: tuple[SimConfig, str, float, int, int | None, Any, Any]) -> dict[str, Any]:
     from simcar.sim import simulate
-    cfg, track_name, scale, seed, model_dir, residual_dir = args
+    cfg, track_name, scale, seed, plant, model_dir, residual_dir = args
     run_cfg = cfg.replace("run", seed=seed)
+    if plant is not None:
+        run_cfg = run_cfg.replace("world", plant=plant)
     track = load_track(track_name)
     comp = None
     if model_dir is not None:
@@ -106,8 +116,8 @@ def _case_metrics(cfgs: list[SimConfig], model_dir: str | Path | None, workers: 
     """Metrics of every tuning case for each config (in order), run over `workers` processes; with
     `model_dir` the learned compensator is in the loop, with `residual_dir` the model-based compensator
     with that actuator residual."""
-    cases = tuning_cases()
-    jobs = [(cfg, t, sc, seed, model_dir, residual_dir) for cfg in cfgs for t, sc, seed in cases]
+    cases = tuning_cases(cfgs[0])
+    jobs = [(cfg, t, sc, seed, plant, model_dir, residual_dir) for cfg in cfgs for t, sc, seed, plant in cases]
     if workers > 1:
         with worker_pool(workers) as pool:
             flat = list(pool.map(_run_case, jobs, chunksize=4))
@@ -135,10 +145,11 @@ def tracker_scores(cfg: SimConfig, workers: int = 1, section: str = "control",
     grid = [dict(zip(grid_axes, values)) for values in itertools.product(*grid_axes.values())]
     metrics = _case_metrics([cfg.replace(section, **g) for g in grid], None, workers)
     reference = []
-    for case in range(len(tuning_cases())):
+    cases = tuning_cases(cfg)
+    for case in range(len(cases)):
         done = [m[case] for m in metrics if m[case]["status"] == "completed"]
         if not done:
-            raise SimcarError(f"no tracker setting of the grid completes tuning run {tuning_cases()[case]} with "
+            raise SimcarError(f"no tracker setting of the grid completes tuning run {cases[case]} with "
                               "this actuator; the tracker rule needs settings that stay on the road")
         reference.append({k: float(np.median([d[k] for d in done]))
                           for k in ("max_abs_lateral_error", "steering_oscillation")})
