@@ -1,7 +1,8 @@
 """World-comparison benchmark: `simcar compare --world everyday --plants N` throughput on 1 and 2 local
 workers and on Ray (2 CPUs), the same plants, seeds and runs, in one process run.
 
-4 everyday plants x seeds 0-1 x the runs baseline, learned and mpc on the DLC (24 runs). Each timing is a
+4 everyday plants x seeds 0-2 x the runs baseline, learned, mpc and mpc_adaptive on the DLC (48 runs, about
+a minute on two workers: enough that the pools' start and last tasks do not decide the ratio). Each timing is a
 whole `run_plants` call, the shorter of REPEATS (this machine's other load only ever adds time). Ray's
 local instance is started before each call and stopped after (a cluster is started once for many
 comparisons, but each command is a new driver with cold workers); that start and stop is timed apart and
@@ -14,9 +15,9 @@ import importlib.util
 import json
 import time
 
-RUNS = ("baseline", "learned", "mpc")
+RUNS = ("baseline", "learned", "mpc", "mpc_adaptive")
 PLANTS = [0, 1, 2, 3]
-SEEDS = [0, 1]
+SEEDS = [0, 1, 2]
 REPEATS = 2
 
 
