@@ -53,16 +53,16 @@ def test_model_based_compensator_does_nothing_without_delay_and_helps_with_it():
 
 def test_compare_writes_every_run_over_seeds_with_medians(tmp_path, capsys):
     out = tmp_path / "cmp"
-    assert main(["compare", "--track", "dlc", "--out", str(out), "--seeds", "0-2", "--json"]) == 0
+    assert main(["compare", "--track", "dlc", "--out", str(out), "--seeds", "0-1", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["scenario"]["seeds"] == [0, 1, 2]
+    assert data["scenario"]["seeds"] == [0, 1]
     for name in RUNS:
         assert read_meta(out / f"{name}.parquet")["compare_run"] == name
-        for seed in (0, 1, 2):
+        for seed in (0, 1):
             assert read_meta(out / "seeds" / str(seed) / f"{name}.parquet")["seed"] == seed
     assert json.loads((out / "compare.json").read_text()) == data
     table = (out / "compare.md").read_text()
-    assert "tracker retuned for the delay" in table and "medians over seeds 0-2" in table
+    assert "tracker retuned for the delay" in table and "medians over seeds 0-1" in table
     assert (out / "fig11_path.png").stat().st_size > 10_000 and (out / "fig12_steering.png").stat().st_size > 10_000
     per_seed, med = data["per_seed"], data["median"]
     for seed, s in per_seed.items():

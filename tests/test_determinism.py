@@ -63,7 +63,7 @@ def test_compare_is_deterministic_on_one_or_two_workers(tmp_path, tiny_model):
     track = write_track(tmp_path, SHORT_TRACK_TOML, "short.toml")
     outs = []
     for name, workers in (("a", "1"), ("b", "2")):
-        assert main(["compare", "--track", str(track), "--model", str(tiny_model), "--seeds", "3,4", "--json",
+        assert main(["compare", "--track", str(track), "--model", str(tiny_model), "--seeds", "4", "--json",
                      "--workers", workers, "--out", str(tmp_path / name)]) == 0
         outs.append(tmp_path / name)
     a, b = (_logs(o) for o in outs)

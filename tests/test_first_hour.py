@@ -127,12 +127,13 @@ def test_paper_label_differs_from_the_default_model(work, capsys):
 
 
 def test_compare_needs_force_to_replace_a_comparison(work, capsys):
-    assert run_cli(capsys, "compare", "--track", "short.toml", "--out", "cmp", "--seeds", "0")[0] == 0
+    two = ("--runs", "baseline,no_delay")   # what --force guards does not depend on the rows
+    assert run_cli(capsys, "compare", "--track", "short.toml", "--out", "cmp", "--seeds", "0", *two)[0] == 0
     before = (work / "cmp" / "compare.json").read_text()
-    rc, _, err = run_cli(capsys, "compare", "--track", "short.toml", "--out", "cmp", "--seeds", "1")
+    rc, _, err = run_cli(capsys, "compare", "--track", "short.toml", "--out", "cmp", "--seeds", "1", *two)
     one_line_error(rc, err, "compare", "--force")
     assert (work / "cmp" / "compare.json").read_text() == before
-    assert run_cli(capsys, "compare", "--track", "short.toml", "--out", "cmp", "--seeds", "1", "--force")[0] == 0
+    assert run_cli(capsys, "compare", "--track", "short.toml", "--out", "cmp", "--seeds", "1", "--force", *two)[0] == 0
 
 
 def test_compare_where_every_run_leaves_the_road_exits_1_without_percentages(work, capsys):

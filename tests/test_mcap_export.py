@@ -9,7 +9,6 @@ pytest.importorskip("mcap", reason="MCAP export needs the 'mcap' extra (pip inst
 pytest.importorskip("foxglove", reason="MCAP export needs foxglove-sdk (the 'mcap' extra)")
 from mcap.reader import make_reader  # noqa: E402
 
-from simcar.experiments.compare import RUNS
 from simcar.cli import main  # noqa: E402
 from simcar.logs import read_log  # noqa: E402
 
@@ -27,16 +26,21 @@ def _read(path):
     return topics, counts, signals
 
 
+MCAP_RUNS = ("baseline", "learned", "mpc")
+"""The comparison exported: a run of each kind of tracker and compensator (each run is exported alike)."""
+
+
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory):
     out = tmp_path_factory.mktemp("cmp")
-    assert main(["compare", "--track", "dlc", "--seeds", "0", "--out", str(out / "c"), "--mcap", str(out / "runs.mcap")]) == 0
+    assert main(["compare", "--track", "dlc", "--seeds", "0", "--runs", ",".join(MCAP_RUNS), "--out", str(out / "c"),
+                 "--mcap", str(out / "runs.mcap")]) == 0
     return out
 
 
 def test_compare_mcap_has_every_run_with_schemas_topics_and_counts_of_its_log(compared):
     topics, counts, signals = _read(compared / "runs.mcap")
-    runs = RUNS
+    runs = MCAP_RUNS
     expected_schema = {"tf": ("foxglove.FrameTransforms", "protobuf"), "signals": ("simcar.Signals", "json"),
                        "driven_path": ("foxglove.PosesInFrame", "protobuf"),
                        "scene": ("foxglove.SceneUpdate", "protobuf")}

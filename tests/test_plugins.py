@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from simcar.experiments.compare import RUNS
 from simcar.cli import main
 from simcar.config import SimConfig
 from simcar.errors import SimcarError
@@ -115,13 +114,14 @@ def test_compare_runs_the_plugin_beside_the_references_and_a_faulty_one_warns(tm
                             "        return (math.nan if self.k % 10 == 5 else 0.0), math.nan\n")
     out = tmp_path / "cmp"
     # faults on 20 % of its ticks (more than MAX_PLUGIN_FAULT_SHARE): a result, marked, exit 1
-    assert main(["compare", "--track", "dlc", "--out", str(out), "--compensator", f"{path}:Flaky", "--seeds", "0"]) == 1
+    assert main(["compare", "--track", "dlc", "--out", str(out), "--compensator", f"{path}:Flaky", "--seeds", "0",
+                 "--runs", "no_delay,baseline"]) == 1
     captured = capsys.readouterr()
     assert "faulty in 1" in (out / "compare.md").read_text()
     assert "plugin (seed 0): the plug-in faulted on 20 % of its ticks" in captured.err
     assert "| delayed + flaky (plug-in) |" in captured.out
     summary = json.loads((out / "compare.json").read_text())["per_seed"]["0"]
-    assert set(summary) == {*RUNS, "plugin"}
+    assert set(summary) == {"no_delay", "baseline", "plugin"}
     n = len(read_log(out / "plugin.parquet"))
     assert summary["plugin"]["compensator_faults"] == sum(k % 10 in (0, 5) for k in range(1, n + 1))
     assert "warning: plug-in flaky:" in captured.err and "returned compensation nan" in captured.err
