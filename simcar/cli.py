@@ -163,6 +163,9 @@ def _collect_parser(sub) -> None:
     p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes (default 1)")
     p.add_argument("--no-delay", action="store_true", help="collect with the ideal actuator")
     p.add_argument("--resume", action="store_true", help="keep complete runs already in DIR and do the rest")
+    p.add_argument("--world", choices=WORLD_PRESETS, default=None,
+                   help="drive each run on its own car drawn from this [world] preset (everyday, adverse): "
+                        "training runs plants 2000+, held-out test runs plants 3000+ (default: the config's car)")
     _add_actuator_args(p)
     _common_run_args(p)
 

@@ -3,6 +3,8 @@ import numpy as np
 
 from simcar.experiments.collect import (DEFAULT_MINUTES, DEFAULT_TRACKS, TEST_SPEED_SCALES, TRAIN_SPEED_SCALES,
                                         expected_rows, plan_runs, runs_for_minutes)
+from simcar.experiments.compare import MAX_PLANTS
+from simcar.experiments.tuning import TUNING_PLANTS
 from simcar.learn.nn.data import run_splits, split_summary, split_windows, target_error
 from simcar.learn.nn.synthetic import synth_logs
 from simcar.logs import Log
@@ -37,6 +39,17 @@ def test_test_runs_share_no_seed_or_speed_scale_with_training_or_validation_runs
         assert not {s.speed_scale for s in plan} & {0.9, 1.1} and max(s.seed for s in plan) < 1000
         assert len({s.file_name for s in plan}) == len(plan)
     assert set(TRAIN_SPEED_SCALES).isdisjoint(TEST_SPEED_SCALES)
+
+
+def test_a_varied_collection_drives_a_car_a_run_and_tests_on_cars_it_never_trained_on():
+    plan = plan_runs(list(DEFAULT_TRACKS), 12, 0, varied=True)
+    plants = [s.plant for s in plan]
+    assert None not in plants and len(set(plants)) == len(plan)
+    test = {s.plant for s in plan if s.split == "test"}
+    assert test and not test & {s.plant for s in plan if s.split != "test"}
+    assert min(plants) >= MAX_PLANTS and not set(plants) & set(TUNING_PLANTS)
+    assert [s.seed for s in plan] == [s.seed for s in plan_runs(list(DEFAULT_TRACKS), 12, 0)]   # the same noise
+    assert {s.plant for s in plan_runs(list(DEFAULT_TRACKS), 12, 0)} == {None}
 
 
 def _logs_with_splits(splits, seeds, scales):

@@ -5,7 +5,8 @@ validation runs drive at TRAIN_SPEED_SCALES with seeds 0-499, the held-out test
 runs at TEST_SPEED_SCALES with seeds 500-999, so no test run shares a speed
 scale or a seed with a training or validation run (and all are below the
 tuning rule's seeds, >= 1000, and off its speed scales 0.9 / 1.1). The split is
-written into each log's metadata (`split`) and into the manifest.
+written into each log's metadata (`split`) and into the manifest. With a varied `[world]`
+(`--world everyday`) every run drives its own drawn car, the test runs cars no training run drove.
 `--minutes M` sizes the training + validation driving time (default
 DEFAULT_MINUTES, about 34 000 samples).
 
@@ -52,6 +53,11 @@ VAL_EVERY = 5
 SEEDS_PER_SPLIT = 500
 """Training / validation runs get seeds 0-499, test runs 500-999."""
 SPLITS = ("train", "val", "test")
+TRAIN_PLANTS_FROM = 2000
+TEST_PLANTS_FROM = 3000
+"""With a varied `[world]` each run drives its own draw: training / validation runs plants 2000, 2001, ...,
+held-out test runs plants 3000, ... (cars no training run drove, and none a comparison (0..N-1, N <= 1000)
+or a tuning rule (1000, 1001) drives)."""
 MANIFEST = "manifest.json"
 
 
@@ -64,6 +70,8 @@ class RunSpec:
     seed: int
     speed_scale: float
     split: str = "train"
+    plant: int | None = None
+    """The `[world]` draw it drives (None: the config's own plant)."""
 
     @property
     def file_name(self) -> str:
@@ -76,20 +84,23 @@ def _run_seed(seed: int, split: str, track_index: int, index: int) -> int:
     return offset + (seed * 7919 + track_index * 131 + index) % SEEDS_PER_SPLIT
 
 
-def plan_runs(tracks: list[str], runs_per_track: int, seed: int, test_runs_per_track: int = len(TEST_SPEED_SCALES)
-              ) -> list[RunSpec]:
+def plan_runs(tracks: list[str], runs_per_track: int, seed: int, test_runs_per_track: int = len(TEST_SPEED_SCALES),
+              varied: bool = False) -> list[RunSpec]:
     """`runs_per_track` training/validation runs per track, then `test_runs_per_track` held-out test runs
-    (speed scales cycling through TEST_SPEED_SCALES)."""
+    (speed scales cycling through TEST_SPEED_SCALES); `varied`: each on its own world plant (TRAIN_PLANTS_FROM,
+    TEST_PLANTS_FROM)."""
     specs = []
     for ti, track in enumerate(tracks):
         for i in range(runs_per_track):
             split = "val" if i % VAL_EVERY == VAL_EVERY - 1 else "train"
+            plant = TRAIN_PLANTS_FROM + ti * runs_per_track + i if varied else None
             specs.append(RunSpec(track, i, _run_seed(seed, split, ti, i),
-                                 TRAIN_SPEED_SCALES[i % len(TRAIN_SPEED_SCALES)], split))
+                                 TRAIN_SPEED_SCALES[i % len(TRAIN_SPEED_SCALES)], split, plant))
     for ti, track in enumerate(tracks):
         for j in range(test_runs_per_track):
+            plant = TEST_PLANTS_FROM + ti * test_runs_per_track + j if varied else None
             specs.append(RunSpec(track, j, _run_seed(seed, "test", ti, j),
-                                 TEST_SPEED_SCALES[j % len(TEST_SPEED_SCALES)], "test"))
+                                 TEST_SPEED_SCALES[j % len(TEST_SPEED_SCALES)], "test", plant))
     return specs
 
 
@@ -115,12 +126,15 @@ def run_one(spec: RunSpec, cfg: SimConfig, out_dir: str) -> dict[str, Any]:
 
     track = load_track(spec.track)
     run_cfg = cfg.replace("run", seed=spec.seed)
+    if spec.plant is not None:
+        run_cfg = run_cfg.replace("world", plant=spec.plant)
     result = simulate(track, run_cfg, speed_scale=spec.speed_scale, label="collect",
                       extra_meta={"speed_scale": spec.speed_scale, "collect_index": spec.index, "split": spec.split})
     path = Path(out_dir) / spec.file_name
     write_log(path, result.columns, result.meta)
     return {"file": spec.file_name, "track": track.name, "seed": spec.seed, "speed_scale": spec.speed_scale,
-            "split": spec.split, "rows": len(result.columns["t"]), "status": result.status, "sha256": _sha256(path)}
+            "split": spec.split, "rows": len(result.columns["t"]), "status": result.status, "sha256": _sha256(path),
+            **({} if spec.plant is None else {"plant": spec.plant})}
 
 
 def _sha256(path: Path) -> str:
@@ -166,7 +180,7 @@ def collect(out_dir: str | Path, tracks: list[str], runs_per_track: int, cfg: Si
         raise SimcarError(f"cannot create {out} ({exc.strerror}); choose a writable --out") from None
     if not os.access(out, os.W_OK):
         raise SimcarError(f"{out} is not writable; choose a writable --out")
-    specs = plan_runs(tracks, runs_per_track, cfg.run.seed, test_runs_per_track)
+    specs = plan_runs(tracks, runs_per_track, cfg.run.seed, test_runs_per_track, cfg.world.preset != "nominal")
     done = {e["file"]: e for e in (manifest or {}).get("runs", []) if (out / e["file"]).exists()}
     manifest = {"simcar_collection": 1, "seed": cfg.run.seed, "config": cfg.to_dict(), "tracks": tracks,
                 "runs_per_track": runs_per_track,
@@ -223,6 +237,8 @@ def _remove_temp_files(out: Path) -> None:
 
 def main(args) -> int:
     cfg = config_from_args(args.config, args.seed, args.no_delay, actuator_overrides(args), sensors=args.sensors)
+    if args.world is not None:
+        cfg = cfg.replace("world", preset=args.world)
     tracks = list(args.tracks or DEFAULT_TRACKS)
     if args.runs is not None and args.minutes is not None:
         raise SimcarError("give either --runs or --minutes, not both")
