@@ -128,6 +128,15 @@ def test_compare_over_plants_gives_median_p90_worst_and_each_draw(tmp_path, caps
     assert "--resume" in capsys.readouterr().err
     assert main(args + ["--speed", "20", "--resume"]) == 2      # another plan
     assert "other spec.speed_override_m_s" in capsys.readouterr().err
+    import shutil
+    import simcar.resources
+    tables = tmp_path / "data"
+    shutil.copytree(simcar.resources.data_dir(), tables)
+    (tables / "tuning" / "mpc.json").write_text((tables / "tuning" / "mpc.json").read_text() + "\n")
+    with pytest.MonkeyPatch.context() as mp:   # a tuning rule run again since: its table is part of the plan
+        mp.setattr(simcar.resources, "data_dir", lambda: tables)
+        assert main(args + ["--resume"]) == 2
+    assert "other tuning_tables_sha256.mpc.json" in capsys.readouterr().err
     assert main(args + ["--resume"]) == 0
     captured = capsys.readouterr()
     assert "resuming: 3 of 4 runs" in captured.err

@@ -352,15 +352,20 @@ def plant_log_path(out_dir: Path, plant: int, seed: int, name: str) -> Path:
 def comparison_plan(track: Track, cfg: SimConfig, spec: ComparisonSpec, plants: list[int],
                     seeds: list[int]) -> dict[str, Any]:
     """The plan of a comparison over many plants, as JSON: what must match for `--resume` to reuse its logs
-    (each model folder named by its weights' SHA-256, so a model trained again in place is a new plan)."""
+    (each model folder named by its weights' SHA-256 and each stored tuning table by its own, so a model
+    trained again in place or a rule run again is a new plan)."""
+    import hashlib
     from dataclasses import asdict
     from simcar.learn.nn.artifact import weights_sha256
+    from simcar.resources import data_dir
     spec_fields = asdict(spec)
     models = {k: weights_sha256(v) for k, v in spec_fields.items() if k.endswith("model_dir") and v}
+    tables = {t.name: hashlib.sha256(t.read_bytes()).hexdigest() for t in sorted((data_dir() / "tuning").glob("*.json"))}
     config = cfg.to_dict()
     config["run"].pop("seed")   # the seeds are planned apart; the config's is the first of them
     return json.loads(dumps({"track": track.fingerprint, "config": config, "spec": spec_fields,
-                             "model_weights_sha256": models, "plants": plants, "seeds": seeds}, digits=None))
+                             "model_weights_sha256": models, "tuning_tables_sha256": tables, "plants": plants,
+                             "seeds": seeds}, digits=None))
 
 
 def finished_runs(out_dir: Path, plan: dict[str, Any], names: list[str]) -> dict[tuple[int, int, str], Any]:
