@@ -1,30 +1,7 @@
 """`simcar compare`: one scenario, every reference, over several noise seeds (RUNS, in order; each is an
-entry of simcar.output.run_registry, built and driven by simcar.experiments.contenders):
-
-- no_delay: the ideal actuator with the baseline tracker;
-- eps_no_dead_time: the EPS without the dead time, baseline tracker (what the EPS alone costs);
-- baseline: the delayed actuator, same tracker, no compensation;
-- retuned / retuned_no_delay: the tracker retuned for the delay by the same rule (the cheap fix a
-  practitioner tries first), on the delayed and on the ideal actuator;
-- learned: baseline tracker + the paper's TDNN + eq. (5) compensator;
-- learned_adaptive: the learned compensator whose prediction a linear correction adapts online
-  (simcar.control.adaptation); mpc_learned_adaptive: the same on the MPC's learned compensator;
-- learned_arx: the same compensator on the linear ARX predictor (the committed models/arx, at the same gains):
-  what the network wins over the simplest learner;
-- model_based_dead_time / model_based: baseline tracker + the model-based compensator (a dynamic
-  bicycle rolled through the pipeline), told the true dead time only / the identified actuator;
-- model_based_learned_actuator: the same, its rollout corrected by the learned actuator residual (at
-  the gain rule's residual gain);
-- mpc / mpc_no_delay: the delay-aware MPC told the identified actuator / on the ideal actuator;
-- mpc_adaptive: the MPC whose told actuator (lag, gain) and car (axle cornering stiffnesses) are refitted
-  online from the measured response (`[mpc] adapt_online`, simcar.control.model_adaptation);
-  mpc_adaptive_learned: that MPC + the MPC's learned compensator adapting online (as mpc_learned_adaptive);
-- mpc_reidentified: the MPC told what `simcar identify` finds on a short drive of the run's own plant
-  (simcar.experiments.identify.reidentified_mpc: each training road twice), as a practitioner recalibrates;
-- mpc_learned_actuator: the MPC with a learned residual of its actuator model (`[mpc]
-  actuator_residual_model`; the committed models/actuator_residual), at the gain rule's residual gain;
-- mpc_learned: the MPC + the learned compensator, trained on the MPC's own closed-loop runs (the
-  committed models/tdnn_mpc, `--mpc-model`).
+entry of simcar.output.run_registry, whose label says what it is, built and driven by
+simcar.experiments.contenders; docs/results.md describes each and how it is tuned). Over many plants
+(`--world`, `--plants`) each run's log is written as it finishes and `--resume` drives only what is missing.
 Changes are against the delayed baseline; gap closure against the same tracker's no-delay run
 (NO_DELAY_OF). Headline figures are medians over the seeds with their min-max spread. Writes every run's
 log (`<run>.parquet` for the first seed, `seeds/<seed>/<run>.parquet` for all), compare.md,
