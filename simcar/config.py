@@ -257,10 +257,14 @@ class MpcParams:
     model_cornering_stiffness_front_n_rad: float = positive(93800.0)
     model_cornering_stiffness_rear_n_rad: float = positive(103700.0)
     """The axle cornering stiffnesses the controllers are told (the MPC, the model-based compensator,
-    the preview tracker's understeer feedforward, the state estimator): `simcar identify data/collect`'s
-    fit on the default collection's training runs (R^2 0.95 lateral force, 0.80 yaw moment; an
+    the preview tracker's understeer feedforward, the state estimator): `simcar identify`'s fit on the
+    training runs of the default collection driven with exact sensors (`simcar collect --sensors ideal`:
+    a calibration drive with test-grade instruments; R^2 0.95 lateral force, 0.80 yaw moment; an
     understeer gradient of 1.84 deg/g, the skidpad measures 1.87), never `[vehicle]`'s, which are the
-    plant's and which a real car does not tell. `simcar identify` prints the lines for another plant."""
+    plant's and which a real car does not tell. On the default `rtk_ins` collection the same fit gives
+    7.35e4 / 7.54e4 N/rad (R^2 0.91 / 0.56: the noisy slip angles bias it soft); compare's
+    `mpc_reidentified` row shows what telling that costs. `simcar identify` prints the lines for another
+    plant."""
     yaw_inertia_kg_m2: float = positive(3000.0)
     """The model's yaw moment of inertia (the URDF's body 2773 kg m^2 plus the wheels and knuckles)."""
     actuator_dead_time_s: float = non_negative(0.1)
@@ -268,8 +272,8 @@ class MpcParams:
     actuator_lag_tau_s: float = non_negative(0.107833)
     """... first-order lag time constant (s)."""
     actuator_gain: float = positive(0.978804)
-    """... static gain (measured angle per commanded angle). The three defaults are `simcar identify
-    data/collect`'s fit on the default collection's training runs (1.75 ticks of dead time, rounded to 2,
+    """... static gain (measured angle per commanded angle). The three defaults are the same exact-sensor
+    calibration drive's fit (1.75 ticks of dead time, rounded to 2,
     a 0.108 s lag and a gain of 0.979: RMSE 0.0197 rad against 0.0317 for the best pure delay, 3 ticks);
     the EPS's compliance and lag trade against part of the 0.15 s dead time. On the ideal actuator the
     MPC is told the ideal model."""
