@@ -120,20 +120,26 @@ def run_labels(results: dict[str, Any]) -> dict[str, str]:
     return dict(LABELS, **{n: r.meta["label"] for n, r in results.items() if n in PLUGINS})
 
 
+def _table_head(title: str, columns: tuple[str, ...]) -> list[str]:
+    """A compare.md table's title, header (a run column, then `columns`) and separator lines."""
+    return [f"### {title}", "", "| run | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
+
+
+def _table_rows(medians: dict[str, Any]):
+    """(name, figures) of each run in `medians`, in the tables' order (RUNS, the paper's model, plug-ins)."""
+    return ((name, medians[name]) for name in [*RUNS, "learned_paper", *PLUGINS] if name in medians)
+
+
 def markdown_table(medians: dict[str, Any], title: str, seeds: list[int], labels: dict[str, str] | None = None) -> str:
     """compare.md: medians over the seeds with [min, max], percentages against the baseline."""
     seed_text = f"seed {seeds[0]}" if len(seeds) == 1 else f"medians over seeds {seeds[0]}-{seeds[-1]} [min, max]"
-    lines = [f"### {title} ({seed_text})", "",
-             "| run | max \\|lateral error\\| (m) | RMS lateral error (m) | steering oscillation (rad/s) | "
-             "true-angle oscillation (rad/s) | max error vs baseline | oscillation vs baseline | "
-             "gap closure, max error | completed |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = _table_head(f"{title} ({seed_text})", (
+        "max \\|lateral error\\| (m)", "RMS lateral error (m)", "steering oscillation (rad/s)",
+        "true-angle oscillation (rad/s)", "max error vs baseline", "oscillation vs baseline",
+        "gap closure, max error", "completed"))
     pct = "{:+.1f}"
     labels = labels or LABELS
-    for name in list(RUNS) + ["learned_paper", *PLUGINS]:
-        if name not in medians:
-            continue
-        m = medians[name]
+    for name, m in _table_rows(medians):
         ch, gc = m.get("change_percent", {}), m.get("gap_closure_percent", {})
         lines.append(
             f"| {labels[name]} | {_cell(m['max_abs_lateral_error'])} | {_cell(m['rms_lateral_error'])} | "
@@ -219,19 +225,16 @@ def world_table(medians: dict[str, Any], title: str, plants: list[int], seeds: l
     plant x seed, its median change against the baseline and how often it left the road."""
     labels = labels or LABELS
     cases = len(plants) * len(seeds)
-    lines = [f"### {title} ({len(plants)} plants x seeds {seeds[0]}-{seeds[-1]}: median / p90 / worst over "
-             f"{cases} runs each)", "",
-             "| run | max \\|lateral error\\| (m) | steering oscillation (rad/s) | max error vs baseline | "
-             "oscillation vs baseline | left the road | completed |", "|---|---|---|---|---|---|---|"]
+    lines = _table_head(f"{title} ({len(plants)} plants x seeds {seeds[0]}-{seeds[-1]}: median / p90 / worst "
+                        f"over {cases} runs each)", (
+                            "max \\|lateral error\\| (m)", "steering oscillation (rad/s)", "max error vs baseline",
+                            "oscillation vs baseline", "left the road", "completed"))
 
     def three(stat: dict[str, float]) -> str:
         return MISSING if not math.isfinite(stat["median"]) else \
             f"{stat['median']:.3f} / {stat['p90']:.3f} / {stat['max']:.3f}"
 
-    for name in list(RUNS) + [*PLUGINS]:
-        if name not in medians:
-            continue
-        m = medians[name]
+    for name, m in _table_rows(medians):
         ch = m.get("change_percent", {})
         change = {k: (MISSING if not ch or not math.isfinite(ch[k]["median"]) else f"{ch[k]['median']:+.1f} %")
                   for k in ("max_abs_lateral_error", "steering_oscillation")}
