@@ -7,10 +7,12 @@ a SimcarError into one line on stderr with exit status 2.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import signal
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from simcar import __version__
 from simcar.config import SENSOR_PRESETS, WORLD_PRESETS, ActuatorParams
@@ -24,28 +26,6 @@ EPILOG = "Paper: Wang, Shi, Zou, Xin, Chan, 'A Data Driven Method of Feedforward
 EXIT_CODES = ("exit codes: 0 done; 1 a run did not complete (off road, rolled over, stalled, timeout); "
               "2 bad input (one line on stderr); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM): "
               "finished outputs are kept, the unfinished one is discarded")
-
-EXAMPLES = {
-    "collect": "simcar collect --out data/collect --workers 2 --dead-time 0.25",
-    "drive": "simcar drive --track dlc --compensate --dead-time 0.3 --speed 40 --json",
-    "analyze": "simcar analyze data/collect --out runs/analyze",
-    "train": "simcar train data/collect --out models/tdnn_0.3 --force",
-    "evaluate": "simcar evaluate models/tdnn data/collect",
-    "compare": "simcar compare --track dlc --speed 30 --dead-time 0.2 --out runs/compare --force",
-    "sweep": "simcar sweep --dead-times 0.1 0.2 0.3 --speeds 30 --seeds 1 --tracks dlc",
-    "render": "simcar render runs/compare/baseline.parquet runs/compare/learned.parquet --out cmp.mp4 "
-              "--labels baseline,learned --size 960x540",
-    "demo": "simcar demo --fast --out runs/demo",
-    "config": "simcar config --show --config my.toml > effective.toml",
-    "export": "simcar export runs/compare/baseline.parquet runs/compare/learned.parquet --mcap runs.mcap",
-    "import": "simcar import drive.bag ros2_drive/ drive.mcap --out logs/car --topic imu=/xsens/imu/data",
-    "export-model": "simcar export-model models/tdnn_paper --onnx tdnn_paper.onnx --check logs/car",
-    "roads": "simcar roads --out runs/roads --workers 2",
-    "identify": "simcar identify data/collect --out runs/actuator.json --force",
-    "refine": "simcar refine data/collect --iterations 2 --out runs/refine",
-}
-"""One example per sub-command, shown at the end of its --help."""
-
 
 class _Formatter(argparse.RawDescriptionHelpFormatter):
     """Help that shows each option's default (when it has a real one and the help does not say it)."""
@@ -91,11 +71,10 @@ def _add_strict(p: argparse.ArgumentParser) -> None:
 
 
 def _finish(sub: argparse._SubParsersAction) -> None:
-    """Every sub-command's --help: defaults shown, an example and the exit codes at the end."""
+    """Every sub-command's --help: defaults shown, its example and the exit codes at the end."""
     for name, p in sub.choices.items():
         p.formatter_class = _Formatter
-        example = f"example:\n  {EXAMPLES[name]}\n\n" if name in EXAMPLES else ""
-        p.epilog = f"{example}{EXIT_CODES}"
+        p.epilog = f"example:\n  {COMMANDS[name].example}\n\n{EXIT_CODES}"
 
 
 def _config_arg(p: argparse.ArgumentParser) -> None:
@@ -504,12 +483,54 @@ def _config_parser(sub) -> None:
     _config_arg(p)
 
 
-COMMAND_PARSERS = (
-    _collect_parser, _identify_parser, _drive_parser, _analyze_parser, _train_parser, _evaluate_parser,
-    _compare_parser, _refine_parser, _roads_parser, _sweep_parser, _render_parser, _export_parser,
-    _import_parser, _export_model_parser, _demo_parser, _config_parser,
-)
-"""One parser builder per command, in the order `simcar --help` lists them."""
+@dataclass(frozen=True)
+class Command:
+    """One sub-command: the function that declares its arguments, the `module:function` that runs it
+    (imported only when the command runs, so that `simcar --help` loads none of the layers below; it takes
+    the parsed args and returns the exit status), whether it loads PyBullet, and the example its --help ends
+    with."""
+    declare: Callable[[argparse._SubParsersAction], None]
+    entry: str
+    pybullet: bool
+    example: str
+
+
+COMMANDS = {
+    "collect": Command(_collect_parser, "simcar.experiments.collect:main", True,
+        "simcar collect --out data/collect --workers 2 --dead-time 0.25"),
+    "identify": Command(_identify_parser, "simcar.experiments.identify:main", False,
+        "simcar identify data/collect --out runs/actuator.json --force"),
+    "drive": Command(_drive_parser, "simcar.experiments.drive:main", True,
+        "simcar drive --track dlc --compensate --dead-time 0.3 --speed 40 --json"),
+    "analyze": Command(_analyze_parser, "simcar.learn.analysis:main", False,
+        "simcar analyze data/collect --out runs/analyze"),
+    "train": Command(_train_parser, "simcar.learn.nn.train:main", False,
+        "simcar train data/collect --out models/tdnn_0.3 --force"),
+    "evaluate": Command(_evaluate_parser, "simcar.learn.nn.evaluate:main", False,
+        "simcar evaluate models/tdnn data/collect"),
+    "compare": Command(_compare_parser, "simcar.experiments.compare:main_compare", True,
+        "simcar compare --track dlc --speed 30 --dead-time 0.2 --out runs/compare --force"),
+    "refine": Command(_refine_parser, "simcar.experiments.refine:main", True,
+        "simcar refine data/collect --iterations 2 --out runs/refine"),
+    "roads": Command(_roads_parser, "simcar.experiments.roads:main", True,
+        "simcar roads --out runs/roads --workers 2"),
+    "sweep": Command(_sweep_parser, "simcar.experiments.sweep.run:main", True,
+        "simcar sweep --dead-times 0.1 0.2 0.3 --speeds 30 --seeds 1 --tracks dlc"),
+    "render": Command(_render_parser, "simcar.render.replay:main", True,
+        "simcar render runs/compare/baseline.parquet runs/compare/learned.parquet --out cmp.mp4 "
+        "--labels baseline,learned --size 960x540"),
+    "export": Command(_export_parser, "simcar.integrations.mcap_export:main", True,
+        "simcar export runs/compare/baseline.parquet runs/compare/learned.parquet --mcap runs.mcap"),
+    "import": Command(_import_parser, "simcar.integrations.bag_import:main", False,
+        "simcar import drive.bag ros2_drive/ drive.mcap --out logs/car --topic imu=/xsens/imu/data"),
+    "export-model": Command(_export_model_parser, "simcar.learn.nn.onnx_export:main", False,
+        "simcar export-model models/tdnn_paper --onnx tdnn_paper.onnx --check logs/car"),
+    "demo": Command(_demo_parser, "simcar.experiments.demo:main", True,
+        "simcar demo --fast --out runs/demo"),
+    "config": Command(_config_parser, "simcar.experiments.run_options:main_config", False,
+        "simcar config --show --config my.toml > effective.toml"),
+}
+"""Every sub-command, in the order `simcar --help` lists them."""
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -519,54 +540,17 @@ def _build_parser() -> argparse.ArgumentParser:
                     "Lincoln MKZ (PyBullet).")
     parser.add_argument("--version", action="version", version=f"simcar {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for add in COMMAND_PARSERS:
-        add(sub)
+    for command in COMMANDS.values():
+        command.declare(sub)
     _finish(sub)
     parser.commands = sub.choices
     return parser
 
 
 def handler(command: str) -> Callable[[argparse.Namespace], int]:
-    """The function that runs `command`: it takes the parsed args and returns the exit status. Each is
-    imported here, when its command runs, so that `simcar --help` loads none of the layers below."""
-    match command:
-        case "collect":
-            from simcar.experiments.collect import main as run
-        case "drive":
-            from simcar.experiments.drive import main as run
-        case "analyze":
-            from simcar.learn.analysis import main as run
-        case "train":
-            from simcar.learn.nn.train import main as run
-        case "evaluate":
-            from simcar.learn.nn.evaluate import main as run
-        case "compare":
-            from simcar.experiments.compare import main_compare as run
-        case "sweep":
-            from simcar.experiments.sweep.run import main as run
-        case "roads":
-            from simcar.experiments.roads import main as run
-        case "identify":
-            from simcar.experiments.identify import main as run
-        case "refine":
-            from simcar.experiments.refine import main as run
-        case "render":
-            from simcar.render.replay import main as run
-        case "demo":
-            from simcar.experiments.demo import main as run
-        case "config":
-            from simcar.experiments.run_options import main_config as run
-        case "export":
-            from simcar.integrations.mcap_export import main as run
-        case "import":
-            from simcar.integrations.bag_import import main as run
-        case "export-model":
-            from simcar.learn.nn.onnx_export import main as run
-        case _:
-            raise KeyError(command)
-    return run
-
-PYBULLET_COMMANDS = ("collect", "drive", "compare", "sweep", "roads", "refine", "render", "demo", "export")
+    """The function that runs `command` (COMMANDS' entry), imported now."""
+    module, function = COMMANDS[command].entry.split(":")
+    return getattr(importlib.import_module(module), function)
 
 
 def _import_pybullet_quietly() -> None:
@@ -589,7 +573,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.commands[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        if args.command in PYBULLET_COMMANDS:
+        if COMMANDS[args.command].pybullet:
             _import_pybullet_quietly()
         status = int(handler(args.command)(args) or 0)
         return 143 if _TERMINATED and status == 130 else status

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from simcar.cli import EXAMPLES, _build_parser, main
+from simcar.cli import COMMANDS, _build_parser, main
 from simcar.config import SimConfig, load_config
 from simcar.output.json_format import rounded
 from simcar.logs import read_log, read_meta
@@ -224,7 +224,7 @@ def test_custom_track_log_renders_from_another_folder(tmp_path, monkeypatch, cap
 
 def test_every_help_shows_an_example_exit_codes_and_defaults():
     commands = _build_parser().commands
-    assert set(EXAMPLES) <= set(commands)
+    assert list(COMMANDS) == list(commands)
     for name, p in commands.items():
         text = p.format_help()
         assert "exit codes: 0 done; 1 a run did not complete" in text and "130" in text and "143" in text, name

@@ -5,7 +5,7 @@ import argparse
 import re
 from pathlib import Path
 
-from simcar.cli import EXAMPLES, _build_parser
+from simcar.cli import COMMANDS, _build_parser
 from simcar.output.atomic import atomic_write_text
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "commands.md"
@@ -40,8 +40,7 @@ def section(name: str, parser: argparse.ArgumentParser) -> str:
              if a.option_strings and "--help" not in a.option_strings]
     out = [f"### `simcar {name}`", "", " ".join((parser.description or "").split()), "", "```text", usage, "```", "",
            "| argument | meaning |", "|---|---|", *rows, ""]
-    if name in EXAMPLES:
-        out += ["Example (`--help`'s own):", "", "```sh", EXAMPLES[name], "```", ""]
+    out += ["Example (`--help`'s own):", "", "```sh", COMMANDS[name].example, "```", ""]
     return "\n".join(out)
 
 
