@@ -6,8 +6,8 @@ the controller it is added to: at most +5 % max error and +10 % oscillation).
 Reads the compare.json of comparisons already run (each made by the command in docs/results.md):
 `--dlc NOMINAL EVERYDAY ADVERSE` (the DLC on the three presets), and `--roads DIR ...` (folders named
 <preset>_<road>, the other evaluation roads). Writes docs/studies/2026-12-21-learning-vs-mpc.md and its figure.
-Run: `.venv/bin/python tools/learning_vs_mpc.py --dlc runs/r5/dlc runs/r5/everyday runs/r5/adverse
---roads runs/r5/nominal_* runs/r5/everyday_* runs/r5/adverse_*`
+Run: `.venv/bin/python tools/learning_vs_mpc.py --dlc runs/results/dlc runs/everyday runs/adverse
+--roads runs/roads/*`
 """
 import argparse
 import json
@@ -71,6 +71,11 @@ def main() -> None:
                          f"{change(m, name, 'mpc', METRICS[1]):+.1f} %)")
             cells.append(cell)
         lines.append(f"| {RUN_LABELS[name]} | " + " | ".join(cells) + " |")
+    off = [n for n in variants if ADDED_TO[n] == "mpc" and all(
+        dlc[p][n][k]["median"] == dlc[p]["mpc"][k]["median"] for p in PRESETS for k in METRICS)]
+    if off:
+        lines += ["", "Rows the same as the MPC's (" + ", ".join(f"`{n}`" for n in off) + ") carry learned terms the "
+                  "gain rule switched off on the training roads (eq. (5) kp 0, the residual's gain 0)."]
     lines += ["", "## Do no harm", "",
               "Each row against the controller it is added to (the learned compensators: the delayed baseline; "
               "the MPC's variants: the MPC), change of the medians over plants and seeds of max error / "
@@ -104,17 +109,17 @@ def main() -> None:
     fig.legend(handles, labels, fontsize=8, loc="outside lower center", ncol=2)
     png = save_figure(fig, OUT.with_suffix(".png"))
     lines += ["", f"![each variant's change against the MPC per preset]({png.name})", "",
-              "The other evaluation roads (about 25 minutes on 2 cores), then this page:", "", "```sh",
+              "The other evaluation roads (about 5 minutes on 2 cores of an AMD EPYC), then this page:", "", "```sh",
               "for road in iso_lane_change slalom crest_road; do",
               "  .venv/bin/simcar compare --track $road --seeds 0-9 --workers 2 "
-              "--runs baseline,learned,learned_adaptive,mpc,mpc_adaptive --out runs/r5/nominal_$road",
+              "--runs baseline,learned,learned_adaptive,mpc,mpc_adaptive --out runs/roads/nominal_$road",
               "  for w in everyday adverse; do",
               "    .venv/bin/simcar compare --track $road --world $w --plants 4 --seeds 0-9 --workers 2 "
-              "--runs baseline,mpc,mpc_adaptive --out runs/r5/${w}_$road",
+              "--runs baseline,mpc,mpc_adaptive --out runs/roads/${w}_$road",
               "  done",
               "done",
-              ".venv/bin/python tools/learning_vs_mpc.py --dlc runs/r5/dlc runs/r5/everyday runs/r5/adverse "
-              "--roads runs/r5/*_*", "```", ""]
+              ".venv/bin/python tools/learning_vs_mpc.py --dlc runs/results/dlc runs/everyday runs/adverse "
+              "--roads runs/roads/*", "```", ""]
     text = "\n".join(lines)
     atomic_write_text(OUT, text)
     print(text)
