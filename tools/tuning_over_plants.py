@@ -4,8 +4,8 @@ roads over the `everyday` plants 1000 and 1001 (TUNING_PLANTS: draws no comparis
 choice stored for the nominal car (simcar/data/tuning/trackers_rtk_ins.json, mpc_rtk_ins.json).
 
 Per rule: the choice over the draws and its score, the stored choice's score and rank over the same draws,
-and the stored choice's score on the nominal car. Writes runs/tuning_over_plants/<rule>.json and, once both
-rules have run, docs/studies/2026-12-21-tuning-over-plants.md.
+and the stored choice's score on the nominal car. Writes runs/tuning_over_plants/<rule>.json and, once a
+rule has run, docs/studies/2026-12-21-tuning-over-plants.md (with the rules run so far).
 Run: `.venv/bin/python tools/tuning_over_plants.py --rule tracker|mpc [--world everyday] [--workers 2]`
 (about 25 and 35 min on 2 cores; `--render-only` rewrites the study from the stored JSON).
 """
@@ -49,28 +49,34 @@ def run_rule(rule: str, world: str, workers: int) -> dict:
 
 
 def study_markdown(results: dict) -> str:
+    """The study page from the results of the rules run so far (at least one)."""
+    ran = [rule for rule in RULES if rule in results]
+    world = results[ran[0]]["world"]
     lines = ["# The tracker rule over varied cars", "",
              "Every reference in simcar is tuned by one stated rule on the training roads (simcar/experiments/"
              "tuning.py). Its stored choices were made on the nominal car. This study runs the same rule over "
-             f"{results[RULES[0]]['world']} plants {', '.join(map(str, TUNING_PLANTS))} (draws no comparison "
+             f"{world} plants {', '.join(map(str, TUNING_PLANTS))} (draws no comparison "
              "drives; each case of the rule on each plant) and asks whether the choice moves.", "",
-             f"Made by `tools/tuning_over_plants.py --rule tracker` and `--rule mpc` on {cpu_model()} "
+             "Made by " + " and ".join(f"`tools/tuning_over_plants.py --rule {r}`" for r in ran) + f" on {cpu_model()} "
              f"({platform.python_version()}); the default world's sensors, dead time 0.15 s. A score of 2.0 is "
              "as good as the grid's median setting (each case against the median of that case).", "",
              "| rule | cases | choice over the plants (score) | stored choice for the nominal car | its score "
              "here (rank of the grid) | its score on the nominal car |", "|---|---|---|---|---|---|"]
     names = {"tracker": "tracker retuned for the delay", "mpc": "MPC weights (delayed, told the identified model)"}
-    for rule in RULES:
+    for rule in ran:
         r = results[rule]
         lines.append(f"| {names[rule]} | {r['cases']} | {_params(r['choice'])} ({r['choice_score']:.3f}) | "
                      f"{_params(r['stored'])} | {r['stored_score_here']:.3f} ({r['stored_rank']} of "
                      f"{r['grid_points']}) | {r['stored_score_nominal']:.3f} |")
-    same = [rule for rule in RULES if results[rule]["choice"] == results[rule]["stored"]]
-    lines += ["", ("The rule makes the same choice over the varied cars as on the nominal car for "
-                   f"{' and '.join(names[r] for r in same)}; the stored tables stand for both worlds."
-                   if same else "The rule's choice moves with the cars for every rule.") if len(same) in (0, 2)
-              else f"The same choice for {names[same[0]]}; the other moves (see its row).", ""]
-    return "\n".join(lines)
+    lines.append("")
+    for rule in ran:
+        moved = results[rule]["choice"] != results[rule]["stored"]
+        lines.append(f"- {names[rule]}: " + ("the choice moves with the cars (see its row)." if moved else
+                                             "the same choice over the varied cars as on the nominal car."))
+    for rule in RULES:
+        if rule not in ran:
+            lines.append(f"- {names[rule]}: not run yet (`--rule {rule}`).")
+    return "\n".join(lines + [""])
 
 
 def _params(p: dict) -> str:
@@ -90,8 +96,8 @@ def main() -> None:
         result = run_rule(args.rule, args.world, args.workers)
         write_json(OUT / f"{args.rule}.json", result)
         print(json.dumps({k: v for k, v in result.items() if k != "grid"}, indent=1))
-    if all((OUT / f"{rule}.json").exists() for rule in RULES):
-        results = {rule: json.loads((OUT / f"{rule}.json").read_text()) for rule in RULES}
+    results = {rule: json.loads((OUT / f"{rule}.json").read_text()) for rule in RULES if (OUT / f"{rule}.json").exists()}
+    if results:
         atomic_write_text(STUDY, study_markdown(results))
         print(f"wrote {STUDY}")
 
