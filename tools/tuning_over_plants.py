@@ -7,7 +7,7 @@ Per rule: the choice over the draws and its score, the stored choice's score and
 and the stored choice's score on the nominal car. Writes runs/tuning_over_plants/<rule>.json and, once a
 rule has run, docs/studies/2026-12-21-tuning-over-plants.md (with the rules run so far).
 Run: `.venv/bin/python tools/tuning_over_plants.py --rule tracker|mpc [--world everyday] [--workers 2]`
-(about 25 and 35 min on 2 cores; `--render-only` rewrites the study from the stored JSON).
+(9 and 18 min on 2 cores of an AMD EPYC; `--render-only` rewrites the study from the stored JSON).
 """
 import argparse
 import json
