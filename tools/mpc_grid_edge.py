@@ -18,9 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from simcar.config import SimConfig
-from simcar.experiments.tuning import MPC_GRID, tracker_scores, tuning_cases
+from simcar.experiments.tuning import MPC_GRID, _run_case, tracker_scores, tuning_cases
 from simcar.output.atomic import atomic_write_text
-from simcar.plant.tracks import load_track
 from simcar.runtime.pools import worker_pool
 from simcar.runtime.machine import cpu_model
 
@@ -46,16 +45,11 @@ def window(centre: dict[str, float]) -> dict[str, tuple[float, ...]]:
 DLC_SEEDS = range(10)
 
 
-def _dlc_metrics(cfg: SimConfig) -> dict:
-    from simcar.sim import simulate
-    return simulate(load_track("dlc"), cfg).metrics
-
-
 def dlc_medians(cfg: SimConfig, weights: dict, workers: int) -> tuple[float, float]:
     """Median over DLC_SEEDS of the DLC's max error (m) and oscillation (rad/s), the MPC at `weights`."""
-    cfgs = [cfg.replace("mpc", **weights).replace("run", seed=s) for s in DLC_SEEDS]
-    with worker_pool(workers) as pool:
-        runs = list(pool.map(_dlc_metrics, cfgs))
+    jobs = [(cfg.replace("mpc", **weights), "dlc", 1.0, seed, None, None, None) for seed in DLC_SEEDS]
+    with worker_pool(workers) as pool:   # the tuning rule's own case runner, on the DLC
+        runs = list(pool.map(_run_case, jobs))
     return (float(np.median([r["max_abs_lateral_error"] for r in runs])),
             float(np.median([r["steering_oscillation"] for r in runs])))
 
